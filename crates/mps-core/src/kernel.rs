@@ -1,0 +1,97 @@
+//! The MPS weight function and the reference densities of the ideal lattice.
+
+/// The PNU-MPS weight function (Jeong et al. 2019, eq. 3; Lee et al. 2011):
+///
+/// $$ w(r) = (1 - r/r_e)^3 (1 + r/r_e)^3 = (1 - (r/r_e)^2)^3, \quad r < r_e, $$
+///
+/// and zero beyond. It is finite at `r = 0` (w = 1), unlike the original MPS kernel.
+/// Takes the squared distance, so that inner loops need no square root.
+#[inline]
+pub fn weight_sq(r2: f64, re2: f64) -> f64 {
+    if r2 >= re2 {
+        0.0
+    } else {
+        let a = 1.0 - r2 / re2;
+        a * a * a
+    }
+}
+
+/// [`weight_sq`] with a plain distance.
+#[inline]
+pub fn weight(r: f64, re: f64) -> f64 {
+    weight_sq(r * r, re * re)
+}
+
+/// Reference constants of one interaction radius, summed over a perfect, infinite square
+/// lattice of spacing `l0` (METHOD.md section 1), not over the real initial particles.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LatticeConstants {
+    /// The interaction radius `re` in metres.
+    pub radius: f64,
+    /// Reference number density `n0 = sum_{j != 0} w(|r_j|)`.
+    pub number_density: f64,
+    /// Laplacian parameter `lambda = sum |r_j|^2 w / sum w` (eq. 7), in square metres.
+    pub lambda: f64,
+    /// Number of lattice neighbours within the radius, `N0`.
+    pub neighbour_count: usize,
+}
+
+impl LatticeConstants {
+    /// The constants for radius `radius_over_l0 * l0` on a lattice of spacing `l0`.
+    pub fn new(radius_over_l0: f64, l0: f64) -> LatticeConstants {
+        let reach = radius_over_l0.ceil() as i64;
+        let (mut n0, mut second_moment, mut count) = (0.0, 0.0, 0usize);
+        for i in -reach..=reach {
+            for j in -reach..=reach {
+                if i == 0 && j == 0 {
+                    continue;
+                }
+                let r2 = (i * i + j * j) as f64;
+                let w = weight_sq(r2, radius_over_l0 * radius_over_l0);
+                if w > 0.0 {
+                    n0 += w;
+                    second_moment += r2 * w;
+                    count += 1;
+                }
+            }
+        }
+        LatticeConstants {
+            radius: radius_over_l0 * l0,
+            number_density: n0,
+            lambda: second_moment / n0 * l0 * l0,
+            neighbour_count: count,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn check(radius: f64, n0: f64, lambda: f64, count: usize) {
+        let l0 = 0.01;
+        let c = LatticeConstants::new(radius, l0);
+        assert_eq!(c.neighbour_count, count);
+        assert!((c.number_density - n0).abs() < 5e-6, "n0 = {}", c.number_density);
+        assert!(
+            (c.lambda / (l0 * l0) - lambda).abs() < 5e-6,
+            "lambda = {}",
+            c.lambda / (l0 * l0)
+        );
+    }
+
+    #[test]
+    fn lattice_constants_match_method_section_1() {
+        check(2.1, 2.50534, 1.26442, 12);
+        check(3.1, 6.56174, 2.22619, 28);
+    }
+
+    #[test]
+    fn weight_is_one_at_zero_and_vanishes_at_radius() {
+        assert_eq!(weight(0.0, 1.0), 1.0);
+        assert_eq!(weight(1.0, 1.0), 0.0);
+        assert_eq!(weight(1.5, 1.0), 0.0);
+        // (1 - 0.25)^3
+        assert!((weight(0.5, 1.0) - 0.421875).abs() < 1e-15);
+    }
+}

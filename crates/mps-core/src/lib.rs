@@ -1,0 +1,42 @@
+//! # mps-core: the refined PNU-MPS particle solver in two dimensions
+//!
+//! A moving particle semi-implicit (MPS) solver for free-surface water waves, after
+//! Jeong, Park & Park (2019), *Numerical study on the propagation and run-up of solitary
+//! waves using a refined PNU-MPS method*, Water 11(3), 462, and the PNU-MPS method of
+//! Lee, Park, Kim & Hwang (2011). The crate does no file I/O and knows no paper test:
+//! it turns particles and parameters into time steps.
+//!
+//! Modules, in dependency order:
+//! - [`kernel`]: the weight function (eq. 3) and the ideal-lattice constants n0, lambda.
+//! - [`particles`]: the particle state as plain struct-of-arrays data.
+//! - [`geometry`]: filling polygons with a lattice and building fixed-particle walls.
+//! - [`neighbours`]: the cell-linked list and deterministic neighbour lists.
+//! - [`params`]: model switches, numerical parameters and their named presets.
+//! - [`operators`]: number density, Laplacian, gradients, divergences (eq. 4-11).
+//! - [`free_surface`]: the free-surface test (eq. 15-16).
+//! - [`collision`]: the anti-clustering collision model.
+//! - [`pressure`]: the pressure Poisson equation (eq. 8) and its conjugate-gradient solve.
+//! - [`solver`]: the two-stage time step that strings the stages together.
+
+pub mod kernel;
+pub mod particles;
+pub mod geometry;
+pub mod neighbours;
+pub mod params;
+pub mod operators;
+pub mod free_surface;
+pub mod collision;
+pub mod pressure;
+pub mod solver;
+
+/// A 2D vector in metres (positions) or metres per second (velocities).
+pub type Vec2 = nalgebra::Vector2<f64>;
+/// A 2x2 matrix (corrective matrices).
+pub type Mat2 = nalgebra::Matrix2<f64>;
+
+/// Number of space dimensions, `d` in the paper's formulas.
+pub const DIM: usize = 2;
+
+pub use params::{Params, Physics};
+pub use particles::{ParticleKind, Particles};
+pub use solver::{Solver, StepError, StepReport};

@@ -1,0 +1,399 @@
+//! Particle interaction models (the paper's eq. 4-11). Each function fills one output
+//! value per target particle (in parallel, each output depending only on its own
+//! particle's neighbour list, so results do not depend on the thread count) and leaves
+//! non-targets untouched.
+//!
+//! Sums run over the neighbour lists of [`crate::neighbours`], which hold every particle
+//! within the largest radius; each operator keeps the pairs within its own radius.
+
+use crate::kernel::weight_sq;
+use crate::neighbours::NeighbourLists;
+use crate::params::GradientReference;
+use crate::particles::ParticleKind;
+use crate::{Mat2, Vec2, DIM};
+use rayon::prelude::*;
+
+/// Read-only view of what every operator needs: positions, kinds, neighbour lists.
+#[derive(Clone, Copy)]
+pub struct Neighbourhood<'a> {
+    /// Particle positions.
+    pub position: &'a [Vec2],
+    /// Particle kinds.
+    pub kind: &'a [ParticleKind],
+    /// Neighbour lists built at `position`.
+    pub lists: &'a NeighbourLists,
+}
+
+impl Neighbourhood<'_> {
+    /// Whether `i` gets operator values (fluid and wall particles; dummies do not).
+    #[inline]
+    pub fn is_target(&self, i: usize) -> bool {
+        self.kind[i] != ParticleKind::Dummy
+    }
+}
+
+/// Particle number density and neighbour count within radius `re` (eq. 5):
+/// `n_i = sum_{j != i} w(|r_ij|, re)` over particles of every kind.
+pub fn number_density(hood: Neighbourhood, re: f64, density: &mut [f64], count: &mut [u32]) {
+    let re2 = re * re;
+    density
+        .par_iter_mut()
+        .zip(count.par_iter_mut())
+        .enumerate()
+        .filter(|(i, _)| hood.is_target(*i))
+        .for_each(|(i, (n, c))| {
+            let p = hood.position[i];
+            let (mut sum, mut k) = (0.0, 0u32);
+            for &j in hood.lists.of(i) {
+                let r2 = (hood.position[j as usize] - p).norm_squared();
+                if r2 < re2 {
+                    sum += weight_sq(r2, re2);
+                    k += 1;
+                }
+            }
+            *n = sum;
+            *c = k;
+        });
+}
+
+/// Laplacian of a vector field (eq. 6), used for viscosity:
+/// `<lap u>_i = (2d / (lambda n0)) sum_j (u_j - u_i) w(|r_ij|, re)` over every kind of
+/// neighbour (solid particles carry the wall velocity, so this is a no-slip wall).
+/// Computed for fluid particles only.
+pub fn vector_laplacian(
+    hood: Neighbourhood,
+    field: &[Vec2],
+    re: f64,
+    n0: f64,
+    lambda: f64,
+    out: &mut [Vec2],
+) {
+    let re2 = re * re;
+    let coef = 2.0 * DIM as f64 / (lambda * n0);
+    out.par_iter_mut().enumerate().filter(|(i, _)| hood.kind[*i] == ParticleKind::Fluid).for_each(
+        |(i, o)| {
+            let p = hood.position[i];
+            let mut sum = Vec2::zeros();
+            for &j in hood.lists.of(i) {
+                let j = j as usize;
+                let r2 = (hood.position[j] - p).norm_squared();
+                if r2 < re2 {
+                    sum += (field[j] - field[i]) * weight_sq(r2, re2);
+                }
+            }
+            *o = sum * coef;
+        },
+    );
+}
+
+/// Laplacian of a scalar field over fluid and wall neighbours (the pressure-equation
+/// Laplacian, eq. 6; dummies take no part). For tests and diagnostics; the pressure
+/// equation assembles the same sums as a matrix.
+pub fn scalar_laplacian(hood: Neighbourhood, field: &[f64], re: f64, n0: f64, lambda: f64, out: &mut [f64]) {
+    let re2 = re * re;
+    let coef = 2.0 * DIM as f64 / (lambda * n0);
+    out.par_iter_mut().enumerate().filter(|(i, _)| hood.is_target(*i)).for_each(|(i, o)| {
+        let p = hood.position[i];
+        let mut sum = 0.0;
+        for &j in hood.lists.of(i) {
+            let j = j as usize;
+            if hood.kind[j] == ParticleKind::Dummy {
+                continue;
+            }
+            let r2 = (hood.position[j] - p).norm_squared();
+            if r2 < re2 {
+                sum += (field[j] - field[i]) * weight_sq(r2, re2);
+            }
+        }
+        *o = sum * coef;
+    });
+}
+
+/// Corrective matrices of the corrected gradient (the paper's eq. 4; Khayyer & Gotoh
+/// 2011): `C_i = M_i^{-1}` with `M_i = (d / n0) sum_j w_ij (r_ij (x) r_ij) / r_ij^2` over
+/// fluid and wall neighbours within `re`. `M_i` is the identity in a full lattice
+/// neighbourhood; where it is near-singular (`det M_i < min_determinant`, or fewer than
+/// `min_neighbours` neighbours) the correction is switched off (`C_i = I`). Returns the
+/// number of particles that fell back.
+pub fn corrective_matrices(
+    hood: Neighbourhood,
+    re: f64,
+    n0: f64,
+    min_determinant: f64,
+    min_neighbours: u32,
+    out: &mut [Mat2],
+) -> usize {
+    let re2 = re * re;
+    let scale = DIM as f64 / n0;
+    out.par_iter_mut()
+        .enumerate()
+        .filter(|(i, _)| hood.kind[*i] == ParticleKind::Fluid)
+        .map(|(i, c)| {
+            let p = hood.position[i];
+            let mut m = Mat2::zeros();
+            let mut k = 0u32;
+            for &j in hood.lists.of(i) {
+                let j = j as usize;
+                if hood.kind[j] == ParticleKind::Dummy {
+                    continue;
+                }
+                let r = hood.position[j] - p;
+                let r2 = r.norm_squared();
+                if r2 < re2 {
+                    m += r * r.transpose() * (weight_sq(r2, re2) / r2);
+                    k += 1;
+                }
+            }
+            m *= scale;
+            let ok = k >= min_neighbours && m.determinant() >= min_determinant;
+            *c = if ok { m.try_inverse().unwrap_or_else(Mat2::identity) } else { Mat2::identity() };
+            usize::from(!ok)
+        })
+        .sum()
+}
+
+/// Pressure gradient over fluid and wall neighbours within `re` (dummies take no part):
+///
+/// $$ \langle\nabla p\rangle_i = \frac{d}{n^0}\sum_j \frac{p_j - \hat p_i}{r_{ij}^2}
+///    C_i\, r_{ij}\, w_{ij} $$
+///
+/// with `C_i` the corrective matrix (identity for the original model, `correction =
+/// None`) and `p_hat_i` the minimum of `p_i` and its neighbours' pressures
+/// ([`GradientReference::MinimumPressure`]) or `p_i` itself. Computed for fluid particles.
+pub fn pressure_gradient(
+    hood: Neighbourhood,
+    pressure: &[f64],
+    re: f64,
+    n0: f64,
+    reference: GradientReference,
+    correction: Option<&[Mat2]>,
+    out: &mut [Vec2],
+) {
+    let re2 = re * re;
+    let scale = DIM as f64 / n0;
+    out.par_iter_mut().enumerate().filter(|(i, _)| hood.kind[*i] == ParticleKind::Fluid).for_each(
+        |(i, g)| {
+            let p = hood.position[i];
+            let partners = || {
+                hood.lists.of(i).iter().filter_map(move |&j| {
+                    let j = j as usize;
+                    if hood.kind[j] == ParticleKind::Dummy {
+                        return None;
+                    }
+                    let r = hood.position[j] - p;
+                    let r2 = r.norm_squared();
+                    (r2 < re2).then_some((j, r, r2))
+                })
+            };
+            let p_ref = match reference {
+                GradientReference::OwnPressure => pressure[i],
+                GradientReference::MinimumPressure => {
+                    partners().fold(pressure[i], |m, (j, _, _)| m.min(pressure[j]))
+                }
+            };
+            let mut sum = Vec2::zeros();
+            for (j, r, r2) in partners() {
+                sum += r * ((pressure[j] - p_ref) * weight_sq(r2, re2) / r2);
+            }
+            sum *= scale;
+            *g = match correction {
+                Some(c) => c[i] * sum,
+                None => sum,
+            };
+        },
+    );
+}
+
+/// Original MPS divergence (the paper's eq. 9):
+/// `<div u>_i = (d / n0) sum_j (u_j - u_i) . r_ij w_ij / r_ij^2` over every kind of
+/// neighbour within `re`.
+pub fn divergence_original(hood: Neighbourhood, velocity: &[Vec2], re: f64, n0: f64, out: &mut [f64]) {
+    let re2 = re * re;
+    let scale = DIM as f64 / n0;
+    out.par_iter_mut().enumerate().filter(|(i, _)| hood.is_target(*i)).for_each(|(i, d)| {
+        let p = hood.position[i];
+        let mut sum = 0.0;
+        for &j in hood.lists.of(i) {
+            let j = j as usize;
+            let r = hood.position[j] - p;
+            let r2 = r.norm_squared();
+            if r2 < re2 {
+                sum += (velocity[j] - velocity[i]).dot(&r) * weight_sq(r2, re2) / r2;
+            }
+        }
+        *d = sum * scale;
+    });
+}
+
+/// Staggered divergence (the paper's eq. 10-11). Around particle `i`, four face points
+/// `E, W = r_i +- (delta, 0)` and `N, S = r_i +- (0, delta)` carry Shepard averages of
+/// the matching velocity component over the particles within `re` of the face (`i`
+/// included, every kind), e.g. `u1_E = sum_j u1_j w(|r_E - r_j|) / sum_j w(|r_E - r_j|)`,
+/// and
+///
+/// $$ \langle\nabla\cdot u\rangle_i = \frac{u_{1E} - u_{1W}}{2\delta} + \frac{u_{2N} - u_{2S}}{2\delta}. $$
+///
+/// The neighbour lists must reach `re + delta`.
+pub fn divergence_staggered(
+    hood: Neighbourhood,
+    velocity: &[Vec2],
+    re: f64,
+    delta: f64,
+    out: &mut [f64],
+) {
+    debug_assert!(hood.lists.radius() >= re + delta - 1e-12);
+    let re2 = re * re;
+    let faces = [Vec2::new(delta, 0.0), Vec2::new(-delta, 0.0), Vec2::new(0.0, delta), Vec2::new(0.0, -delta)];
+    out.par_iter_mut().enumerate().filter(|(i, _)| hood.is_target(*i)).for_each(|(i, d)| {
+        let p = hood.position[i];
+        // Numerators and weights at E, W, N, S; particle i first.
+        let mut num = [0.0; 4];
+        let mut den = [0.0; 4];
+        let mut add = |q: Vec2, u: Vec2| {
+            for f in 0..4 {
+                let r2 = (q - (p + faces[f])).norm_squared();
+                if r2 < re2 {
+                    let w = weight_sq(r2, re2);
+                    num[f] += w * if f < 2 { u.x } else { u.y };
+                    den[f] += w;
+                }
+            }
+        };
+        add(p, velocity[i]);
+        for &j in hood.lists.of(i) {
+            let j = j as usize;
+            add(hood.position[j], velocity[j]);
+        }
+        let avg = |f: usize| num[f] / den[f];
+        *d = (avg(0) - avg(1)) / (2.0 * delta) + (avg(2) - avg(3)) / (2.0 * delta);
+    });
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::kernel::LatticeConstants;
+
+    /// A square lattice patch of `(2m + 1)^2` fluid particles centred on the origin,
+    /// optionally cut above `y_max` (a free surface).
+    fn patch(m: i64, l0: f64, y_max: f64) -> (Vec<Vec2>, Vec<ParticleKind>, usize) {
+        let mut pos = Vec::new();
+        let mut centre = 0;
+        for j in -m..=m {
+            for i in -m..=m {
+                let p = Vec2::new(i as f64 * l0, j as f64 * l0);
+                if p.y <= y_max + 1e-12 {
+                    if i == 0 && j == 0 {
+                        centre = pos.len();
+                    }
+                    pos.push(p);
+                }
+            }
+        }
+        let kinds = vec![ParticleKind::Fluid; pos.len()];
+        (pos, kinds, centre)
+    }
+
+    fn lists(pos: &[Vec2], radius: f64) -> NeighbourLists {
+        let mut l = NeighbourLists::new();
+        l.build(pos, radius, |_| true).unwrap();
+        l
+    }
+
+    const L0: f64 = 0.01;
+
+    #[test]
+    fn gradient_is_exact_for_a_linear_field_in_a_full_neighbourhood() {
+        let (pos, kind, c) = patch(5, L0, f64::INFINITY);
+        let l = lists(&pos, 3.1 * L0);
+        let hood = Neighbourhood { position: &pos, kind: &kind, lists: &l };
+        let k = LatticeConstants::new(2.1, L0);
+        let p: Vec<f64> = pos.iter().map(|r| 3.0 * r.x - 7.0 * r.y + 11.0).collect();
+        for reference in [GradientReference::MinimumPressure, GradientReference::OwnPressure] {
+            let mut g = vec![Vec2::zeros(); pos.len()];
+            pressure_gradient(hood, &p, k.radius, k.number_density, reference, None, &mut g);
+            assert!((g[c] - Vec2::new(3.0, -7.0)).norm() < 1e-9, "{reference:?}: {:?}", g[c]);
+        }
+    }
+
+    #[test]
+    fn corrected_gradient_is_exact_next_to_a_free_surface() {
+        // The centre particle is in the top row: its neighbourhood is cut in half.
+        let (pos, kind, c) = patch(5, L0, 0.0);
+        let l = lists(&pos, 3.1 * L0);
+        let hood = Neighbourhood { position: &pos, kind: &kind, lists: &l };
+        let k = LatticeConstants::new(2.1, L0);
+        let mut cm = vec![Mat2::identity(); pos.len()];
+        let fallbacks = corrective_matrices(hood, k.radius, k.number_density, 0.15, 4, &mut cm);
+        assert_eq!(fallbacks, 0);
+        // METHOD.md: M is about diag(0.87, 0.50) for the top row.
+        let m = cm[c].try_inverse().unwrap();
+        assert!((m[(0, 0)] - 0.87).abs() < 0.01 && (m[(1, 1)] - 0.50).abs() < 0.01, "{m}");
+        let p: Vec<f64> = pos.iter().map(|r| 3.0 * r.x - 7.0 * r.y + 11.0).collect();
+        let mut g = vec![Vec2::zeros(); pos.len()];
+        pressure_gradient(hood, &p, k.radius, k.number_density, GradientReference::OwnPressure, Some(&cm), &mut g);
+        assert!((g[c] - Vec2::new(3.0, -7.0)).norm() < 1e-9, "{:?}", g[c]);
+        // The uncorrected gradient gets the vertical component wrong there.
+        pressure_gradient(hood, &p, k.radius, k.number_density, GradientReference::OwnPressure, None, &mut g);
+        assert!((g[c].y + 7.0).abs() > 1.0);
+    }
+
+    #[test]
+    fn near_singular_moment_matrix_falls_back_to_identity() {
+        // A single row of particles: M has no vertical moment.
+        let pos: Vec<Vec2> = (0..5).map(|i| Vec2::new(i as f64 * L0, 0.0)).collect();
+        let kind = vec![ParticleKind::Fluid; 5];
+        let l = lists(&pos, 3.1 * L0);
+        let hood = Neighbourhood { position: &pos, kind: &kind, lists: &l };
+        let k = LatticeConstants::new(2.1, L0);
+        let mut cm = vec![Mat2::zeros(); 5];
+        assert_eq!(corrective_matrices(hood, k.radius, k.number_density, 0.15, 4, &mut cm), 5);
+        assert!(cm.iter().all(|c| *c == Mat2::identity()));
+    }
+
+    #[test]
+    fn divergences_are_exact_for_a_linear_field_in_the_bulk() {
+        let (pos, kind, c) = patch(6, L0, f64::INFINITY);
+        let l = lists(&pos, 3.1 * L0);
+        let hood = Neighbourhood { position: &pos, kind: &kind, lists: &l };
+        let k = LatticeConstants::new(2.1, L0);
+        let u: Vec<Vec2> = pos.iter().map(|r| Vec2::new(2.0 * r.x + 5.0 * r.y + 1.0, -4.0 * r.x + 3.0 * r.y)).collect();
+        let mut d = vec![0.0; pos.len()];
+        divergence_original(hood, &u, k.radius, k.number_density, &mut d);
+        assert!((d[c] - 5.0).abs() < 1e-9, "original: {}", d[c]);
+        for delta in [L0, 0.5 * L0] {
+            divergence_staggered(hood, &u, k.radius, delta, &mut d);
+            assert!((d[c] - 5.0).abs() < 1e-9, "staggered delta {delta}: {}", d[c]);
+        }
+    }
+
+    #[test]
+    fn laplacian_of_a_quadratic_is_exact() {
+        let (pos, kind, c) = patch(6, L0, f64::INFINITY);
+        let l = lists(&pos, 3.1 * L0);
+        let hood = Neighbourhood { position: &pos, kind: &kind, lists: &l };
+        let k = LatticeConstants::new(3.1, L0);
+        // lap(x^2 + 3 y^2 + x y) = 2 + 6 = 8.
+        let f: Vec<f64> = pos.iter().map(|r| r.x * r.x + 3.0 * r.y * r.y + r.x * r.y).collect();
+        let mut out = vec![0.0; pos.len()];
+        scalar_laplacian(hood, &f, k.radius, k.number_density, k.lambda, &mut out);
+        assert!((out[c] - 8.0).abs() < 1e-9, "{}", out[c]);
+        let v: Vec<Vec2> = pos.iter().map(|r| Vec2::new(r.x * r.x, r.y * r.y - r.x)).collect();
+        let mut lv = vec![Vec2::zeros(); pos.len()];
+        vector_laplacian(hood, &v, k.radius, k.number_density, k.lambda, &mut lv);
+        assert!((lv[c] - Vec2::new(2.0, 2.0)).norm() < 1e-9, "{:?}", lv[c]);
+    }
+
+    #[test]
+    fn number_density_of_a_full_lattice_is_n0() {
+        let (pos, kind, c) = patch(4, L0, f64::INFINITY);
+        let l = lists(&pos, 3.1 * L0);
+        let hood = Neighbourhood { position: &pos, kind: &kind, lists: &l };
+        let k = LatticeConstants::new(2.1, L0);
+        let mut n = vec![0.0; pos.len()];
+        let mut cnt = vec![0; pos.len()];
+        number_density(hood, k.radius, &mut n, &mut cnt);
+        assert!((n[c] - k.number_density).abs() < 1e-12);
+        assert_eq!(cnt[c], 12);
+    }
+}

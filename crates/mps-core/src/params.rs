@@ -1,0 +1,361 @@
+//! Physical inputs, numerical parameters, model switches and named presets.
+//!
+//! Physical inputs ([`Physics`]) have no defaults: a scene states them. Numerical choices
+//! ([`Params`]) come from a named preset after the paper that defined them, and every
+//! field is public so that a scene or an ablation study can change one at a time.
+
+use crate::Vec2;
+use serde::{Deserialize, Serialize};
+
+/// Physical constants of a run. No defaults: every scene states them.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Physics {
+    /// Fluid density `rho` in kg/m^3.
+    pub density: f64,
+    /// Gravitational acceleration in m/s^2 (for example `(0, -9.81)`).
+    pub gravity: Vec2,
+    /// Kinematic viscosity `nu` in m^2/s.
+    pub kinematic_viscosity: f64,
+}
+
+/// How the velocity divergence in the pressure source is computed.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub enum DivergenceModel {
+    /// Original MPS divergence (Koshizuka & Oka 1996; the paper's eq. 9).
+    Original,
+    /// Staggered divergence (the paper's eq. 10-11): Shepard-averaged velocity components
+    /// at four face points `r_i +- offset e_x`, `r_i +- offset e_y`, differenced over
+    /// `2 offset`. The paper's eq. 10 divides by `2 l0`, so the default offset is `l0`.
+    Staggered {
+        /// Face offset `delta` over `l0`.
+        offset_over_l0: f64,
+    },
+}
+
+/// Which reference pressure the gradient's pair differences use.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum GradientReference {
+    /// `p_hat_i`, the minimum over `i` and its neighbours (PNU-MPS; keeps every pair force
+    /// repulsive, which suppresses clustering).
+    MinimumPressure,
+    /// `p_i` itself (consistent for linear fields, less stable).
+    OwnPressure,
+}
+
+/// How the pressure gradient is computed.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub enum GradientModel {
+    /// Original MPS gradient, `(d/n0) sum (p_j - p_ref) r_ij w / r^2`.
+    Original {
+        /// Reference pressure.
+        reference: GradientReference,
+    },
+    /// Corrected gradient (the paper's eq. 4, Khayyer & Gotoh 2011): the pair vector is
+    /// multiplied by the inverse of the moment matrix `M_i`, which makes the gradient exact
+    /// for linear fields. Falls back to the original form where `M_i` is near-singular.
+    Corrected {
+        /// Reference pressure.
+        reference: GradientReference,
+        /// Smallest determinant of `M_i` (normalised by `d/n0`) accepted for inversion.
+        min_determinant: f64,
+        /// Fewest neighbours (within the number-density radius) accepted for inversion.
+        min_neighbours: u32,
+    },
+}
+
+/// Wall boundary treatment.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum WallModel {
+    /// Fixed wall particles with dummy layers behind them (PNU-MPS; the paper's Fig. 2a).
+    FixedParticles,
+}
+
+/// Turbulence closure.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub enum TurbulenceModel {
+    /// Laminar: molecular viscosity only.
+    None,
+}
+
+/// Which number density the density-deviation term of the pressure source uses.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum DensityDeviationAt {
+    /// At the predicted positions `r*` (the usual MPS choice).
+    Predicted,
+    /// At the start of the step, `n^n`, as eq. 8 is written.
+    StartOfStep,
+}
+
+/// The mixed pressure source (the paper's eq. 8; Tanaka & Masunaga 2010):
+///
+/// $$ \langle\nabla^2 p\rangle_i = (1-\gamma)\frac{\rho}{\Delta t}\langle\nabla\cdot u^*\rangle_i
+///    + \gamma\frac{\rho}{\Delta t^2}\frac{n^0 - n_i}{n^0} $$
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PressureSource {
+    /// Blending parameter `gamma` (0.01 to 0.05 recommended by Lee et al. 2011).
+    pub gamma: f64,
+    /// Whether the divergence term carries the factor `(1 - gamma)`.
+    pub scale_divergence_by_one_minus_gamma: bool,
+    /// Which number density the deviation term uses.
+    pub density_deviation_at: DensityDeviationAt,
+}
+
+/// How free-surface particles are detected (eq. 15-16).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct FreeSurfaceRule {
+    /// `beta1`: surface when `n_i < beta1 n0` (0.91 in the paper).
+    pub density_ratio: f64,
+    /// `beta2`: surface when `N_i < beta2 N0` (0.86 in the paper).
+    pub count_ratio: f64,
+    /// Whether both tests must hold (`true`, the default) or either suffices.
+    pub require_both: bool,
+}
+
+/// The anti-clustering collision model.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct CollisionModel {
+    /// Pairs closer than `distance_over_l0 * l0` that approach each other collide.
+    pub distance_over_l0: f64,
+    /// Coefficient of restitution `e`.
+    pub restitution: f64,
+}
+
+/// Preconditioner of the conjugate-gradient pressure solve.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Preconditioner {
+    /// Diagonal (Jacobi) scaling.
+    Jacobi,
+    /// Incomplete Cholesky with no fill, IC(0), on the matrix pattern.
+    IncompleteCholesky,
+}
+
+/// What to do with a fluid cluster whose pressure equation has no Dirichlet row (it
+/// touches no free surface), which makes the matrix singular.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum SingularClusterPolicy {
+    /// Stop the run with an error that names the cluster.
+    Error,
+    /// Pin the pressure of the cluster's lowest-index particle to zero.
+    PinFirstParticle,
+}
+
+/// Parameters of the pressure solve.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PressureSolver {
+    /// Stop when `||b - A p|| <= relative_tolerance ||b||`.
+    pub relative_tolerance: f64,
+    /// Most iterations before the solve fails.
+    pub max_iterations: usize,
+    /// Preconditioner.
+    pub preconditioner: Preconditioner,
+    /// Policy for clusters without a Dirichlet row.
+    pub singular_clusters: SingularClusterPolicy,
+}
+
+/// Time-step control.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub enum TimeStep {
+    /// A fixed step in seconds. Validation cases use this: the `gamma / dt^2` term makes
+    /// results depend on `dt`.
+    Fixed {
+        /// The step in seconds.
+        dt: f64,
+    },
+    /// `dt = min(max_dt, courant l0 / max|u|, lambda / (2 d nu))`.
+    Courant {
+        /// Courant number `C` (0.2 is usual).
+        courant: f64,
+        /// Largest step in seconds.
+        max_dt: f64,
+    },
+}
+
+/// Limits whose breach means the run has blown up.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct BlowUpLimits {
+    /// Stop when a fluid particle moves more than this many `l0` in one step (a Courant
+    /// number far beyond any stable run).
+    pub max_courant: f64,
+    /// Stop when a fluid particle leaves this box (lower corner, upper corner), if given.
+    pub domain: Option<(Vec2, Vec2)>,
+}
+
+/// Every numerical choice of the solver. Build one from a preset and change fields.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Params {
+    /// Initial particle spacing `l0` in metres.
+    pub particle_size: f64,
+    /// Number-density radius `re_n / l0` (number density, free surface, gradient,
+    /// divergence, corrective matrix, collision). 2.1 in the paper.
+    pub density_radius_over_l0: f64,
+    /// Laplacian radius `re_lap / l0` (pressure equation and viscosity). 3.1 by default.
+    pub laplacian_radius_over_l0: f64,
+    /// Divergence model of the pressure source.
+    pub divergence: DivergenceModel,
+    /// Pressure-gradient model.
+    pub gradient: GradientModel,
+    /// Wall treatment.
+    pub walls: WallModel,
+    /// Turbulence closure.
+    pub turbulence: TurbulenceModel,
+    /// Pressure source.
+    pub source: PressureSource,
+    /// Free-surface detection.
+    pub free_surface: FreeSurfaceRule,
+    /// Collision model, or `None` for no collisions.
+    pub collision: Option<CollisionModel>,
+    /// Whether negative pressures are clipped to zero after the solve.
+    pub clip_negative_pressure: bool,
+    /// Pressure solve.
+    pub pressure_solver: PressureSolver,
+    /// Time-step control.
+    pub time_step: TimeStep,
+    /// Blow-up detection.
+    pub blow_up: BlowUpLimits,
+}
+
+impl Params {
+    /// PNU-MPS (Lee, Park, Kim & Hwang 2011): original divergence, original gradient with
+    /// `p_hat`, fixed-particle walls, mixed source with `gamma = 0.01`, the paper's
+    /// free-surface parameters.
+    pub fn pnu_mps_2011(particle_size: f64, time_step: TimeStep) -> Params {
+        Params {
+            particle_size,
+            density_radius_over_l0: 2.1,
+            laplacian_radius_over_l0: 3.1,
+            divergence: DivergenceModel::Original,
+            gradient: GradientModel::Original { reference: GradientReference::MinimumPressure },
+            walls: WallModel::FixedParticles,
+            turbulence: TurbulenceModel::None,
+            source: PressureSource {
+                gamma: 0.01,
+                scale_divergence_by_one_minus_gamma: true,
+                density_deviation_at: DensityDeviationAt::Predicted,
+            },
+            free_surface: FreeSurfaceRule {
+                density_ratio: 0.91,
+                count_ratio: 0.86,
+                require_both: true,
+            },
+            collision: Some(CollisionModel { distance_over_l0: 0.5, restitution: 0.2 }),
+            clip_negative_pressure: true,
+            pressure_solver: PressureSolver {
+                relative_tolerance: 1e-6,
+                max_iterations: 5000,
+                preconditioner: Preconditioner::IncompleteCholesky,
+                singular_clusters: SingularClusterPolicy::Error,
+            },
+            time_step,
+            blow_up: BlowUpLimits { max_courant: 1.0, domain: None },
+        }
+    }
+
+    /// Refined PNU-MPS (Jeong, Park & Park 2019): PNU-MPS plus the staggered divergence
+    /// (face offset `l0`) and the corrected gradient (reference `p_hat`).
+    pub fn refined_2019(particle_size: f64, time_step: TimeStep) -> Params {
+        Params {
+            divergence: DivergenceModel::Staggered { offset_over_l0: 1.0 },
+            gradient: GradientModel::Corrected {
+                reference: GradientReference::MinimumPressure,
+                min_determinant: 0.15,
+                min_neighbours: 4,
+            },
+            ..Params::pnu_mps_2011(particle_size, time_step)
+        }
+    }
+
+    /// Checks that the parameters make sense, naming the first that does not.
+    pub fn validate(&self) -> Result<(), String> {
+        let positive = |name: &str, v: f64| {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(format!("{name} must be positive and finite, got {v}"))
+            }
+        };
+        positive("particle_size", self.particle_size)?;
+        positive("density_radius_over_l0", self.density_radius_over_l0)?;
+        positive("laplacian_radius_over_l0", self.laplacian_radius_over_l0)?;
+        if let DivergenceModel::Staggered { offset_over_l0 } = self.divergence {
+            positive("divergence offset_over_l0", offset_over_l0)?;
+            if offset_over_l0 + self.density_radius_over_l0 > self.laplacian_radius_over_l0.max(self.density_radius_over_l0) + 1e-12 {
+                return Err(format!(
+                    "staggered divergence offset {offset_over_l0} l0 plus the number-density radius \
+                     must not exceed the neighbour-search radius {} l0",
+                    self.laplacian_radius_over_l0.max(self.density_radius_over_l0)
+                ));
+            }
+        }
+        if !(0.0..=1.0).contains(&self.source.gamma) {
+            return Err(format!("source gamma must be in [0, 1], got {}", self.source.gamma));
+        }
+        positive("pressure_solver.relative_tolerance", self.pressure_solver.relative_tolerance)?;
+        if self.pressure_solver.max_iterations == 0 {
+            return Err("pressure_solver.max_iterations must be at least 1".into());
+        }
+        match self.time_step {
+            TimeStep::Fixed { dt } => positive("time_step dt", dt)?,
+            TimeStep::Courant { courant, max_dt } => {
+                positive("time_step courant", courant)?;
+                positive("time_step max_dt", max_dt)?;
+            }
+        }
+        positive("blow_up.max_courant", self.blow_up.max_courant)?;
+        if let Some(c) = self.collision {
+            positive("collision distance_over_l0", c.distance_over_l0)?;
+            if !(0.0..=1.0).contains(&c.restitution) {
+                return Err(format!("collision restitution must be in [0, 1], got {}", c.restitution));
+            }
+        }
+        Ok(())
+    }
+}
+
+impl Physics {
+    /// Checks the physical constants, naming the first that makes no sense.
+    pub fn validate(&self) -> Result<(), String> {
+        if !(self.density.is_finite() && self.density > 0.0) {
+            return Err(format!("density must be positive and finite, got {}", self.density));
+        }
+        if !(self.gravity.x.is_finite() && self.gravity.y.is_finite()) {
+            return Err(format!("gravity must be finite, got {:?}", self.gravity));
+        }
+        if !(self.kinematic_viscosity.is_finite() && self.kinematic_viscosity >= 0.0) {
+            return Err(format!(
+                "kinematic_viscosity must be non-negative and finite, got {}",
+                self.kinematic_viscosity
+            ));
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn presets_differ_only_in_the_refinements() {
+        let ts = TimeStep::Fixed { dt: 1e-3 };
+        let a = Params::pnu_mps_2011(0.01, ts);
+        let b = Params::refined_2019(0.01, ts);
+        assert_eq!(a.source, b.source);
+        assert_eq!(a.free_surface, b.free_surface);
+        assert_ne!(a.divergence, b.divergence);
+        assert_ne!(a.gradient, b.gradient);
+        a.validate().unwrap();
+        b.validate().unwrap();
+    }
+
+    #[test]
+    fn validate_names_the_bad_field() {
+        let mut p = Params::refined_2019(0.01, TimeStep::Fixed { dt: 1e-3 });
+        p.particle_size = -1.0;
+        assert!(p.validate().unwrap_err().contains("particle_size"));
+        let mut p = Params::refined_2019(0.01, TimeStep::Fixed { dt: f64::NAN });
+        assert!(p.validate().unwrap_err().contains("dt"));
+        p.time_step = TimeStep::Fixed { dt: 1e-3 };
+        p.divergence = DivergenceModel::Staggered { offset_over_l0: 2.0 };
+        assert!(p.validate().unwrap_err().contains("offset"));
+    }
+}

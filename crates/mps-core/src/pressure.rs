@@ -1,0 +1,658 @@
+//! The pressure Poisson equation (the paper's eq. 8) and its solution.
+//!
+//! The Laplacian (eq. 6) over fluid and wall neighbours within `re_lap` is negated into a
+//! symmetric positive-definite matrix,
+//!
+//! $$ A_{ii} = c \sum_{j} w_{ij}, \qquad A_{ij} = -c\, w_{ij}, \qquad c = \frac{2d}{\lambda n^0}, $$
+//!
+//! with one row per unknown (a fluid or wall particle that is not on the free surface).
+//! Free-surface particles are Dirichlet rows, `p = 0`: they add to the diagonal of their
+//! neighbours and vanish from the system. Dummies take no part. The matrix is assembled
+//! from faer triplets (duplicates summed) and solved by faer's preconditioned conjugate
+//! gradient over a row-parallel matrix-vector product; faer's sparse Cholesky is the exact
+//! reference ([`solve_direct`]).
+
+use crate::kernel::weight_sq;
+use crate::operators::Neighbourhood;
+use crate::params::{Preconditioner, PressureSolver, SingularClusterPolicy};
+use crate::particles::ParticleKind;
+use crate::{Vec2, DIM};
+use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
+use faer::matrix_free::conjugate_gradient::{conjugate_gradient, conjugate_gradient_scratch, CgError, CgParams};
+use faer::matrix_free::{InitialGuessStatus, LinOp, Precond};
+use faer::sparse::{SparseRowMat, Triplet};
+use faer::{MatMut, MatRef, Par};
+use rayon::prelude::*;
+
+/// Marks a particle that is not an unknown of the system.
+pub const NOT_UNKNOWN: u32 = u32::MAX;
+
+/// Why the pressure could not be solved.
+#[derive(Clone, Debug, PartialEq)]
+pub enum PressureError {
+    /// A connected cluster of unknowns touches no free surface, so its pressure is only
+    /// defined up to a constant and the matrix is singular.
+    SingularCluster {
+        /// Number of particles in the cluster.
+        particles: usize,
+        /// Lowest particle index in the cluster.
+        first_particle: usize,
+        /// That particle's position.
+        position: Vec2,
+    },
+    /// The conjugate gradient did not reach the tolerance.
+    NoConvergence {
+        /// Iterations run.
+        iterations: usize,
+        /// Relative residual reached.
+        relative_residual: f64,
+    },
+    /// The matrix or the preconditioner was found not to be positive definite.
+    NotPositiveDefinite,
+    /// The right-hand side holds a NaN or an infinity.
+    NonFiniteSource {
+        /// The particle whose source term is not finite.
+        particle: usize,
+    },
+}
+
+impl std::fmt::Display for PressureError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            PressureError::SingularCluster { particles, first_particle, position } => write!(
+                f,
+                "singular pressure equation: a cluster of {particles} particles (first: particle \
+                 {first_particle} at ({:.4}, {:.4}) m) touches no free surface",
+                position.x, position.y
+            ),
+            PressureError::NoConvergence { iterations, relative_residual } => write!(
+                f,
+                "conjugate gradient did not converge: relative residual {relative_residual:.3e} \
+                 after {iterations} iterations"
+            ),
+            PressureError::NotPositiveDefinite => {
+                write!(f, "pressure matrix or preconditioner is not positive definite")
+            }
+            PressureError::NonFiniteSource { particle } => {
+                write!(f, "pressure source of particle {particle} is not finite")
+            }
+        }
+    }
+}
+
+impl std::error::Error for PressureError {}
+
+/// The assembled system `A p = b` and the map between particles and unknowns.
+#[derive(Clone, Debug)]
+pub struct PressureSystem {
+    /// Row of each particle, or [`NOT_UNKNOWN`].
+    pub row_of: Vec<u32>,
+    /// Particle of each row.
+    pub particle_of: Vec<u32>,
+    /// The matrix, symmetric positive definite, rows with sorted columns.
+    pub matrix: SparseRowMat<usize, f64>,
+    /// Right-hand side (the negated source).
+    pub rhs: Vec<f64>,
+    /// Number of particles pinned to zero by [`SingularClusterPolicy::PinFirstParticle`].
+    pub pinned: usize,
+}
+
+/// Statistics of one solve.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct SolveStats {
+    /// Number of unknowns.
+    pub unknowns: usize,
+    /// Conjugate-gradient iterations.
+    pub iterations: usize,
+    /// Final relative residual.
+    pub relative_residual: f64,
+}
+
+/// Assembles the pressure equation at the current positions. `dirichlet[i]` marks the
+/// free-surface particles; `source[i]` is the right-hand side of eq. 8 (the Laplacian of
+/// the pressure), so `b = -source`.
+pub fn assemble(
+    hood: Neighbourhood,
+    dirichlet: &[bool],
+    source: &[f64],
+    re: f64,
+    n0: f64,
+    lambda: f64,
+    policy: SingularClusterPolicy,
+) -> Result<PressureSystem, PressureError> {
+    let n = hood.position.len();
+    let re2 = re * re;
+    let coef = 2.0 * DIM as f64 / (lambda * n0);
+    let mut is_unknown: Vec<bool> = (0..n).map(|i| hood.is_target(i) && !dirichlet[i]).collect();
+
+    // Clusters without a Dirichlet neighbour make the matrix singular.
+    let pinned = check_clusters(hood, &mut is_unknown, re2, policy)?;
+
+    let mut row_of = vec![NOT_UNKNOWN; n];
+    let mut particle_of = Vec::new();
+    for i in 0..n {
+        if is_unknown[i] {
+            row_of[i] = particle_of.len() as u32;
+            particle_of.push(i as u32);
+        }
+    }
+    let rows: Vec<Vec<Triplet<usize, usize, f64>>> = particle_of
+        .par_iter()
+        .enumerate()
+        .map(|(row, &i)| {
+            let i = i as usize;
+            let p = hood.position[i];
+            let mut entries = Vec::with_capacity(hood.lists.of(i).len() + 1);
+            let mut diag = 0.0;
+            for &j in hood.lists.of(i) {
+                let j = j as usize;
+                if hood.kind[j] == ParticleKind::Dummy {
+                    continue;
+                }
+                let r2 = (hood.position[j] - p).norm_squared();
+                if r2 < re2 {
+                    let w = coef * weight_sq(r2, re2);
+                    diag += w;
+                    if row_of[j] != NOT_UNKNOWN {
+                        entries.push(Triplet::new(row, row_of[j] as usize, -w));
+                    }
+                }
+            }
+            entries.push(Triplet::new(row, row, diag));
+            entries
+        })
+        .collect();
+    let triplets: Vec<Triplet<usize, usize, f64>> = rows.into_iter().flatten().collect();
+    let m = particle_of.len();
+    let matrix = SparseRowMat::try_new_from_triplets(m, m, &triplets)
+        .expect("pressure matrix indices are in range by construction");
+    let mut rhs = Vec::with_capacity(m);
+    for &i in &particle_of {
+        let s = source[i as usize];
+        if !s.is_finite() {
+            return Err(PressureError::NonFiniteSource { particle: i as usize });
+        }
+        rhs.push(-s);
+    }
+    Ok(PressureSystem { row_of, particle_of, matrix, rhs, pinned })
+}
+
+/// Finds connected clusters of unknowns that touch no Dirichlet particle; errors or pins
+/// one particle per cluster according to `policy`. Returns the number pinned.
+fn check_clusters(
+    hood: Neighbourhood,
+    is_unknown: &mut [bool],
+    re2: f64,
+    policy: SingularClusterPolicy,
+) -> Result<usize, PressureError> {
+    let n = is_unknown.len();
+    let mut parent: Vec<u32> = (0..n as u32).collect();
+    fn find(parent: &mut [u32], mut x: u32) -> u32 {
+        while parent[x as usize] != x {
+            parent[x as usize] = parent[parent[x as usize] as usize];
+            x = parent[x as usize];
+        }
+        x
+    }
+    let mut anchored = vec![false; n];
+    for i in 0..n {
+        if !is_unknown[i] {
+            continue;
+        }
+        let p = hood.position[i];
+        for &j in hood.lists.of(i) {
+            let j = j as usize;
+            if hood.kind[j] == ParticleKind::Dummy || (hood.position[j] - p).norm_squared() >= re2 {
+                continue;
+            }
+            if is_unknown[j] {
+                let (a, b) = (find(&mut parent, i as u32), find(&mut parent, j as u32));
+                if a != b {
+                    // Union by smaller index keeps roots deterministic.
+                    let (lo, hi) = if a < b { (a, b) } else { (b, a) };
+                    parent[hi as usize] = lo;
+                }
+            } else {
+                anchored[i] = true;
+            }
+        }
+    }
+    let mut root_anchored = vec![false; n];
+    let mut size = vec![0usize; n];
+    for i in 0..n {
+        if is_unknown[i] {
+            let r = find(&mut parent, i as u32) as usize;
+            root_anchored[r] |= anchored[i];
+            size[r] += 1;
+        }
+    }
+    let mut pinned = 0;
+    for r in 0..n {
+        // A root is the lowest index of its cluster (union by smaller index).
+        if is_unknown[r] && parent[r] as usize == r && !root_anchored[r] {
+            match policy {
+                SingularClusterPolicy::Error => {
+                    return Err(PressureError::SingularCluster {
+                        particles: size[r],
+                        first_particle: r,
+                        position: hood.position[r],
+                    })
+                }
+                SingularClusterPolicy::PinFirstParticle => {
+                    is_unknown[r] = false;
+                    pinned += 1;
+                }
+            }
+        }
+    }
+    Ok(pinned)
+}
+
+/// Borrowed compressed-row view with a row-parallel product.
+#[derive(Debug, Clone, Copy)]
+struct Csr<'a> {
+    row_ptr: &'a [usize],
+    col: &'a [usize],
+    val: &'a [f64],
+}
+
+impl<'a> Csr<'a> {
+    fn of(m: &'a SparseRowMat<usize, f64>) -> Csr<'a> {
+        let r = m.as_ref();
+        Csr { row_ptr: r.symbolic().row_ptr(), col: r.symbolic().col_idx(), val: r.val() }
+    }
+
+    fn n(&self) -> usize {
+        self.row_ptr.len() - 1
+    }
+
+    /// `out = A x`, each row summed in column order (deterministic).
+    fn mul(&self, x: &[f64], out: &mut [f64]) {
+        out.par_chunks_mut(512).enumerate().for_each(|(c, chunk)| {
+            for (k, o) in chunk.iter_mut().enumerate() {
+                let i = c * 512 + k;
+                let mut s = 0.0;
+                for p in self.row_ptr[i]..self.row_ptr[i + 1] {
+                    s += self.val[p] * x[self.col[p]];
+                }
+                *o = s;
+            }
+        });
+    }
+}
+
+fn columns<'a>(out: MatMut<'a, f64>, rhs: MatRef<'a, f64>) -> impl Iterator<Item = (&'a mut [f64], &'a [f64])> {
+    let k = rhs.ncols();
+    let mut out = Some(out);
+    (0..k).map(move |c| {
+        // Each column is visited once; the split keeps the borrows disjoint.
+        let o = out.take().unwrap();
+        let (head, tail) = o.split_at_col_mut(1);
+        out = Some(tail);
+        let o = head.col_mut(0).try_as_col_major_mut().expect("contiguous column").as_slice_mut();
+        let x = rhs.col(c).try_as_col_major().expect("contiguous column").as_slice();
+        (o, x)
+    })
+}
+
+impl LinOp<f64> for Csr<'_> {
+    fn apply_scratch(&self, _rhs_ncols: usize, _par: Par) -> StackReq {
+        StackReq::EMPTY
+    }
+    fn nrows(&self) -> usize {
+        self.n()
+    }
+    fn ncols(&self) -> usize {
+        self.n()
+    }
+    fn apply(&self, out: MatMut<'_, f64>, rhs: MatRef<'_, f64>, _par: Par, _stack: &mut MemStack) {
+        for (o, x) in columns(out, rhs) {
+            self.mul(x, o);
+        }
+    }
+    fn conj_apply(&self, out: MatMut<'_, f64>, rhs: MatRef<'_, f64>, par: Par, stack: &mut MemStack) {
+        self.apply(out, rhs, par, stack);
+    }
+}
+
+/// Jacobi preconditioner: the inverse diagonal.
+#[derive(Debug)]
+struct Jacobi {
+    inv_diag: Vec<f64>,
+}
+
+impl Jacobi {
+    fn new(a: Csr) -> Jacobi {
+        let inv_diag = (0..a.n())
+            .map(|i| {
+                let d = (a.row_ptr[i]..a.row_ptr[i + 1]).find(|&p| a.col[p] == i).map_or(0.0, |p| a.val[p]);
+                1.0 / d
+            })
+            .collect();
+        Jacobi { inv_diag }
+    }
+}
+
+impl LinOp<f64> for Jacobi {
+    fn apply_scratch(&self, _rhs_ncols: usize, _par: Par) -> StackReq {
+        StackReq::EMPTY
+    }
+    fn nrows(&self) -> usize {
+        self.inv_diag.len()
+    }
+    fn ncols(&self) -> usize {
+        self.inv_diag.len()
+    }
+    fn apply(&self, out: MatMut<'_, f64>, rhs: MatRef<'_, f64>, _par: Par, _stack: &mut MemStack) {
+        for (o, x) in columns(out, rhs) {
+            o.par_iter_mut().zip(x.par_iter()).zip(self.inv_diag.par_iter()).for_each(|((o, x), d)| *o = x * d);
+        }
+    }
+    fn conj_apply(&self, out: MatMut<'_, f64>, rhs: MatRef<'_, f64>, par: Par, stack: &mut MemStack) {
+        self.apply(out, rhs, par, stack);
+    }
+}
+
+impl Precond<f64> for Jacobi {}
+
+/// Incomplete Cholesky factor with no fill, `A ~ L L^T`, L stored by rows (the lower
+/// triangle of A's pattern, diagonal last in each row).
+#[derive(Debug)]
+struct IncompleteCholesky {
+    row_ptr: Vec<usize>,
+    col: Vec<usize>,
+    val: Vec<f64>,
+}
+
+impl IncompleteCholesky {
+    /// Factorises; `None` if a pivot is not positive (IC(0) exists for the M-matrices the
+    /// pressure equation makes, so this signals a malformed matrix).
+    fn new(a: Csr) -> Option<IncompleteCholesky> {
+        let n = a.n();
+        let mut row_ptr = Vec::with_capacity(n + 1);
+        let mut col = Vec::new();
+        let mut val = Vec::new();
+        row_ptr.push(0);
+        for i in 0..n {
+            for p in a.row_ptr[i]..a.row_ptr[i + 1] {
+                if a.col[p] <= i {
+                    col.push(a.col[p]);
+                    val.push(a.val[p]);
+                }
+            }
+            row_ptr.push(col.len());
+            if col.last() != Some(&i) {
+                return None;
+            }
+        }
+        for i in 0..n {
+            let (start, end) = (row_ptr[i], row_ptr[i + 1]);
+            for p in start..end - 1 {
+                let k = col[p];
+                // l_ik = (a_ik - sum_{j < k} l_ij l_kj) / l_kk, merging rows i and k.
+                let (ks, ke) = (row_ptr[k], row_ptr[k + 1] - 1);
+                let (mut a_, mut b_) = (start, ks);
+                let mut s = val[p];
+                while a_ < p && b_ < ke {
+                    match col[a_].cmp(&col[b_]) {
+                        std::cmp::Ordering::Less => a_ += 1,
+                        std::cmp::Ordering::Greater => b_ += 1,
+                        std::cmp::Ordering::Equal => {
+                            s -= val[a_] * val[b_];
+                            a_ += 1;
+                            b_ += 1;
+                        }
+                    }
+                }
+                val[p] = s / val[ke];
+            }
+            let d = val[end - 1] - val[start..end - 1].iter().map(|v| v * v).sum::<f64>();
+            if d <= 0.0 || !d.is_finite() {
+                return None;
+            }
+            val[end - 1] = d.sqrt();
+        }
+        Some(IncompleteCholesky { row_ptr, col, val })
+    }
+
+    fn solve(&self, x: &mut [f64]) {
+        let n = self.row_ptr.len() - 1;
+        for i in 0..n {
+            let (s, e) = (self.row_ptr[i], self.row_ptr[i + 1] - 1);
+            let mut v = x[i];
+            for p in s..e {
+                v -= self.val[p] * x[self.col[p]];
+            }
+            x[i] = v / self.val[e];
+        }
+        for i in (0..n).rev() {
+            let (s, e) = (self.row_ptr[i], self.row_ptr[i + 1] - 1);
+            x[i] /= self.val[e];
+            let xi = x[i];
+            for p in s..e {
+                x[self.col[p]] -= self.val[p] * xi;
+            }
+        }
+    }
+}
+
+impl LinOp<f64> for IncompleteCholesky {
+    fn apply_scratch(&self, _rhs_ncols: usize, _par: Par) -> StackReq {
+        StackReq::EMPTY
+    }
+    fn nrows(&self) -> usize {
+        self.row_ptr.len() - 1
+    }
+    fn ncols(&self) -> usize {
+        self.nrows()
+    }
+    fn apply(&self, out: MatMut<'_, f64>, rhs: MatRef<'_, f64>, _par: Par, _stack: &mut MemStack) {
+        for (o, x) in columns(out, rhs) {
+            o.copy_from_slice(x);
+            self.solve(o);
+        }
+    }
+    fn conj_apply(&self, out: MatMut<'_, f64>, rhs: MatRef<'_, f64>, par: Par, stack: &mut MemStack) {
+        self.apply(out, rhs, par, stack);
+    }
+}
+
+impl Precond<f64> for IncompleteCholesky {}
+
+/// Solves the system by preconditioned conjugate gradient, starting from (and writing
+/// back into) `pressure`, indexed by particle: a warm start from the previous step.
+/// Non-unknown particles get `p = 0`.
+pub fn solve(system: &PressureSystem, params: &PressureSolver, pressure: &mut [f64]) -> Result<SolveStats, PressureError> {
+    let m = system.particle_of.len();
+    let mut x = faer::Mat::<f64>::zeros(m, 1);
+    for (r, &i) in system.particle_of.iter().enumerate() {
+        x[(r, 0)] = pressure[i as usize];
+    }
+    let b = faer::Mat::<f64>::from_fn(m, 1, |r, _| system.rhs[r]);
+    let a = Csr::of(&system.matrix);
+    let mut cg = CgParams::<f64>::default();
+    cg.initial_guess = InitialGuessStatus::MaybeNonZero;
+    cg.rel_tolerance = params.relative_tolerance;
+    cg.abs_tolerance = 0.0;
+    cg.max_iters = params.max_iterations;
+    let result = match params.preconditioner {
+        Preconditioner::IncompleteCholesky => {
+            let ic = IncompleteCholesky::new(a).ok_or(PressureError::NotPositiveDefinite)?;
+            cg_with(&ic, a, b.as_ref(), x.as_mut(), cg)
+        }
+        Preconditioner::Jacobi => cg_with(&Jacobi::new(a), a, b.as_ref(), x.as_mut(), cg),
+    };
+    let info = match result {
+        Ok(info) => info,
+        Err(CgError::NoConvergence { rel_residual, .. }) => {
+            return Err(PressureError::NoConvergence {
+                iterations: params.max_iterations,
+                relative_residual: rel_residual,
+            })
+        }
+        Err(_) => return Err(PressureError::NotPositiveDefinite),
+    };
+    scatter(system, x.col(0).try_as_col_major().unwrap().as_slice(), pressure);
+    Ok(SolveStats { unknowns: m, iterations: info.iter_count, relative_residual: info.rel_residual })
+}
+
+fn cg_with<P: Precond<f64>>(
+    precond: &P,
+    a: Csr,
+    b: MatRef<'_, f64>,
+    x: MatMut<'_, f64>,
+    cg: CgParams<f64>,
+) -> Result<faer::matrix_free::conjugate_gradient::CgInfo<f64>, CgError<f64>> {
+    let mut buf = MemBuffer::new(conjugate_gradient_scratch(precond, a, 1, Par::Seq));
+    conjugate_gradient(x, precond, a, b, cg, |_| {}, Par::Seq, MemStack::new(&mut buf))
+}
+
+fn scatter(system: &PressureSystem, x: &[f64], pressure: &mut [f64]) {
+    pressure.iter_mut().for_each(|p| *p = 0.0);
+    for (r, &i) in system.particle_of.iter().enumerate() {
+        pressure[i as usize] = x[r];
+    }
+}
+
+/// Solves the system exactly by faer's sparse Cholesky factorisation (the reference the
+/// tests hold the conjugate gradient to). Writes the pressure by particle.
+pub fn solve_direct(system: &PressureSystem, pressure: &mut [f64]) -> Result<(), PressureError> {
+    use faer::linalg::solvers::Solve;
+    // The matrix is symmetric, so its transpose (a column-major view) is itself.
+    let llt = system
+        .matrix
+        .as_ref()
+        .transpose()
+        .sp_cholesky(faer::Side::Lower)
+        .map_err(|_| PressureError::NotPositiveDefinite)?;
+    let mut x = faer::Mat::<f64>::from_fn(system.rhs.len(), 1, |r, _| system.rhs[r]);
+    llt.solve_in_place(x.as_mut());
+    scatter(system, x.col(0).try_as_col_major().unwrap().as_slice(), pressure);
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::{fill_rectangle, fixed_particle_wall};
+    use crate::kernel::LatticeConstants;
+    use crate::neighbours::NeighbourLists;
+    use crate::particles::Particles;
+
+    const L0: f64 = 0.01;
+
+    fn tank(width: f64, depth: f64) -> Particles {
+        let mut p = Particles::new();
+        p.extend(ParticleKind::Fluid, fill_rectangle(Vec2::zeros(), Vec2::new(width, depth), L0));
+        let wall = fixed_particle_wall(
+            &[Vec2::new(0.0, depth + 0.05), Vec2::zeros(), Vec2::new(width, 0.0), Vec2::new(width, depth + 0.05)],
+            L0,
+            4,
+        );
+        p.extend(ParticleKind::Wall, wall.wall);
+        p.extend(ParticleKind::Dummy, wall.dummy);
+        p
+    }
+
+    fn system(p: &Particles, dirichlet: &[bool], source: &[f64], policy: SingularClusterPolicy) -> Result<PressureSystem, PressureError> {
+        let mut l = NeighbourLists::new();
+        l.build(&p.position, 3.1 * L0, |i| p.kind[i] != ParticleKind::Dummy).unwrap();
+        let k = LatticeConstants::new(3.1, L0);
+        let hood = Neighbourhood { position: &p.position, kind: &p.kind, lists: &l };
+        assemble(hood, dirichlet, source, k.radius, k.number_density, k.lambda, policy)
+    }
+
+    fn surface_flags(p: &Particles, depth: f64) -> Vec<bool> {
+        p.position
+            .iter()
+            .zip(&p.kind)
+            .map(|(x, k)| *k != ParticleKind::Dummy && x.y > depth - L0)
+            .collect()
+    }
+
+    fn dense(m: &SparseRowMat<usize, f64>) -> faer::Mat<f64> {
+        m.to_dense()
+    }
+
+    #[test]
+    fn matrix_is_symmetric_with_positive_diagonal() {
+        let p = tank(0.1, 0.1);
+        let src: Vec<f64> = (0..p.len()).map(|i| (i % 13) as f64 - 6.0).collect();
+        let s = system(&p, &surface_flags(&p, 0.1), &src, SingularClusterPolicy::Error).unwrap();
+        let a = dense(&s.matrix);
+        for i in 0..a.nrows() {
+            assert!(a[(i, i)] > 0.0);
+            for j in 0..a.ncols() {
+                assert_eq!(a[(i, j)], a[(j, i)]);
+            }
+        }
+    }
+
+    #[test]
+    fn conjugate_gradient_matches_sparse_cholesky() {
+        let p = tank(0.2, 0.15);
+        let src: Vec<f64> = p.position.iter().map(|x| 1e4 * (x.x * 31.0).sin() + 5e3 * x.y).collect();
+        let s = system(&p, &surface_flags(&p, 0.15), &src, SingularClusterPolicy::Error).unwrap();
+        let mut exact = vec![0.0; p.len()];
+        solve_direct(&s, &mut exact).unwrap();
+        let scale = exact.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        for preconditioner in [Preconditioner::Jacobi, Preconditioner::IncompleteCholesky] {
+            let params = PressureSolver {
+                relative_tolerance: 1e-10,
+                max_iterations: 2000,
+                preconditioner,
+                singular_clusters: SingularClusterPolicy::Error,
+            };
+            let mut cg = vec![0.0; p.len()];
+            let stats = solve(&s, &params, &mut cg).unwrap();
+            assert!(stats.iterations > 0);
+            let err = exact.iter().zip(&cg).fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+            assert!(err < 1e-7 * scale, "{preconditioner:?}: max error {err} of {scale}");
+        }
+    }
+
+    #[test]
+    fn cluster_without_free_surface_is_an_error_or_pinned() {
+        let p = tank(0.1, 0.1);
+        let src = vec![1.0; p.len()];
+        let none = vec![false; p.len()];
+        let err = system(&p, &none, &src, SingularClusterPolicy::Error).unwrap_err();
+        match err {
+            PressureError::SingularCluster { particles, first_particle, .. } => {
+                assert_eq!(first_particle, 0);
+                assert_eq!(particles, p.len() - p.count(ParticleKind::Dummy));
+                assert!(err.to_string().contains("touches no free surface"));
+            }
+            other => panic!("unexpected {other:?}"),
+        }
+        let s = system(&p, &none, &src, SingularClusterPolicy::PinFirstParticle).unwrap();
+        assert_eq!(s.pinned, 1);
+        let mut x = vec![0.0; p.len()];
+        solve_direct(&s, &mut x).unwrap();
+        assert!(x.iter().all(|v| v.is_finite()));
+    }
+
+    #[test]
+    fn cg_that_cannot_converge_is_an_error() {
+        let p = tank(0.2, 0.2);
+        let src: Vec<f64> = p.position.iter().map(|x| 1e4 * (x.x * 50.0).sin()).collect();
+        let s = system(&p, &surface_flags(&p, 0.2), &src, SingularClusterPolicy::Error).unwrap();
+        let params = PressureSolver {
+            relative_tolerance: 1e-12,
+            max_iterations: 3,
+            preconditioner: Preconditioner::Jacobi,
+            singular_clusters: SingularClusterPolicy::Error,
+        };
+        let err = solve(&s, &params, &mut vec![0.0; p.len()]).unwrap_err();
+        assert!(matches!(err, PressureError::NoConvergence { iterations: 3, .. }), "{err:?}");
+    }
+
+    #[test]
+    fn non_finite_source_names_the_particle() {
+        let p = tank(0.1, 0.1);
+        let mut src = vec![0.0; p.len()];
+        src[5] = f64::NAN;
+        let err = system(&p, &surface_flags(&p, 0.1), &src, SingularClusterPolicy::Error).unwrap_err();
+        assert_eq!(err, PressureError::NonFiniteSource { particle: 5 });
+    }
+}

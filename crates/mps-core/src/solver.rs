@@ -1,0 +1,470 @@
+//! The two-stage (SMAC-like) time step of refined PNU-MPS (METHOD.md section 3).
+
+use std::time::{Duration, Instant};
+
+use crate::collision::collide;
+use crate::free_surface;
+use crate::kernel::LatticeConstants;
+use crate::neighbours::{NeighbourError, NeighbourLists};
+use crate::operators::{self, Neighbourhood};
+use crate::params::{DensityDeviationAt, DivergenceModel, GradientModel, Params, Physics, TimeStep};
+use crate::particles::{ParticleKind, Particles};
+use crate::pressure::{self, PressureError, SolveStats};
+use crate::{Mat2, Vec2, DIM};
+
+/// The state a run advances: particles and the clock.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct State {
+    /// All particles.
+    pub particles: Particles,
+    /// Simulated time in seconds.
+    pub time: f64,
+    /// Number of steps taken.
+    pub steps: u64,
+}
+
+/// Why a step failed. After a failed step the state is the one before it (the last good
+/// state), so it can be written out for inspection.
+#[derive(Clone, Debug, PartialEq)]
+pub enum StepError {
+    /// Parameters or physics that make no sense.
+    InvalidInput(String),
+    /// The neighbour search failed (non-finite position, runaway particle).
+    Neighbours(NeighbourError),
+    /// The pressure solve failed.
+    Pressure(PressureError),
+    /// A value became NaN or infinite.
+    NonFinite {
+        /// Which quantity.
+        quantity: &'static str,
+        /// The particle.
+        particle: usize,
+        /// Its position at the start of the failed step.
+        position: Vec2,
+    },
+    /// A fluid particle moved farther in one step than the blow-up limit allows.
+    CourantViolation {
+        /// The particle.
+        particle: usize,
+        /// Its position at the start of the failed step.
+        position: Vec2,
+        /// Its displacement over `l0`.
+        displacement_over_l0: f64,
+        /// The limit.
+        limit: f64,
+    },
+    /// A fluid particle left the domain box.
+    LeftDomain {
+        /// The particle.
+        particle: usize,
+        /// Where it went.
+        position: Vec2,
+    },
+}
+
+impl std::fmt::Display for StepError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            StepError::InvalidInput(s) => write!(f, "invalid input: {s}"),
+            StepError::Neighbours(e) => write!(f, "neighbour search failed: {e}"),
+            StepError::Pressure(e) => write!(f, "pressure solve failed: {e}"),
+            StepError::NonFinite { quantity, particle, position } => write!(
+                f,
+                "{quantity} of particle {particle} (at ({:.4}, {:.4}) m) became non-finite",
+                position.x, position.y
+            ),
+            StepError::CourantViolation { particle, position, displacement_over_l0, limit } => write!(
+                f,
+                "particle {particle} (at ({:.4}, {:.4}) m) moved {displacement_over_l0:.2} l0 in one \
+                 step, beyond the blow-up limit of {limit} l0",
+                position.x, position.y
+            ),
+            StepError::LeftDomain { particle, position } => write!(
+                f,
+                "particle {particle} left the domain, now at ({:.4}, {:.4}) m",
+                position.x, position.y
+            ),
+        }
+    }
+}
+
+impl std::error::Error for StepError {}
+
+/// What one step did.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct StepReport {
+    /// The step size used, seconds.
+    pub dt: f64,
+    /// The pressure solve.
+    pub pressure: SolveStats,
+    /// Particles flagged as free surface (Dirichlet rows).
+    pub free_surface: usize,
+    /// Colliding pairs (seen from fluid particles).
+    pub collisions: usize,
+    /// Fluid particles whose corrective matrix fell back to the identity.
+    pub gradient_fallbacks: usize,
+    /// Largest fluid speed at the end of the step, m/s.
+    pub max_speed: f64,
+}
+
+/// Wall-clock time spent in each stage, summed over steps.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct StageTimes {
+    /// Neighbour search (both builds).
+    pub neighbours: Duration,
+    /// Predictor and collision.
+    pub predictor: Duration,
+    /// Number density, free surface, corrective matrices, divergence, source.
+    pub operators: Duration,
+    /// Pressure-matrix assembly.
+    pub assembly: Duration,
+    /// Conjugate-gradient solve.
+    pub solve: Duration,
+    /// Pressure gradient, correction and checks.
+    pub correction: Duration,
+}
+
+/// Advances a [`State`] by time steps. Holds the parameters, the constants derived from
+/// them and scratch buffers; all physical state lives in the `State`.
+#[derive(Clone, Debug)]
+pub struct Solver {
+    params: Params,
+    physics: Physics,
+    density: LatticeConstants,
+    laplacian: LatticeConstants,
+    lists: NeighbourLists,
+    scratch: Scratch,
+    times: StageTimes,
+}
+
+#[derive(Clone, Debug, Default)]
+struct Scratch {
+    vectors: Vec<Vec2>,
+    collision: Vec<Vec2>,
+    matrices: Vec<Mat2>,
+    divergence: Vec<f64>,
+    source: Vec<f64>,
+    start_density: Vec<f64>,
+    start_count: Vec<u32>,
+    backup: Option<Particles>,
+}
+
+impl Solver {
+    /// A solver for these parameters and physics; fails on values that make no sense.
+    pub fn new(params: Params, physics: Physics) -> Result<Solver, StepError> {
+        params.validate().map_err(StepError::InvalidInput)?;
+        physics.validate().map_err(StepError::InvalidInput)?;
+        let l0 = params.particle_size;
+        Ok(Solver {
+            density: LatticeConstants::new(params.density_radius_over_l0, l0),
+            laplacian: LatticeConstants::new(params.laplacian_radius_over_l0, l0),
+            params,
+            physics,
+            lists: NeighbourLists::new(),
+            scratch: Scratch::default(),
+            times: StageTimes::default(),
+        })
+    }
+
+    /// The parameters.
+    pub fn params(&self) -> &Params {
+        &self.params
+    }
+
+    /// The physics.
+    pub fn physics(&self) -> &Physics {
+        &self.physics
+    }
+
+    /// Lattice constants of the number-density radius.
+    pub fn density_constants(&self) -> LatticeConstants {
+        self.density
+    }
+
+    /// Lattice constants of the Laplacian radius.
+    pub fn laplacian_constants(&self) -> LatticeConstants {
+        self.laplacian
+    }
+
+    /// Time spent per stage so far.
+    pub fn stage_times(&self) -> StageTimes {
+        self.times
+    }
+
+    /// The neighbour lists of the last step (built at the predicted positions).
+    pub fn neighbour_lists(&self) -> &NeighbourLists {
+        &self.lists
+    }
+
+    /// One time step, stage by stage (METHOD.md section 3). On error the state is put
+    /// back as it was before the step.
+    pub fn step(&mut self, state: &mut State) -> Result<StepReport, StepError> {
+        let backup = self.scratch.backup.get_or_insert_with(Particles::new);
+        backup.clone_from(&state.particles);
+        let result = self.stages(state);
+        if result.is_err() {
+            std::mem::swap(&mut state.particles, self.scratch.backup.as_mut().unwrap());
+        }
+        result
+    }
+
+    fn stages(&mut self, state: &mut State) -> Result<StepReport, StepError> {
+        let dt = self.time_step(&state.particles);
+        self.find_neighbours(&state.particles)?;
+        self.predict(&mut state.particles, dt);
+        let collisions = self.collide(&mut state.particles, dt);
+        self.find_neighbours(&state.particles)?;
+        let (free_surface, gradient_fallbacks) = self.particle_state(&mut state.particles, dt);
+        let pressure = self.solve_pressure(&mut state.particles)?;
+        self.clip_pressure(&mut state.particles);
+        let max_speed = self.correct(&mut state.particles, dt)?;
+        state.time += dt;
+        state.steps += 1;
+        Ok(StepReport { dt, pressure, free_surface, collisions, gradient_fallbacks, max_speed })
+    }
+
+    /// Fixed `dt`, or `min(max_dt, C l0 / max|u|, lambda / (2 d nu))`.
+    fn time_step(&self, p: &Particles) -> f64 {
+        match self.params.time_step {
+            TimeStep::Fixed { dt } => dt,
+            TimeStep::Courant { courant, max_dt } => {
+                let vmax = max_fluid_speed(p);
+                let mut dt = max_dt;
+                if vmax > 0.0 {
+                    dt = dt.min(courant * self.params.particle_size / vmax);
+                }
+                let nu = self.physics.kinematic_viscosity;
+                if nu > 0.0 {
+                    dt = dt.min(self.laplacian.lambda / (2.0 * DIM as f64 * nu));
+                }
+                dt
+            }
+        }
+    }
+
+    /// Stage 1 (and again at `r*`): neighbour lists within the largest radius.
+    fn find_neighbours(&mut self, p: &Particles) -> Result<(), StepError> {
+        let t = Instant::now();
+        let l0 = self.params.particle_size;
+        let mut radius = self.laplacian.radius.max(self.density.radius);
+        if let DivergenceModel::Staggered { offset_over_l0 } = self.params.divergence {
+            radius = radius.max(self.density.radius + offset_over_l0 * l0);
+        }
+        let kind = &p.kind;
+        let r = self.lists.build(&p.position, radius, |i| kind[i] != ParticleKind::Dummy);
+        self.times.neighbours += t.elapsed();
+        r.map_err(StepError::Neighbours)
+    }
+
+    fn hood<'a>(&'a self, p: &'a Particles) -> Neighbourhood<'a> {
+        Neighbourhood { position: &p.position, kind: &p.kind, lists: &self.lists }
+    }
+
+    /// Stage 2: explicit predictor, `u* = u + dt (nu lap u + g)`, `r* = r + dt u*`.
+    fn predict(&mut self, p: &mut Particles, dt: f64) {
+        let t = Instant::now();
+        let n = p.len();
+        let mut lap = std::mem::take(&mut self.scratch.vectors);
+        lap.clear();
+        lap.resize(n, Vec2::zeros());
+        let k = self.laplacian;
+        operators::vector_laplacian(self.hood(p), &p.velocity, k.radius, k.number_density, k.lambda, &mut lap);
+        if self.params.source.density_deviation_at == DensityDeviationAt::StartOfStep {
+            let s = &mut self.scratch;
+            s.start_density.resize(n, 0.0);
+            s.start_count.resize(n, 0);
+            let hood = Neighbourhood { position: &p.position, kind: &p.kind, lists: &self.lists };
+            operators::number_density(hood, self.density.radius, &mut s.start_density, &mut s.start_count);
+        }
+        let (nu, g) = (self.physics.kinematic_viscosity, self.physics.gravity);
+        for i in 0..n {
+            if p.kind[i] == ParticleKind::Fluid {
+                p.velocity[i] += (lap[i] * nu + g) * dt;
+                p.position[i] += p.velocity[i] * dt;
+            }
+        }
+        self.scratch.vectors = lap;
+        self.times.predictor += t.elapsed();
+    }
+
+    /// Stage 3: collisions between particles closer than `alpha l0`.
+    fn collide(&mut self, p: &mut Particles, dt: f64) -> usize {
+        let Some(model) = self.params.collision else { return 0 };
+        let t = Instant::now();
+        let hits = collide(&model, self.params.particle_size, dt, &self.lists, p, &mut self.scratch.collision);
+        self.times.predictor += t.elapsed();
+        hits
+    }
+
+    /// Stage 4: number density, neighbour count, free surface, corrective matrices and
+    /// the velocity divergence at `r*`, and the pressure source (eq. 8).
+    fn particle_state(&mut self, p: &mut Particles, dt: f64) -> (usize, usize) {
+        let t = Instant::now();
+        let n = p.len();
+        let d = self.density;
+        let mut density = std::mem::take(&mut p.number_density);
+        let mut count = std::mem::take(&mut p.neighbour_count);
+        operators::number_density(self.hood(p), d.radius, &mut density, &mut count);
+        let surface = free_surface::detect(
+            &self.params.free_surface,
+            d.number_density,
+            d.neighbour_count,
+            &p.kind,
+            &density,
+            &count,
+            &mut p.free_surface,
+        );
+        p.number_density = density;
+        p.neighbour_count = count;
+
+        let mut fallbacks = 0;
+        if let GradientModel::Corrected { min_determinant, min_neighbours, .. } = self.params.gradient {
+            let mut m = std::mem::take(&mut self.scratch.matrices);
+            m.clear();
+            m.resize(n, Mat2::identity());
+            fallbacks =
+                operators::corrective_matrices(self.hood(p), d.radius, d.number_density, min_determinant, min_neighbours, &mut m);
+            self.scratch.matrices = m;
+        }
+
+        let mut div = std::mem::take(&mut self.scratch.divergence);
+        div.clear();
+        div.resize(n, 0.0);
+        match self.params.divergence {
+            DivergenceModel::Original => {
+                operators::divergence_original(self.hood(p), &p.velocity, d.radius, d.number_density, &mut div)
+            }
+            DivergenceModel::Staggered { offset_over_l0 } => operators::divergence_staggered(
+                self.hood(p),
+                &p.velocity,
+                d.radius,
+                offset_over_l0 * self.params.particle_size,
+                &mut div,
+            ),
+        }
+        let src = self.params.source;
+        let rho = self.physics.density;
+        let div_scale = if src.scale_divergence_by_one_minus_gamma { 1.0 - src.gamma } else { 1.0 };
+        let reference = match src.density_deviation_at {
+            DensityDeviationAt::Predicted => &p.number_density,
+            DensityDeviationAt::StartOfStep => &self.scratch.start_density,
+        };
+        let n0 = d.number_density;
+        self.scratch.source.clear();
+        self.scratch.source.extend(
+            (0..n).map(|i| div_scale * rho / dt * div[i] + src.gamma * rho / (dt * dt) * (n0 - reference[i]) / n0),
+        );
+        self.scratch.divergence = div;
+        self.times.operators += t.elapsed();
+        (surface, fallbacks)
+    }
+
+    /// Stage 5: assemble and solve the pressure Poisson equation, warm-started from the
+    /// previous pressure.
+    fn solve_pressure(&mut self, p: &mut Particles) -> Result<SolveStats, StepError> {
+        let t = Instant::now();
+        let k = self.laplacian;
+        let system = pressure::assemble(
+            self.hood(p),
+            &p.free_surface,
+            &self.scratch.source,
+            k.radius,
+            k.number_density,
+            k.lambda,
+            self.params.pressure_solver.singular_clusters,
+        )
+        .map_err(StepError::Pressure)?;
+        self.times.assembly += t.elapsed();
+        let t = Instant::now();
+        let stats = pressure::solve(&system, &self.params.pressure_solver, &mut p.pressure).map_err(StepError::Pressure);
+        self.times.solve += t.elapsed();
+        stats
+    }
+
+    /// Stage 6: negative pressures to zero, if the parameters say so.
+    fn clip_pressure(&self, p: &mut Particles) {
+        if self.params.clip_negative_pressure {
+            p.pressure.iter_mut().for_each(|v| *v = v.max(0.0));
+        }
+    }
+
+    /// Stage 7: `u' = -(dt / rho) grad p`, `u += u'`, `r += dt u'`; then the blow-up checks.
+    /// Returns the largest fluid speed.
+    fn correct(&mut self, p: &mut Particles, dt: f64) -> Result<f64, StepError> {
+        let t = Instant::now();
+        let n = p.len();
+        let d = self.density;
+        let mut grad = std::mem::take(&mut self.scratch.vectors);
+        grad.clear();
+        grad.resize(n, Vec2::zeros());
+        let (reference, corrected) = match self.params.gradient {
+            GradientModel::Original { reference } => (reference, false),
+            GradientModel::Corrected { reference, .. } => (reference, true),
+        };
+        let correction = corrected.then_some(&self.scratch.matrices[..]);
+        operators::pressure_gradient(self.hood(p), &p.pressure, d.radius, d.number_density, reference, correction, &mut grad);
+        let scale = dt / self.physics.density;
+        for i in 0..n {
+            if p.kind[i] == ParticleKind::Fluid {
+                let du = -grad[i] * scale;
+                p.velocity[i] += du;
+                p.position[i] += du * dt;
+            }
+        }
+        self.scratch.vectors = grad;
+        let r = self.check(p, dt);
+        self.times.correction += t.elapsed();
+        r
+    }
+
+    /// Blow-up checks on the new state: non-finite values, displacement beyond the
+    /// Courant limit, particles outside the domain. The first offender is reported.
+    fn check(&self, p: &Particles, dt: f64) -> Result<f64, StepError> {
+        let before = self.scratch.backup.as_ref().expect("backup is taken at the start of the step");
+        let l0 = self.params.particle_size;
+        let limits = self.params.blow_up;
+        let mut vmax: f64 = 0.0;
+        for i in 0..p.len() {
+            let at = before.position[i];
+            if !(p.pressure[i].is_finite()) {
+                return Err(StepError::NonFinite { quantity: "pressure", particle: i, position: at });
+            }
+            if p.kind[i] != ParticleKind::Fluid {
+                continue;
+            }
+            let (x, v) = (p.position[i], p.velocity[i]);
+            if !(x.x.is_finite() && x.y.is_finite()) {
+                return Err(StepError::NonFinite { quantity: "position", particle: i, position: at });
+            }
+            if !(v.x.is_finite() && v.y.is_finite()) {
+                return Err(StepError::NonFinite { quantity: "velocity", particle: i, position: at });
+            }
+            let moved = (x - at).norm() / l0;
+            if moved > limits.max_courant {
+                return Err(StepError::CourantViolation {
+                    particle: i,
+                    position: at,
+                    displacement_over_l0: moved,
+                    limit: limits.max_courant,
+                });
+            }
+            if let Some((lo, hi)) = limits.domain {
+                if x.x < lo.x || x.y < lo.y || x.x > hi.x || x.y > hi.y {
+                    return Err(StepError::LeftDomain { particle: i, position: x });
+                }
+            }
+            vmax = vmax.max(v.norm());
+        }
+        let _ = dt;
+        Ok(vmax)
+    }
+}
+
+/// Largest fluid-particle speed.
+pub fn max_fluid_speed(p: &Particles) -> f64 {
+    p.velocity
+        .iter()
+        .zip(&p.kind)
+        .filter(|(_, k)| **k == ParticleKind::Fluid)
+        .fold(0.0, |m, (v, _)| m.max(v.norm()))
+}
