@@ -1,1 +1,24 @@
-//! x
+//! # validation: every test of the paper as a case
+//!
+//! A case turns a scene into runs and runs into metrics, checks against stated
+//! tolerances, tables and figure specifications ([`report::CaseReport`]). It never draws
+//! and never writes files: `xtask` runs the cases, writes their outputs, draws the
+//! figures and snapshot-asserts the metrics.
+//!
+//! Modules, in dependency order:
+//! - [`tier`]: the smoke, standard and paper tiers.
+//! - [`report`]: what a case returns: metrics, checks, tables, figures.
+//! - [`scenes`]: tanks and walls built from the paper's geometry.
+//! - [`probes`]: pressure probes and other measurements on particle sets.
+//! - [`runner`]: runs a solver over a time span, recording timing and solver statistics.
+//! - [`cases`]: one module per paper test, and the registry of cases.
+
+pub mod tier;
+pub mod report;
+pub mod scenes;
+pub mod probes;
+pub mod runner;
+pub mod cases;
+
+pub use report::CaseReport;
+pub use tier::Tier;

@@ -1,1 +1,68 @@
-fn main(){}
+//! `cargo xtask`: the project's chores.
+//!
+//! - `cargo xtask validate [CASE ...] [--tier smoke|standard|paper] [--jobs N] [--resume]
+//!   [--accept-snapshots]` runs validation cases (each in its own process, `--jobs` at a
+//!   time), writes their metrics, tables and figures under `target/validation/<case>/`,
+//!   snapshot-asserts their rounded metrics, writes `target/validation/summary.md`, and
+//!   exits non-zero when a tolerance is missed, a snapshot changed or a case failed.
+//! - `cargo xtask list` lists the cases.
+//!
+//! `run-case` is the internal command each case process runs.
+
+mod output;
+mod plot;
+mod validate;
+
+use std::process::ExitCode;
+
+use validation::Tier;
+
+const HELP: &str = "\
+cargo xtask <command>
+
+Commands:
+  validate [CASE ...] [options]   run validation cases (all when none are named)
+      --tier smoke|standard|paper run tier (default: standard)
+      --jobs N                    cases run in parallel processes (default: 1); each gets
+                                  cores / N solver threads (MPS_THREADS overrides)
+      --resume                    skip cases whose complete output for this tier exists
+      --accept-snapshots          record changed or new metric snapshots instead of failing
+      --out DIR                   output folder (default: target/validation)
+  list                            list the cases
+  help                            this text
+
+Outputs per case in <out>/<case>/: metrics.json, *.csv, *.svg, status.json; and
+<out>/summary.md for the whole run.
+";
+
+fn main() -> ExitCode {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let result = match args.first().map(String::as_str) {
+        Some("validate") => validate::parse(&args[1..]).and_then(|o| validate::validate(&o)),
+        Some("run-case") => validate::parse_run_case(&args[1..]).and_then(|o| validate::run_case(&o)),
+        Some("list") => {
+            for c in validation::cases::CASES {
+                println!("{:<24} {}", c.name, c.summary);
+            }
+            Ok(true)
+        }
+        Some("help") | Some("--help") | Some("-h") | None => {
+            print!("{HELP}");
+            Ok(true)
+        }
+        Some(other) => Err(anyhow::anyhow!("unknown command `{other}`; see `cargo xtask help`")),
+    };
+    match result {
+        Ok(true) => ExitCode::SUCCESS,
+        Ok(false) => ExitCode::FAILURE,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+/// Parses a tier name with a clear error.
+fn parse_tier(s: &str) -> anyhow::Result<Tier> {
+    Tier::parse(s).ok_or_else(|| anyhow::anyhow!("unknown tier `{s}`: use smoke, standard or paper"))
+}

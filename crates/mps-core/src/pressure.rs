@@ -266,18 +266,26 @@ impl<'a> Csr<'a> {
         self.row_ptr.len() - 1
     }
 
-    /// `out = A x`, each row summed in column order (deterministic).
+    /// `out = A x`, each row summed in column order, so the result does not depend on
+    /// how rows are split between threads. Small systems run on one thread: there the
+    /// cost of waking a second one exceeds the product.
     fn mul(&self, x: &[f64], out: &mut [f64]) {
-        out.par_chunks_mut(512).enumerate().for_each(|(c, chunk)| {
+        const CHUNK: usize = 2048;
+        let rows = |c: usize, chunk: &mut [f64]| {
             for (k, o) in chunk.iter_mut().enumerate() {
-                let i = c * 512 + k;
+                let i = c * CHUNK + k;
                 let mut s = 0.0;
                 for p in self.row_ptr[i]..self.row_ptr[i + 1] {
                     s += self.val[p] * x[self.col[p]];
                 }
                 *o = s;
             }
-        });
+        };
+        if out.len() < 4 * CHUNK {
+            out.chunks_mut(CHUNK).enumerate().for_each(|(c, chunk)| rows(c, chunk));
+        } else {
+            out.par_chunks_mut(CHUNK).enumerate().for_each(|(c, chunk)| rows(c, chunk));
+        }
     }
 }
 
@@ -345,7 +353,7 @@ impl LinOp<f64> for Jacobi {
     }
     fn apply(&self, out: MatMut<'_, f64>, rhs: MatRef<'_, f64>, _par: Par, _stack: &mut MemStack) {
         for (o, x) in columns(out, rhs) {
-            o.par_iter_mut().zip(x.par_iter()).zip(self.inv_diag.par_iter()).for_each(|((o, x), d)| *o = x * d);
+            o.iter_mut().zip(x).zip(&self.inv_diag).for_each(|((o, x), d)| *o = x * d);
         }
     }
     fn conj_apply(&self, out: MatMut<'_, f64>, rhs: MatRef<'_, f64>, par: Par, stack: &mut MemStack) {

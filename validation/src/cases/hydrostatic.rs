@@ -1,0 +1,322 @@
+//! Hydrostatic tank (VALIDATION.md section 1; the paper's section 3.1, Figs. 3-5).
+//!
+//! A tank 0.4 m wide holds water 0.4 m deep (l0 = 0.01 m: 1600 water particles) at rest
+//! for 3 s. The exact pressure is `p = rho g (eta - y)` with `eta` the still surface (the
+//! top of the initial particle layer plus l0/2, i.e. 0.4 m). Each variant reports:
+//! - `p1_mean_rel_error`: mean pressure at P1 (bottom centre) over the last second, relative
+//!   to the exact value there (signed);
+//! - `p1_osc_rel_std`: standard deviation of P1 over the last second over the exact value;
+//! - `field_rms_rel_error`: RMS of `p - p_exact` over all fluid particles at the end, over
+//!   `rho g h`;
+//! - `spurious_surface_fraction`: flagged free-surface particles below the top two layers,
+//!   over the fluid particles there, averaged over the last second;
+//! - `max_drift_over_l0`: largest particle displacement from its start, over l0.
+//!
+//! P1 is the kernel-weighted average (radius 2.1 l0) of fluid pressures around the point
+//! (W/2, l0/2), compared with the same weighted average of the exact pressure at the same
+//! particles, so that the probe's own smoothing is not counted as error.
+
+use mps_core::params::{Params, TimeStep};
+use mps_core::solver::State;
+use mps_core::{ParticleKind, Physics, Solver, Vec2};
+use serde_json::{json, Value};
+
+use crate::cases::CaseError;
+use crate::probes::kernel_average;
+use crate::report::{CaseReport, Check, Curve, CurveStyle, Figure, Limit, SummaryRow, Table};
+use crate::runner::{run as run_solver, RunStats};
+use crate::scenes::Tank;
+use crate::tier::Tier;
+
+/// Case name.
+pub const NAME: &str = "hydrostatic";
+
+const WIDTH: f64 = 0.4;
+const DEPTH: f64 = 0.4;
+const RHO: f64 = 1000.0;
+const G: f64 = 9.81;
+const NU: f64 = 1e-6;
+
+/// Tolerances of the refined variant at the standard and paper tiers (issue #2, from the
+/// paper's claim of a smooth, accurate hydrostatic field, Figs. 4b and 5b).
+const TOL_P1_MEAN: f64 = 0.02;
+const TOL_P1_OSC: f64 = 0.02;
+const TOL_FIELD_RMS: f64 = 0.03;
+const TOL_SPURIOUS: f64 = 0.01;
+
+/// The variants this case compares.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Variant {
+    /// PNU-MPS (Lee et al. 2011): original divergence, original gradient, fixed walls.
+    PnuMps,
+    /// Refined (Jeong et al. 2019): staggered divergence and corrected gradient, here with
+    /// fixed-particle walls.
+    Refined,
+}
+
+impl Variant {
+    /// Key in the metrics document.
+    pub fn key(self) -> &'static str {
+        match self {
+            Variant::PnuMps => "pnu_mps",
+            Variant::Refined => "refined",
+        }
+    }
+
+    /// Legend label.
+    pub fn label(self) -> &'static str {
+        match self {
+            Variant::PnuMps => "PNU-MPS (fixed walls)",
+            Variant::Refined => "refined (fixed walls)",
+        }
+    }
+
+    /// Solver parameters of the variant.
+    pub fn params(self, l0: f64, dt: f64) -> Params {
+        let ts = TimeStep::Fixed { dt };
+        let mut p = match self {
+            Variant::PnuMps => Params::pnu_mps_2011(l0, ts),
+            Variant::Refined => Params::refined_2019(l0, ts),
+        };
+        // The tank's interior plus a margin: a particle outside has gone through a wall.
+        p.blow_up.domain = Some((Vec2::new(-0.5 * l0, -0.5 * l0), Vec2::new(WIDTH + 0.5 * l0, 2.0 * DEPTH)));
+        p
+    }
+}
+
+/// Resolution and duration of a tier.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Setup {
+    /// Particle size, metres.
+    pub particle_size: f64,
+    /// Time step, seconds.
+    pub dt: f64,
+    /// Simulated time, seconds.
+    pub end_time: f64,
+    /// Length of the averaging window at the end, seconds.
+    pub window: f64,
+}
+
+impl Setup {
+    /// The paper's setup (standard and paper tiers: it is cheap) or a short smoke run.
+    pub fn of(tier: Tier) -> Setup {
+        match tier {
+            Tier::Smoke => Setup { particle_size: 0.01, dt: 1e-3, end_time: 0.6, window: 0.2 },
+            Tier::Standard | Tier::Paper => Setup { particle_size: 0.01, dt: 1e-3, end_time: 3.0, window: 1.0 },
+        }
+    }
+}
+
+/// Exact hydrostatic pressure at height `y`.
+pub fn exact_pressure(y: f64) -> f64 {
+    RHO * G * (DEPTH - y)
+}
+
+/// Metrics of one variant run.
+#[derive(Clone, Debug, PartialEq)]
+pub struct VariantResult {
+    /// The metrics object.
+    pub metrics: Value,
+    /// P1 time series: time, simulated, exact.
+    pub p1: Table,
+    /// Final field: x, y, p, exact p.
+    pub field: Table,
+    /// Numbers the checks need.
+    pub p1_mean_rel_error: f64,
+    /// See the module docs.
+    pub p1_osc_rel_std: f64,
+    /// See the module docs.
+    pub field_rms_rel_error: f64,
+    /// See the module docs.
+    pub spurious_surface_fraction: f64,
+    /// Run statistics.
+    pub stats: RunStats,
+}
+
+/// Runs one variant.
+pub fn run_variant(variant: Variant, setup: Setup) -> Result<VariantResult, String> {
+    let l0 = setup.particle_size;
+    let tank = Tank { width: WIDTH, depth: DEPTH, wall_height: DEPTH + 0.04, particle_size: l0 };
+    let mut state: State = tank.build()?;
+    let physics = Physics { density: RHO, gravity: Vec2::new(0.0, -G), kinematic_viscosity: NU };
+    let params = variant.params(l0, setup.dt);
+    let mut solver = Solver::new(params, physics).map_err(|e| e.to_string())?;
+    let start: Vec<Vec2> = state.particles.position.clone();
+    let probe = Vec2::new(0.5 * WIDTH, 0.5 * l0);
+    let radius = params.density_radius_over_l0 * l0;
+    let window_start = setup.end_time - setup.window;
+    let mut p1 = Table::new(format!("p1_{}", variant.key()), &["t [s]", "p1 [Pa]", "exact [Pa]"]);
+    let (mut spurious, mut samples) = (0.0, 0usize);
+    let stats = run_solver(&mut solver, &mut state, setup.end_time, |s, _| {
+        let p = &s.particles;
+        let sim = kernel_average(p, probe, radius, |i| p.pressure[i]).unwrap_or(f64::NAN);
+        let exact = kernel_average(p, probe, radius, |i| exact_pressure(p.position[i].y)).unwrap_or(f64::NAN);
+        p1.rows.push(vec![s.time, sim, exact]);
+        if s.time >= window_start {
+            spurious += spurious_fraction(s, l0);
+            samples += 1;
+        }
+    })
+    .map_err(|e| e.to_string())?;
+
+    let window: Vec<&Vec<f64>> = p1.rows.iter().filter(|r| r[0] >= window_start).collect();
+    let mean = |k: usize| window.iter().map(|r| r[k]).sum::<f64>() / window.len() as f64;
+    let (sim_mean, exact_mean) = (mean(1), mean(2));
+    let var = window.iter().map(|r| (r[1] - sim_mean).powi(2)).sum::<f64>() / window.len() as f64;
+    let p1_mean_rel_error = (sim_mean - exact_mean) / exact_mean;
+    let p1_osc_rel_std = var.sqrt() / exact_mean;
+
+    let p = &state.particles;
+    let mut field = Table::new(format!("field_{}", variant.key()), &["x [m]", "y [m]", "value", "exact [Pa]", "surface"]);
+    let (mut sq, mut nf, mut drift) = (0.0, 0usize, 0.0f64);
+    for i in p.indices_of(ParticleKind::Fluid) {
+        let x = p.position[i];
+        let exact = exact_pressure(x.y);
+        sq += (p.pressure[i] - exact).powi(2);
+        nf += 1;
+        drift = drift.max((x - start[i]).norm() / l0);
+        field.rows.push(vec![x.x, x.y, p.pressure[i], exact, f64::from(u8::from(p.free_surface[i]))]);
+    }
+    let field_rms_rel_error = (sq / nf as f64).sqrt() / (RHO * G * DEPTH);
+    let spurious_surface_fraction = spurious / samples.max(1) as f64;
+    let metrics = json!({
+        "p1_mean_rel_error": p1_mean_rel_error,
+        "p1_osc_rel_std": p1_osc_rel_std,
+        "p1_mean_pa": sim_mean,
+        "p1_exact_pa": exact_mean,
+        "field_rms_rel_error": field_rms_rel_error,
+        "spurious_surface_fraction": spurious_surface_fraction,
+        "max_drift_over_l0": drift,
+        "fluid_particles": stats.fluid_particles,
+        "total_particles": stats.total_particles,
+        "l0": l0,
+        "dt": stats.dt,
+        "steps": stats.steps,
+        "end_time_s": setup.end_time,
+        "wall_time_s": stats.wall_time_s,
+        "particle_steps_per_s": stats.particle_steps_per_s,
+        "mean_ppe_iterations": stats.mean_ppe_iterations,
+        "max_ppe_iterations": stats.max_ppe_iterations,
+        "stage_share": {
+            "neighbours": stats.stage_share[0], "predictor": stats.stage_share[1],
+            "operators": stats.stage_share[2], "assembly": stats.stage_share[3],
+            "solve": stats.stage_share[4], "correction": stats.stage_share[5],
+        },
+        "model": serde_json::to_value(params).expect("parameters serialise"),
+    });
+    Ok(VariantResult {
+        metrics,
+        p1,
+        field,
+        p1_mean_rel_error,
+        p1_osc_rel_std,
+        field_rms_rel_error,
+        spurious_surface_fraction,
+        stats,
+    })
+}
+
+/// Flagged fluid particles below the top two layers, over the fluid particles there.
+fn spurious_fraction(s: &State, l0: f64) -> f64 {
+    let p = &s.particles;
+    let (mut flagged, mut below) = (0usize, 0usize);
+    for i in p.indices_of(ParticleKind::Fluid) {
+        if p.position[i].y < DEPTH - 2.0 * l0 {
+            below += 1;
+            flagged += usize::from(p.free_surface[i]);
+        }
+    }
+    flagged as f64 / below.max(1) as f64
+}
+
+/// Runs both variants at a tier and reports.
+pub fn run(tier: Tier) -> Result<CaseReport, CaseError> {
+    let setup = Setup::of(tier);
+    let err = |message: String| CaseError { case: NAME, message };
+    let variants = [Variant::PnuMps, Variant::Refined];
+    let mut results = Vec::new();
+    for v in variants {
+        results.push(run_variant(v, setup).map_err(|e| err(format!("variant {}: {e}", v.key())))?);
+    }
+    let mut metrics = json!({"case": NAME, "tier": tier.name(), "variants": {}});
+    let mut tables = Vec::new();
+    let mut snapshot = Vec::new();
+    for (v, r) in variants.iter().zip(&results) {
+        metrics["variants"][v.key()] = r.metrics.clone();
+        tables.push(r.p1.clone());
+        tables.push(r.field.clone());
+        for key in ["p1_mean_rel_error", "p1_osc_rel_std", "field_rms_rel_error", "spurious_surface_fraction"] {
+            snapshot.push((format!("{}.{key}", v.key()), r.metrics[key].as_f64().unwrap_or(f64::NAN), 3));
+        }
+        snapshot.push((format!("{}.max_drift_over_l0", v.key()), r.metrics["max_drift_over_l0"].as_f64().unwrap_or(f64::NAN), 1));
+    }
+    // Tolerances hold for the refined variant; PNU-MPS is reported beside it.
+    let refined = &results[1];
+    let source = "issue #2 / VALIDATION.md section 1 (refined variant, standard tier)";
+    let prefix = "variants.refined";
+    let checks = vec![
+        Check::new(format!("{prefix}.p1_mean_rel_error"), refined.p1_mean_rel_error, Limit::AbsAtMost(TOL_P1_MEAN), source),
+        Check::new(format!("{prefix}.p1_osc_rel_std"), refined.p1_osc_rel_std, Limit::AtMost(TOL_P1_OSC), source),
+        Check::new(format!("{prefix}.field_rms_rel_error"), refined.field_rms_rel_error, Limit::AtMost(TOL_FIELD_RMS), source),
+        Check::new(
+            format!("{prefix}.spurious_surface_fraction"),
+            refined.spurious_surface_fraction,
+            Limit::AtMost(TOL_SPURIOUS),
+            source,
+        ),
+    ];
+    let figures = vec![
+        Figure::Fields {
+            name: "pressure_fields".into(),
+            title: format!("Pressure after {} s (hydrostatic tank, l0 = {} m)", setup.end_time, setup.particle_size),
+            value_label: "p [Pa]".into(),
+            range: Some((0.0, RHO * G * DEPTH)),
+            marker_size: setup.particle_size,
+            panels: variants
+                .iter()
+                .map(|v| (v.label().to_string(), format!("field_{}", v.key()), "value".to_string()))
+                .collect(),
+        },
+        Figure::Lines {
+            name: "p1_history".into(),
+            title: "Pressure at P1 (bottom centre)".into(),
+            x_label: "t [s]".into(),
+            y_label: "p [Pa]".into(),
+            x_log: false,
+            y_log: false,
+            curves: variants
+                .iter()
+                .map(|v| Curve {
+                    label: v.label().into(),
+                    table: format!("p1_{}", v.key()),
+                    x: "t [s]".into(),
+                    y: "p1 [Pa]".into(),
+                    style: CurveStyle::Line,
+                })
+                .chain(std::iter::once(Curve {
+                    label: "exact rho g (eta - y)".into(),
+                    table: "p1_refined".into(),
+                    x: "t [s]".into(),
+                    y: "exact [Pa]".into(),
+                    style: CurveStyle::Dashed,
+                }))
+                .collect(),
+        },
+    ];
+    let summary = variants
+        .iter()
+        .zip(&results)
+        .map(|(v, r)| SummaryRow {
+            variant: v.key().into(),
+            errors: vec![
+                ("p1_mean_rel_error".into(), r.p1_mean_rel_error),
+                ("p1_osc_rel_std".into(), r.p1_osc_rel_std),
+                ("field_rms_rel_error".into(), r.field_rms_rel_error),
+            ],
+            wall_time_s: r.stats.wall_time_s,
+            particle_steps_per_s: r.stats.particle_steps_per_s,
+            mean_ppe_iterations: r.stats.mean_ppe_iterations,
+        })
+        .collect();
+    Ok(CaseReport { case: NAME.into(), metrics, checks, tables, figures, snapshot, summary })
+}

@@ -1,0 +1,46 @@
+//! One module per paper test, and the registry that `xtask` and the smoke tests use.
+
+use crate::report::CaseReport;
+use crate::tier::Tier;
+
+pub mod hydrostatic;
+
+/// Why a case could not produce a report.
+#[derive(Clone, Debug, PartialEq)]
+pub struct CaseError {
+    /// Case name.
+    pub case: &'static str,
+    /// What went wrong (a failed run names the step, the time and what failed).
+    pub message: String,
+}
+
+impl std::fmt::Display for CaseError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "case {}: {}", self.case, self.message)
+    }
+}
+
+impl std::error::Error for CaseError {}
+
+/// A registered case.
+#[derive(Clone, Copy, Debug)]
+pub struct Case {
+    /// Name on the command line and in output paths.
+    pub name: &'static str,
+    /// One line on what it tests.
+    pub summary: &'static str,
+    /// Runs the case at a tier.
+    pub run: fn(Tier) -> Result<CaseReport, CaseError>,
+}
+
+/// Every case, in the paper's order. A new case is one module plus one line here.
+pub const CASES: &[Case] = &[Case {
+    name: hydrostatic::NAME,
+    summary: "Hydrostatic tank (paper 3.1, Figs. 3-5): still-water pressure of PNU-MPS and refined",
+    run: hydrostatic::run,
+}];
+
+/// A case by name.
+pub fn find(name: &str) -> Option<&'static Case> {
+    CASES.iter().find(|c| c.name == name)
+}

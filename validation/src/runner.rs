@@ -1,0 +1,148 @@
+//! Runs a solver over a time span and records what a validation report needs: wall
+//! time, particle-steps per second, pressure-solver iterations.
+
+use std::time::Instant;
+
+use mps_core::solver::{StageTimes, State};
+use mps_core::{ParticleKind, Solver, StepError, StepReport};
+use serde::Serialize;
+
+/// Cost and solver statistics of one run.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct RunStats {
+    /// Fluid particles.
+    pub fluid_particles: usize,
+    /// All particles (fluid, wall, dummy).
+    pub total_particles: usize,
+    /// Time step in seconds (the last one, for a fixed step the only one).
+    pub dt: f64,
+    /// Steps taken.
+    pub steps: u64,
+    /// Wall-clock time of the time loop, seconds.
+    pub wall_time_s: f64,
+    /// Fluid particles times steps per wall-clock second.
+    pub particle_steps_per_s: f64,
+    /// Mean conjugate-gradient iterations per step.
+    pub mean_ppe_iterations: f64,
+    /// Largest conjugate-gradient iterations in a step.
+    pub max_ppe_iterations: usize,
+    /// Share of wall time per stage: neighbours, predictor, operators, assembly, solve,
+    /// correction.
+    pub stage_share: [f64; 6],
+}
+
+/// Why a run stopped early.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RunError {
+    /// Simulated time of the failed step.
+    pub time: f64,
+    /// Step number of the failed step.
+    pub step: u64,
+    /// What failed.
+    pub error: StepError,
+}
+
+impl std::fmt::Display for RunError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "step {} (t = {:.5} s): {}", self.step, self.time, self.error)
+    }
+}
+
+impl std::error::Error for RunError {}
+
+/// Number of worker threads for runs: `MPS_THREADS` if set, else every core.
+pub fn threads() -> usize {
+    std::env::var("MPS_THREADS")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .filter(|&n| n > 0)
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
+}
+
+/// Steps `state` until `end_time`, calling `observe` after every step (stage 8: probes).
+/// The time loop runs inside a thread pool of [`threads`] workers, so that the parallel
+/// loops of a step run on a worker and do not hand work across threads at every call.
+pub fn run(
+    solver: &mut Solver,
+    state: &mut State,
+    end_time: f64,
+    observe: impl FnMut(&State, &StepReport) + Send,
+) -> Result<RunStats, RunError> {
+    run_with_threads(threads(), solver, state, end_time, observe)
+}
+
+/// [`run`] on a pool of `threads` workers.
+pub fn run_with_threads(
+    threads: usize,
+    solver: &mut Solver,
+    state: &mut State,
+    end_time: f64,
+    observe: impl FnMut(&State, &StepReport) + Send,
+) -> Result<RunStats, RunError> {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .expect("a thread pool can be built");
+    pool.install(|| run_in_pool(solver, state, end_time, observe))
+}
+
+fn run_in_pool(
+    solver: &mut Solver,
+    state: &mut State,
+    end_time: f64,
+    mut observe: impl FnMut(&State, &StepReport),
+) -> Result<RunStats, RunError> {
+    let fluid = state.particles.count(ParticleKind::Fluid);
+    let start_steps = state.steps;
+    let before = solver.stage_times();
+    let (mut iters, mut max_iters, mut dt) = (0usize, 0usize, 0.0);
+    let t0 = Instant::now();
+    // Stop half a step early so that rounding does not add a step.
+    while state.time < end_time - 0.5 * last_dt(solver, dt) {
+        let report = solver
+            .step(state)
+            .map_err(|error| RunError { time: state.time, step: state.steps + 1, error })?;
+        iters += report.pressure.iterations;
+        max_iters = max_iters.max(report.pressure.iterations);
+        dt = report.dt;
+        observe(state, &report);
+    }
+    let wall = t0.elapsed().as_secs_f64();
+    let steps = state.steps - start_steps;
+    let after = solver.stage_times();
+    Ok(RunStats {
+        fluid_particles: fluid,
+        total_particles: state.particles.len(),
+        dt,
+        steps,
+        wall_time_s: wall,
+        particle_steps_per_s: if wall > 0.0 { fluid as f64 * steps as f64 / wall } else { 0.0 },
+        mean_ppe_iterations: if steps > 0 { iters as f64 / steps as f64 } else { 0.0 },
+        max_ppe_iterations: max_iters,
+        stage_share: shares(before, after),
+    })
+}
+
+fn last_dt(solver: &Solver, dt: f64) -> f64 {
+    match solver.params().time_step {
+        mps_core::params::TimeStep::Fixed { dt } => dt,
+        mps_core::params::TimeStep::Courant { .. } => dt,
+    }
+}
+
+fn shares(a: StageTimes, b: StageTimes) -> [f64; 6] {
+    let d = [
+        (b.neighbours - a.neighbours).as_secs_f64(),
+        (b.predictor - a.predictor).as_secs_f64(),
+        (b.operators - a.operators).as_secs_f64(),
+        (b.assembly - a.assembly).as_secs_f64(),
+        (b.solve - a.solve).as_secs_f64(),
+        (b.correction - a.correction).as_secs_f64(),
+    ];
+    let total: f64 = d.iter().sum();
+    if total > 0.0 {
+        d.map(|x| x / total)
+    } else {
+        [0.0; 6]
+    }
+}

@@ -1,0 +1,82 @@
+//! Scenes built from the paper's geometry: particles and walls ready to run.
+
+use mps_core::geometry::{fill_rectangle, fixed_particle_wall};
+use mps_core::solver::State;
+use mps_core::{ParticleKind, Particles, Vec2};
+
+/// Layers of a fixed-particle wall (wall layer plus dummies): `ceil(re_lap / l0) = 4` for
+/// the Laplacian radius 3.1 l0 (METHOD.md section 5).
+pub const WALL_LAYERS: usize = 4;
+
+/// A rectangular tank with still water: bed at `y = 0`, side walls at `x = 0` and
+/// `x = width`, water filling `[0, width] x [0, depth]`, walls up to `wall_height`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Tank {
+    /// Inner width, metres.
+    pub width: f64,
+    /// Still-water depth, metres.
+    pub depth: f64,
+    /// Height of the side walls above the bed, metres.
+    pub wall_height: f64,
+    /// Particle size `l0`, metres.
+    pub particle_size: f64,
+}
+
+impl Tank {
+    /// The tank's walls as one polyline, fluid on the left: down the left wall, along the
+    /// bed, up the right wall.
+    pub fn wall_line(&self) -> Vec<Vec2> {
+        vec![
+            Vec2::new(0.0, self.wall_height),
+            Vec2::new(0.0, 0.0),
+            Vec2::new(self.width, 0.0),
+            Vec2::new(self.width, self.wall_height),
+        ]
+    }
+
+    /// Fluid on the lattice, then a fixed-particle wall (wall layer and dummies).
+    /// Errors when the particle size does not fit the geometry.
+    pub fn build(&self) -> Result<State, String> {
+        let l0 = self.particle_size;
+        for (name, v) in [("width", self.width), ("depth", self.depth), ("wall_height", self.wall_height)] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(format!("tank {name} must be positive, got {v}"));
+            }
+        }
+        if !(l0.is_finite() && l0 > 0.0) {
+            return Err(format!("particle size must be positive, got {l0}"));
+        }
+        if self.width < 4.0 * l0 || self.depth < 4.0 * l0 {
+            return Err(format!(
+                "particle size {l0} m is too coarse for a {} m x {} m tank: need at least 4 particles \
+                 across and deep",
+                self.width, self.depth
+            ));
+        }
+        let mut particles = Particles::new();
+        particles.extend(ParticleKind::Fluid, fill_rectangle(Vec2::zeros(), Vec2::new(self.width, self.depth), l0));
+        let wall = fixed_particle_wall(&self.wall_line(), l0, WALL_LAYERS);
+        particles.extend(ParticleKind::Wall, wall.wall);
+        particles.extend(ParticleKind::Dummy, wall.dummy);
+        Ok(State { particles, time: 0.0, steps: 0 })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn paper_tank_has_1600_water_particles() {
+        let s = Tank { width: 0.4, depth: 0.4, wall_height: 0.44, particle_size: 0.01 }.build().unwrap();
+        assert_eq!(s.particles.count(ParticleKind::Fluid), 1600);
+        // Wall layer: 40 along the bed, 44 up each side, and the two corners.
+        assert_eq!(s.particles.count(ParticleKind::Wall), 40 + 2 * 44 + 2);
+    }
+
+    #[test]
+    fn too_coarse_particles_are_refused() {
+        let err = Tank { width: 0.4, depth: 0.02, wall_height: 0.1, particle_size: 0.01 }.build().unwrap_err();
+        assert!(err.contains("too coarse"), "{err}");
+    }
+}

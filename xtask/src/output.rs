@@ -1,0 +1,125 @@
+//! Writing one case's outputs: CSV tables, metrics, figures, snapshot assertion.
+
+use std::fs;
+use std::path::{Path, PathBuf};
+
+use anyhow::{bail, Context, Result};
+use serde::{Deserialize, Serialize};
+use validation::report::{CurveStyle, Figure, Table};
+use validation::{CaseReport, Tier};
+
+use crate::plot::{self, Axis, FieldPanel, Series, SeriesStyle};
+
+/// Writes `bytes` to `path` through a temporary file and a rename, so that an
+/// interrupted write never leaves a truncated file that looks complete.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
+    if let Some(dir) = path.parent() {
+        fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    }
+    let tmp = path.with_extension("tmp");
+    fs::write(&tmp, bytes).with_context(|| format!("writing {}", tmp.display()))?;
+    fs::rename(&tmp, path).with_context(|| format!("renaming {} to {}", tmp.display(), path.display()))
+}
+
+/// A table as CSV.
+pub fn write_table(dir: &Path, table: &Table) -> Result<PathBuf> {
+    let mut w = csv::Writer::from_writer(Vec::new());
+    w.write_record(&table.columns)?;
+    for row in &table.rows {
+        if row.len() != table.columns.len() {
+            bail!("table {} has a row of {} values for {} columns", table.name, row.len(), table.columns.len());
+        }
+        w.write_record(row.iter().map(|v| format!("{v}")))?;
+    }
+    let path = dir.join(format!("{}.csv", table.name));
+    write_atomic(&path, &w.into_inner()?)?;
+    Ok(path)
+}
+
+fn table<'a>(report: &'a CaseReport, name: &str) -> Result<&'a Table> {
+    report.table(name).with_context(|| format!("figure refers to table `{name}`, which the case did not produce"))
+}
+
+/// Draws one declared figure as SVG.
+pub fn draw(dir: &Path, report: &CaseReport, figure: &Figure) -> Result<PathBuf> {
+    match figure {
+        Figure::Lines { name, title, x_label, y_label, x_log, y_log, curves } => {
+            let mut series = Vec::new();
+            for c in curves {
+                let t = table(report, &c.table)?;
+                let (x, y) = (t.values(&c.x), t.values(&c.y));
+                series.push(Series {
+                    label: c.label.clone(),
+                    points: x.into_iter().zip(y).collect(),
+                    style: match c.style {
+                        CurveStyle::Line => SeriesStyle::Line,
+                        CurveStyle::Dashed => SeriesStyle::DashedLine,
+                        CurveStyle::Points => SeriesStyle::Points,
+                        CurveStyle::LineAndPoints => SeriesStyle::LineAndPoints,
+                    },
+                });
+            }
+            let path = dir.join(format!("{name}.svg"));
+            plot::line_chart(
+                &path,
+                title,
+                &Axis { label: x_label.clone(), log: *x_log, range: None },
+                &Axis { label: y_label.clone(), log: *y_log, range: None },
+                &series,
+            )?;
+            Ok(path)
+        }
+        Figure::Fields { name, title, value_label, range, marker_size, panels } => {
+            let mut out = Vec::new();
+            for (panel_title, table_name, column) in panels {
+                let t = table(report, table_name)?;
+                out.push(FieldPanel {
+                    title: panel_title.clone(),
+                    x: t.values("x [m]"),
+                    y: t.values("y [m]"),
+                    value: t.values(column),
+                });
+            }
+            let path = dir.join(format!("{name}.svg"));
+            plot::field_panels(&path, title, value_label, *range, *marker_size, &out)?;
+            Ok(path)
+        }
+    }
+}
+
+/// Outcome of the snapshot assertion.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum SnapshotOutcome {
+    /// The rounded metrics equal the recorded snapshot.
+    Matched,
+    /// They differ (or none was recorded): see the `.snap.new` file beside it.
+    Changed,
+    /// They differed and `--accept-snapshots` recorded the new values.
+    Accepted,
+}
+
+/// Asserts the case's rounded metrics against `validation/snapshots/<case>__<tier>.snap`.
+pub fn assert_snapshot(snapshots: &Path, report: &CaseReport, tier: Tier, accept: bool) -> SnapshotOutcome {
+    let name = format!("{}__{}", report.case, tier.name());
+    let value = report.snapshot_json();
+    let file = snapshots.join(format!("{name}.snap"));
+    let before = fs::read_to_string(&file).ok();
+    let mut settings = insta::Settings::clone_current();
+    settings.set_snapshot_path(snapshots);
+    settings.set_prepend_module_to_snapshot(false);
+    settings.set_omit_expression(true);
+    settings.set_description(format!("{} at the {} tier: rounded dimensionless metrics", report.case, tier.name()));
+    if accept {
+        // insta reads its update mode from the environment; the case process is single-threaded here.
+        std::env::set_var("INSTA_UPDATE", "always");
+    }
+    let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        settings.bind(|| insta::assert_json_snapshot!(name.as_str(), value));
+    }));
+    match result {
+        Ok(()) if accept && before != fs::read_to_string(&file).ok() => SnapshotOutcome::Accepted,
+        Ok(()) => SnapshotOutcome::Matched,
+        Err(_) => SnapshotOutcome::Changed,
+    }
+}

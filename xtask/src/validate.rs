@@ -1,0 +1,373 @@
+//! `cargo xtask validate`: runs cases in child processes, resumes, reports.
+
+use std::fs;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::Instant;
+
+use anyhow::{bail, Context, Result};
+use serde::{Deserialize, Serialize};
+use validation::report::{Check, SummaryRow};
+use validation::{cases, Tier};
+
+use crate::output::{self, SnapshotOutcome};
+use crate::parse_tier;
+
+/// Options of `validate`.
+#[derive(Clone, Debug)]
+pub struct ValidateOptions {
+    cases: Vec<&'static cases::Case>,
+    tier: Tier,
+    jobs: usize,
+    resume: bool,
+    accept: bool,
+    out: PathBuf,
+}
+
+/// Options of the internal `run-case`.
+#[derive(Clone, Debug)]
+pub struct RunCaseOptions {
+    case: &'static cases::Case,
+    tier: Tier,
+    accept: bool,
+    out: PathBuf,
+}
+
+/// What a case process leaves in `status.json`, written last: its presence with
+/// `complete: true` means every other output of the case is whole.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Status {
+    case: String,
+    tier: Tier,
+    complete: bool,
+    error: Option<String>,
+    checks: Vec<CheckRecord>,
+    snapshot: Option<SnapshotOutcome>,
+    summary: Vec<SummaryRecord>,
+    wall_time_s: f64,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+struct CheckRecord {
+    metric: String,
+    value: f64,
+    limit: String,
+    source: String,
+    passed: bool,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+struct SummaryRecord {
+    variant: String,
+    errors: Vec<(String, f64)>,
+    wall_time_s: f64,
+    particle_steps_per_s: f64,
+    mean_ppe_iterations: f64,
+}
+
+impl From<&Check> for CheckRecord {
+    fn from(c: &Check) -> Self {
+        CheckRecord {
+            metric: c.metric.clone(),
+            value: c.value,
+            limit: c.limit.to_string(),
+            source: c.source.clone(),
+            passed: c.passed,
+        }
+    }
+}
+
+impl From<&SummaryRow> for SummaryRecord {
+    fn from(r: &SummaryRow) -> Self {
+        SummaryRecord {
+            variant: r.variant.clone(),
+            errors: r.errors.clone(),
+            wall_time_s: r.wall_time_s,
+            particle_steps_per_s: r.particle_steps_per_s,
+            mean_ppe_iterations: r.mean_ppe_iterations,
+        }
+    }
+}
+
+impl Status {
+    fn passed(&self) -> bool {
+        self.complete
+            && self.error.is_none()
+            && self.checks.iter().all(|c| c.passed)
+            && matches!(self.snapshot, Some(SnapshotOutcome::Matched | SnapshotOutcome::Accepted))
+    }
+}
+
+fn workspace_root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).parent().expect("xtask lives in the workspace").to_path_buf()
+}
+
+fn lookup(name: &str) -> Result<&'static cases::Case> {
+    cases::find(name).with_context(|| {
+        let names: Vec<&str> = cases::CASES.iter().map(|c| c.name).collect();
+        format!("unknown case `{name}`; the cases are: {}", names.join(", "))
+    })
+}
+
+fn value<'a>(args: &'a [String], i: &mut usize, flag: &str) -> Result<&'a str> {
+    *i += 1;
+    args.get(*i).map(String::as_str).with_context(|| format!("{flag} needs a value"))
+}
+
+/// Parses `validate`'s arguments.
+pub fn parse(args: &[String]) -> Result<ValidateOptions> {
+    let mut o = ValidateOptions {
+        cases: Vec::new(),
+        tier: Tier::Standard,
+        jobs: 1,
+        resume: false,
+        accept: false,
+        out: workspace_root().join("target/validation"),
+    };
+    let mut i = 0;
+    while i < args.len() {
+        match args[i].as_str() {
+            "--tier" => o.tier = parse_tier(value(args, &mut i, "--tier")?)?,
+            "--jobs" => {
+                let v = value(args, &mut i, "--jobs")?;
+                o.jobs = v.parse().ok().filter(|&n| n > 0).with_context(|| format!("--jobs must be a positive integer, got `{v}`"))?;
+            }
+            "--resume" => o.resume = true,
+            "--accept-snapshots" => o.accept = true,
+            "--out" => o.out = PathBuf::from(value(args, &mut i, "--out")?),
+            flag if flag.starts_with('-') => bail!("unknown option `{flag}`; see `cargo xtask help`"),
+            name => o.cases.push(lookup(name)?),
+        }
+        i += 1;
+    }
+    if o.cases.is_empty() {
+        o.cases = cases::CASES.iter().collect();
+    }
+    Ok(o)
+}
+
+/// Parses `run-case`'s arguments.
+pub fn parse_run_case(args: &[String]) -> Result<RunCaseOptions> {
+    let name = args.first().context("run-case needs a case name")?;
+    let mut o = RunCaseOptions {
+        case: lookup(name)?,
+        tier: Tier::Standard,
+        accept: false,
+        out: workspace_root().join("target/validation"),
+    };
+    let mut i = 1;
+    while i < args.len() {
+        match args[i].as_str() {
+            "--tier" => o.tier = parse_tier(value(args, &mut i, "--tier")?)?,
+            "--accept-snapshots" => o.accept = true,
+            "--out" => o.out = PathBuf::from(value(args, &mut i, "--out")?),
+            other => bail!("unknown run-case argument `{other}`"),
+        }
+        i += 1;
+    }
+    Ok(o)
+}
+
+fn read_status(dir: &Path) -> Option<Status> {
+    serde_json::from_str(&fs::read_to_string(dir.join("status.json")).ok()?).ok()
+}
+
+/// Runs the cases and reports; `Ok(false)` when anything failed.
+pub fn validate(o: &ValidateOptions) -> Result<bool> {
+    fs::create_dir_all(&o.out).with_context(|| format!("creating {}", o.out.display()))?;
+    let exe = std::env::current_exe().context("locating the xtask executable")?;
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let threads = std::env::var("MPS_THREADS").ok().unwrap_or_else(|| (cores / o.jobs).max(1).to_string());
+    let start = Instant::now();
+    let mut pending: Vec<&'static cases::Case> = Vec::new();
+    for case in &o.cases {
+        let dir = o.out.join(case.name);
+        match read_status(&dir) {
+            Some(s) if o.resume && s.complete && s.tier == o.tier => {
+                println!("[{}] resumed: complete output for the {} tier exists", case.name, o.tier);
+            }
+            _ => pending.push(case),
+        }
+    }
+    let mut running: Vec<(&'static cases::Case, std::process::Child)> = Vec::new();
+    let mut queue = pending.into_iter();
+    let mut launch_failed = Vec::new();
+    loop {
+        while running.len() < o.jobs {
+            let Some(case) = queue.next() else { break };
+            let dir = o.out.join(case.name);
+            // A stale status must not pass for this run's result.
+            let _ = fs::remove_file(dir.join("status.json"));
+            fs::create_dir_all(&dir)?;
+            let mut cmd = Command::new(&exe);
+            cmd.arg("run-case").arg(case.name).arg("--tier").arg(o.tier.name()).arg("--out").arg(&o.out);
+            if o.accept {
+                cmd.arg("--accept-snapshots");
+            }
+            cmd.env("MPS_THREADS", &threads);
+            if o.jobs > 1 {
+                let log = fs::File::create(dir.join("log.txt"))?;
+                cmd.stdout(Stdio::from(log.try_clone()?)).stderr(Stdio::from(log));
+            }
+            println!("[{}] running at the {} tier ({} solver threads)", case.name, o.tier, threads);
+            match cmd.spawn() {
+                Ok(child) => running.push((case, child)),
+                Err(e) => launch_failed.push(format!("{}: could not start: {e}", case.name)),
+            }
+        }
+        if running.is_empty() {
+            break;
+        }
+        // Wait for whichever case finishes first.
+        let mut finished = None;
+        while finished.is_none() {
+            for (k, (_, child)) in running.iter_mut().enumerate() {
+                if child.try_wait()?.is_some() {
+                    finished = Some(k);
+                    break;
+                }
+            }
+            if finished.is_none() {
+                std::thread::sleep(std::time::Duration::from_millis(100));
+            }
+        }
+        let (case, _) = running.swap_remove(finished.unwrap());
+        let ok = read_status(&o.out.join(case.name)).is_some_and(|s| s.passed());
+        println!("[{}] {}", case.name, if ok { "passed" } else { "FAILED" });
+    }
+    report(o, &launch_failed, start.elapsed().as_secs_f64())
+}
+
+fn report(o: &ValidateOptions, launch_failed: &[String], wall: f64) -> Result<bool> {
+    let mut md = String::new();
+    md.push_str(&format!("# Validation summary ({} tier)\n\n", o.tier));
+    md.push_str("| case | variant | key errors | wall time [s] | particle-steps/s | mean PPE iterations |\n");
+    md.push_str("|---|---|---|---:|---:|---:|\n");
+    let mut failures: Vec<String> = launch_failed.to_vec();
+    for case in &o.cases {
+        match read_status(&o.out.join(case.name)) {
+            None => failures.push(format!("{}: no complete output (the case process crashed; see its log)", case.name)),
+            Some(s) => {
+                for r in &s.summary {
+                    let errs: Vec<String> = r.errors.iter().map(|(k, v)| format!("{k} = {v:.4}")).collect();
+                    md.push_str(&format!(
+                        "| {} | {} | {} | {:.1} | {:.0} | {:.1} |\n",
+                        s.case,
+                        r.variant,
+                        errs.join(", "),
+                        r.wall_time_s,
+                        r.particle_steps_per_s,
+                        r.mean_ppe_iterations
+                    ));
+                }
+                if let Some(e) = &s.error {
+                    failures.push(format!("{}: {e}", s.case));
+                }
+                if s.tier != o.tier {
+                    failures.push(format!("{}: output is for the {} tier, not {}", s.case, s.tier, o.tier));
+                }
+                for c in s.checks.iter().filter(|c| !c.passed) {
+                    failures.push(format!("{}: {} = {:.5} misses its tolerance {} ({})", s.case, c.metric, c.value, c.limit, c.source));
+                }
+                match s.snapshot {
+                    Some(SnapshotOutcome::Changed) => failures.push(format!(
+                        "{}: metrics snapshot changed (validation/snapshots/{}__{}.snap.new); review it, then rerun \
+                         with --accept-snapshots if the change is intended",
+                        s.case, s.case, s.tier
+                    )),
+                    None if s.error.is_none() => failures.push(format!("{}: no snapshot assertion ran", s.case)),
+                    _ => {}
+                }
+            }
+        }
+    }
+    md.push_str("\n## Tolerance checks\n\n| case | metric | value | tolerance | source | result |\n|---|---|---:|---|---|---|\n");
+    for case in &o.cases {
+        if let Some(s) = read_status(&o.out.join(case.name)) {
+            for c in &s.checks {
+                md.push_str(&format!(
+                    "| {} | {} | {:.5} | {} | {} | {} |\n",
+                    s.case,
+                    c.metric,
+                    c.value,
+                    c.limit,
+                    c.source,
+                    if c.passed { "pass" } else { "**FAIL**" }
+                ));
+            }
+        }
+    }
+    if failures.is_empty() {
+        md.push_str(&format!("\nAll {} case(s) passed in {wall:.0} s.\n", o.cases.len()));
+    } else {
+        md.push_str("\n## Failures\n\n");
+        for f in &failures {
+            md.push_str(&format!("- {f}\n"));
+        }
+    }
+    let path = o.out.join("summary.md");
+    output::write_atomic(&path, md.as_bytes())?;
+    println!("\nsummary: {}", path.display());
+    for f in &failures {
+        eprintln!("FAILED {f}");
+    }
+    Ok(failures.is_empty())
+}
+
+/// Runs one case in this process and writes its outputs; `Ok(false)` when it failed.
+pub fn run_case(o: &RunCaseOptions) -> Result<bool> {
+    let dir = o.out.join(o.case.name);
+    fs::create_dir_all(&dir)?;
+    let start = Instant::now();
+    let status = match (o.case.run)(o.tier) {
+        Err(e) => {
+            eprintln!("[{}] error: {e}", o.case.name);
+            Status {
+                case: o.case.name.into(),
+                tier: o.tier,
+                complete: true,
+                error: Some(e.message),
+                checks: Vec::new(),
+                snapshot: None,
+                summary: Vec::new(),
+                wall_time_s: start.elapsed().as_secs_f64(),
+            }
+        }
+        Ok(report) => {
+            for t in &report.tables {
+                output::write_table(&dir, t)?;
+            }
+            let mut metrics = report.metrics.clone();
+            metrics["checks"] = serde_json::to_value(&report.checks)?;
+            output::write_atomic(&dir.join("metrics.json"), serde_json::to_string_pretty(&metrics)?.as_bytes())?;
+            for f in &report.figures {
+                let path = output::draw(&dir, &report, f)?;
+                println!("[{}] figure {}", o.case.name, path.display());
+            }
+            let snapshot = output::assert_snapshot(&workspace_root().join("validation/snapshots"), &report, o.tier, o.accept);
+            for c in &report.checks {
+                println!(
+                    "[{}] {} {} = {:.5} ({})",
+                    o.case.name,
+                    if c.passed { "pass" } else { "FAIL" },
+                    c.metric,
+                    c.value,
+                    c.limit
+                );
+            }
+            Status {
+                case: o.case.name.into(),
+                tier: o.tier,
+                complete: true,
+                error: None,
+                checks: report.checks.iter().map(CheckRecord::from).collect(),
+                snapshot: Some(snapshot),
+                summary: report.summary.iter().map(SummaryRecord::from).collect(),
+                wall_time_s: start.elapsed().as_secs_f64(),
+            }
+        }
+    };
+    let passed = status.passed();
+    output::write_atomic(&dir.join("status.json"), serde_json::to_string_pretty(&status)?.as_bytes())?;
+    Ok(passed)
+}
