@@ -1,1 +1,82 @@
-fn main(){}
+//! Criterion benchmarks: one full refined time step, and the pressure solve alone
+//! (assembly plus conjugate gradient), on hydrostatic tanks of about 1.6k, 10k and 40k
+//! fluid particles, on 1 and 2 threads.
+//!
+//! `cargo bench -p mps-benches` runs them; `cargo run --release -p mps-benches --example
+//! step_profile` prints iterations, stage shares and memory beside the timings.
+
+use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
+use mps_benches::{settled_tank, Variant};
+use mps_core::params::Preconditioner;
+use mps_core::pressure;
+use mps_core::ParticleKind;
+
+const SIDES: [usize; 3] = [40, 100, 200];
+
+fn pool(threads: usize) -> rayon::ThreadPool {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap()
+}
+
+fn step(c: &mut Criterion) {
+    let mut g = c.benchmark_group("step_refined");
+    g.sample_size(10);
+    for side in SIDES {
+        for threads in [1, 2] {
+            let pool = pool(threads);
+            let (mut solver, state) = pool.install(|| {
+                settled_tank(
+                    side,
+                    Variant::Refined,
+                    Preconditioner::IncompleteCholesky,
+                    20,
+                )
+            });
+            let fluid = state.particles.count(ParticleKind::Fluid);
+            g.throughput(Throughput::Elements(fluid as u64));
+            g.bench_with_input(
+                BenchmarkId::new(format!("threads{threads}"), fluid),
+                &fluid,
+                |b, _| {
+                    let mut s = state.clone();
+                    b.iter(|| pool.install(|| solver.step(&mut s).unwrap()));
+                },
+            );
+        }
+    }
+    g.finish();
+}
+
+fn ppe(c: &mut Criterion) {
+    let mut g = c.benchmark_group("ppe_solve");
+    g.sample_size(10);
+    for side in SIDES {
+        for preconditioner in [Preconditioner::Jacobi, Preconditioner::IncompleteCholesky] {
+            let pool = pool(2);
+            let (solver, state) =
+                pool.install(|| settled_tank(side, Variant::Refined, preconditioner, 20));
+            let fluid = state.particles.count(ParticleKind::Fluid);
+            let params = solver.params().pressure_solver;
+            g.throughput(Throughput::Elements(fluid as u64));
+            g.bench_with_input(
+                BenchmarkId::new(format!("{preconditioner:?}"), fluid),
+                &fluid,
+                |b, _| {
+                    b.iter(|| {
+                        pool.install(|| {
+                            let system = solver.last_pressure_system(&state.particles).unwrap();
+                            let mut p = state.particles.pressure.clone();
+                            pressure::solve(&system, &params, &mut p).unwrap()
+                        })
+                    });
+                },
+            );
+        }
+    }
+    g.finish();
+}
+
+criterion_group!(benches, step, ppe);
+criterion_main!(benches);

@@ -5,7 +5,12 @@ fn main() {
     let dt: f64 = args.get(1).map(|s| s.parse().unwrap()).unwrap_or(1e-3);
     let end: f64 = args.get(2).map(|s| s.parse().unwrap()).unwrap_or(1.0);
     for v in [Variant::PnuMps, Variant::Refined] {
-        let setup = Setup { particle_size: 0.01, dt, end_time: end, window: end / 3.0 };
+        let setup = Setup {
+            particle_size: 0.01,
+            dt,
+            end_time: end,
+            window: end / 3.0,
+        };
         match run_variant(v, setup) {
             Ok(r) => {
                 let mut m = r.metrics.clone();

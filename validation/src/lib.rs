@@ -13,12 +13,12 @@
 //! - [`runner`]: runs a solver over a time span, recording timing and solver statistics.
 //! - [`cases`]: one module per paper test, and the registry of cases.
 
-pub mod tier;
-pub mod report;
-pub mod scenes;
-pub mod probes;
-pub mod runner;
 pub mod cases;
+pub mod probes;
+pub mod report;
+pub mod runner;
+pub mod scenes;
+pub mod tier;
 
 pub use report::CaseReport;
 pub use tier::Tier;

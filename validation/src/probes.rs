@@ -6,7 +6,12 @@ use mps_core::{ParticleKind, Particles, Vec2};
 /// Kernel-weighted average of a per-particle quantity over the fluid particles within
 /// `radius` of `point`: `sum_j f_j w(|x - r_j|) / sum_j w(|x - r_j|)`, with the MPS kernel.
 /// `None` when no fluid particle is within reach.
-pub fn kernel_average(p: &Particles, point: Vec2, radius: f64, f: impl Fn(usize) -> f64) -> Option<f64> {
+pub fn kernel_average(
+    p: &Particles,
+    point: Vec2,
+    radius: f64,
+    f: impl Fn(usize) -> f64,
+) -> Option<f64> {
     let r2max = radius * radius;
     let (mut num, mut den) = (0.0, 0.0);
     for i in 0..p.len() {
@@ -31,7 +36,10 @@ mod tests {
         let mut p = Particles::new();
         for j in -3..=3 {
             for i in -3..=3 {
-                p.push(ParticleKind::Fluid, Vec2::new(i as f64 * 0.01, j as f64 * 0.01));
+                p.push(
+                    ParticleKind::Fluid,
+                    Vec2::new(i as f64 * 0.01, j as f64 * 0.01),
+                );
             }
         }
         p.push(ParticleKind::Wall, Vec2::new(0.0, 0.0));

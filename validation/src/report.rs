@@ -52,9 +52,20 @@ pub struct Check {
 
 impl Check {
     /// A check of `value` against `limit`.
-    pub fn new(metric: impl Into<String>, value: f64, limit: Limit, source: impl Into<String>) -> Check {
+    pub fn new(
+        metric: impl Into<String>,
+        value: f64,
+        limit: Limit,
+        source: impl Into<String>,
+    ) -> Check {
         let passed = limit.holds(value);
-        Check { metric: metric.into(), value, limit, source: source.into(), passed }
+        Check {
+            metric: metric.into(),
+            value,
+            limit,
+            source: source.into(),
+            passed,
+        }
     }
 }
 
@@ -72,7 +83,11 @@ pub struct Table {
 impl Table {
     /// An empty table with these columns.
     pub fn new(name: impl Into<String>, columns: &[&str]) -> Table {
-        Table { name: name.into(), columns: columns.iter().map(|s| s.to_string()).collect(), rows: Vec::new() }
+        Table {
+            name: name.into(),
+            columns: columns.iter().map(|s| s.to_string()).collect(),
+            rows: Vec::new(),
+        }
     }
 
     /// Index of a column by name.
@@ -82,7 +97,9 @@ impl Table {
 
     /// The values of a column.
     pub fn values(&self, name: &str) -> Vec<f64> {
-        let c = self.column(name).unwrap_or_else(|| panic!("table {} has no column {name}", self.name));
+        let c = self
+            .column(name)
+            .unwrap_or_else(|| panic!("table {} has no column {name}", self.name));
         self.rows.iter().map(|r| r[c]).collect()
     }
 }

@@ -44,7 +44,11 @@ pub struct RunError {
 
 impl std::fmt::Display for RunError {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "step {} (t = {:.5} s): {}", self.step, self.time, self.error)
+        write!(
+            f,
+            "step {} (t = {:.5} s): {}",
+            self.step, self.time, self.error
+        )
     }
 }
 
@@ -99,9 +103,11 @@ fn run_in_pool(
     let t0 = Instant::now();
     // Stop half a step early so that rounding does not add a step.
     while state.time < end_time - 0.5 * last_dt(solver, dt) {
-        let report = solver
-            .step(state)
-            .map_err(|error| RunError { time: state.time, step: state.steps + 1, error })?;
+        let report = solver.step(state).map_err(|error| RunError {
+            time: state.time,
+            step: state.steps + 1,
+            error,
+        })?;
         iters += report.pressure.iterations;
         max_iters = max_iters.max(report.pressure.iterations);
         dt = report.dt;
@@ -116,8 +122,16 @@ fn run_in_pool(
         dt,
         steps,
         wall_time_s: wall,
-        particle_steps_per_s: if wall > 0.0 { fluid as f64 * steps as f64 / wall } else { 0.0 },
-        mean_ppe_iterations: if steps > 0 { iters as f64 / steps as f64 } else { 0.0 },
+        particle_steps_per_s: if wall > 0.0 {
+            fluid as f64 * steps as f64 / wall
+        } else {
+            0.0
+        },
+        mean_ppe_iterations: if steps > 0 {
+            iters as f64 / steps as f64
+        } else {
+            0.0
+        },
         max_ppe_iterations: max_iters,
         stage_share: shares(before, after),
     })

@@ -38,7 +38,11 @@ impl Tank {
     /// Errors when the particle size does not fit the geometry.
     pub fn build(&self) -> Result<State, String> {
         let l0 = self.particle_size;
-        for (name, v) in [("width", self.width), ("depth", self.depth), ("wall_height", self.wall_height)] {
+        for (name, v) in [
+            ("width", self.width),
+            ("depth", self.depth),
+            ("wall_height", self.wall_height),
+        ] {
             if !(v.is_finite() && v > 0.0) {
                 return Err(format!("tank {name} must be positive, got {v}"));
             }
@@ -54,11 +58,18 @@ impl Tank {
             ));
         }
         let mut particles = Particles::new();
-        particles.extend(ParticleKind::Fluid, fill_rectangle(Vec2::zeros(), Vec2::new(self.width, self.depth), l0));
+        particles.extend(
+            ParticleKind::Fluid,
+            fill_rectangle(Vec2::zeros(), Vec2::new(self.width, self.depth), l0),
+        );
         let wall = fixed_particle_wall(&self.wall_line(), l0, WALL_LAYERS);
         particles.extend(ParticleKind::Wall, wall.wall);
         particles.extend(ParticleKind::Dummy, wall.dummy);
-        Ok(State { particles, time: 0.0, steps: 0 })
+        Ok(State {
+            particles,
+            time: 0.0,
+            steps: 0,
+        })
     }
 }
 
@@ -68,7 +79,14 @@ mod tests {
 
     #[test]
     fn paper_tank_has_1600_water_particles() {
-        let s = Tank { width: 0.4, depth: 0.4, wall_height: 0.44, particle_size: 0.01 }.build().unwrap();
+        let s = Tank {
+            width: 0.4,
+            depth: 0.4,
+            wall_height: 0.44,
+            particle_size: 0.01,
+        }
+        .build()
+        .unwrap();
         assert_eq!(s.particles.count(ParticleKind::Fluid), 1600);
         // Wall layer: 40 along the bed, 44 up each side, and the two corners.
         assert_eq!(s.particles.count(ParticleKind::Wall), 40 + 2 * 44 + 2);
@@ -76,7 +94,14 @@ mod tests {
 
     #[test]
     fn too_coarse_particles_are_refused() {
-        let err = Tank { width: 0.4, depth: 0.02, wall_height: 0.1, particle_size: 0.01 }.build().unwrap_err();
+        let err = Tank {
+            width: 0.4,
+            depth: 0.02,
+            wall_height: 0.1,
+            particle_size: 0.01,
+        }
+        .build()
+        .unwrap_err();
         assert!(err.contains("too coarse"), "{err}");
     }
 }

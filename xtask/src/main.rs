@@ -39,7 +39,9 @@ fn main() -> ExitCode {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let result = match args.first().map(String::as_str) {
         Some("validate") => validate::parse(&args[1..]).and_then(|o| validate::validate(&o)),
-        Some("run-case") => validate::parse_run_case(&args[1..]).and_then(|o| validate::run_case(&o)),
+        Some("run-case") => {
+            validate::parse_run_case(&args[1..]).and_then(|o| validate::run_case(&o))
+        }
         Some("list") => {
             for c in validation::cases::CASES {
                 println!("{:<24} {}", c.name, c.summary);
@@ -50,7 +52,9 @@ fn main() -> ExitCode {
             print!("{HELP}");
             Ok(true)
         }
-        Some(other) => Err(anyhow::anyhow!("unknown command `{other}`; see `cargo xtask help`")),
+        Some(other) => Err(anyhow::anyhow!(
+            "unknown command `{other}`; see `cargo xtask help`"
+        )),
     };
     match result {
         Ok(true) => ExitCode::SUCCESS,
@@ -64,5 +68,6 @@ fn main() -> ExitCode {
 
 /// Parses a tier name with a clear error.
 fn parse_tier(s: &str) -> anyhow::Result<Tier> {
-    Tier::parse(s).ok_or_else(|| anyhow::anyhow!("unknown tier `{s}`: use smoke, standard or paper"))
+    Tier::parse(s)
+        .ok_or_else(|| anyhow::anyhow!("unknown tier `{s}`: use smoke, standard or paper"))
 }

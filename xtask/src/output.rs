@@ -18,7 +18,8 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     }
     let tmp = path.with_extension("tmp");
     fs::write(&tmp, bytes).with_context(|| format!("writing {}", tmp.display()))?;
-    fs::rename(&tmp, path).with_context(|| format!("renaming {} to {}", tmp.display(), path.display()))
+    fs::rename(&tmp, path)
+        .with_context(|| format!("renaming {} to {}", tmp.display(), path.display()))
 }
 
 /// A table as CSV.
@@ -27,7 +28,12 @@ pub fn write_table(dir: &Path, table: &Table) -> Result<PathBuf> {
     w.write_record(&table.columns)?;
     for row in &table.rows {
         if row.len() != table.columns.len() {
-            bail!("table {} has a row of {} values for {} columns", table.name, row.len(), table.columns.len());
+            bail!(
+                "table {} has a row of {} values for {} columns",
+                table.name,
+                row.len(),
+                table.columns.len()
+            );
         }
         w.write_record(row.iter().map(|v| format!("{v}")))?;
     }
@@ -37,13 +43,23 @@ pub fn write_table(dir: &Path, table: &Table) -> Result<PathBuf> {
 }
 
 fn table<'a>(report: &'a CaseReport, name: &str) -> Result<&'a Table> {
-    report.table(name).with_context(|| format!("figure refers to table `{name}`, which the case did not produce"))
+    report
+        .table(name)
+        .with_context(|| format!("figure refers to table `{name}`, which the case did not produce"))
 }
 
 /// Draws one declared figure as SVG.
 pub fn draw(dir: &Path, report: &CaseReport, figure: &Figure) -> Result<PathBuf> {
     match figure {
-        Figure::Lines { name, title, x_label, y_label, x_log, y_log, curves } => {
+        Figure::Lines {
+            name,
+            title,
+            x_label,
+            y_label,
+            x_log,
+            y_log,
+            curves,
+        } => {
             let mut series = Vec::new();
             for c in curves {
                 let t = table(report, &c.table)?;
@@ -63,13 +79,28 @@ pub fn draw(dir: &Path, report: &CaseReport, figure: &Figure) -> Result<PathBuf>
             plot::line_chart(
                 &path,
                 title,
-                &Axis { label: x_label.clone(), log: *x_log, range: None },
-                &Axis { label: y_label.clone(), log: *y_log, range: None },
+                &Axis {
+                    label: x_label.clone(),
+                    log: *x_log,
+                    range: None,
+                },
+                &Axis {
+                    label: y_label.clone(),
+                    log: *y_log,
+                    range: None,
+                },
                 &series,
             )?;
             Ok(path)
         }
-        Figure::Fields { name, title, value_label, range, marker_size, panels } => {
+        Figure::Fields {
+            name,
+            title,
+            value_label,
+            range,
+            marker_size,
+            panels,
+        } => {
             let mut out = Vec::new();
             for (panel_title, table_name, column) in panels {
                 let t = table(report, table_name)?;
@@ -100,7 +131,12 @@ pub enum SnapshotOutcome {
 }
 
 /// Asserts the case's rounded metrics against `validation/snapshots/<case>__<tier>.snap`.
-pub fn assert_snapshot(snapshots: &Path, report: &CaseReport, tier: Tier, accept: bool) -> SnapshotOutcome {
+pub fn assert_snapshot(
+    snapshots: &Path,
+    report: &CaseReport,
+    tier: Tier,
+    accept: bool,
+) -> SnapshotOutcome {
     let name = format!("{}__{}", report.case, tier.name());
     let value = report.snapshot_json();
     let file = snapshots.join(format!("{name}.snap"));
@@ -109,7 +145,11 @@ pub fn assert_snapshot(snapshots: &Path, report: &CaseReport, tier: Tier, accept
     settings.set_snapshot_path(snapshots);
     settings.set_prepend_module_to_snapshot(false);
     settings.set_omit_expression(true);
-    settings.set_description(format!("{} at the {} tier: rounded dimensionless metrics", report.case, tier.name()));
+    settings.set_description(format!(
+        "{} at the {} tier: rounded dimensionless metrics",
+        report.case,
+        tier.name()
+    ));
     if accept {
         // insta reads its update mode from the environment; the case process is single-threaded here.
         std::env::set_var("INSTA_UPDATE", "always");

@@ -94,12 +94,18 @@ impl Status {
         self.complete
             && self.error.is_none()
             && self.checks.iter().all(|c| c.passed)
-            && matches!(self.snapshot, Some(SnapshotOutcome::Matched | SnapshotOutcome::Accepted))
+            && matches!(
+                self.snapshot,
+                Some(SnapshotOutcome::Matched | SnapshotOutcome::Accepted)
+            )
     }
 }
 
 fn workspace_root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).parent().expect("xtask lives in the workspace").to_path_buf()
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .expect("xtask lives in the workspace")
+        .to_path_buf()
 }
 
 fn lookup(name: &str) -> Result<&'static cases::Case> {
@@ -111,7 +117,9 @@ fn lookup(name: &str) -> Result<&'static cases::Case> {
 
 fn value<'a>(args: &'a [String], i: &mut usize, flag: &str) -> Result<&'a str> {
     *i += 1;
-    args.get(*i).map(String::as_str).with_context(|| format!("{flag} needs a value"))
+    args.get(*i)
+        .map(String::as_str)
+        .with_context(|| format!("{flag} needs a value"))
 }
 
 /// Parses `validate`'s arguments.
@@ -130,12 +138,18 @@ pub fn parse(args: &[String]) -> Result<ValidateOptions> {
             "--tier" => o.tier = parse_tier(value(args, &mut i, "--tier")?)?,
             "--jobs" => {
                 let v = value(args, &mut i, "--jobs")?;
-                o.jobs = v.parse().ok().filter(|&n| n > 0).with_context(|| format!("--jobs must be a positive integer, got `{v}`"))?;
+                o.jobs = v
+                    .parse()
+                    .ok()
+                    .filter(|&n| n > 0)
+                    .with_context(|| format!("--jobs must be a positive integer, got `{v}`"))?;
             }
             "--resume" => o.resume = true,
             "--accept-snapshots" => o.accept = true,
             "--out" => o.out = PathBuf::from(value(args, &mut i, "--out")?),
-            flag if flag.starts_with('-') => bail!("unknown option `{flag}`; see `cargo xtask help`"),
+            flag if flag.starts_with('-') => {
+                bail!("unknown option `{flag}`; see `cargo xtask help`")
+            }
             name => o.cases.push(lookup(name)?),
         }
         i += 1;
@@ -177,14 +191,19 @@ pub fn validate(o: &ValidateOptions) -> Result<bool> {
     fs::create_dir_all(&o.out).with_context(|| format!("creating {}", o.out.display()))?;
     let exe = std::env::current_exe().context("locating the xtask executable")?;
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
-    let threads = std::env::var("MPS_THREADS").ok().unwrap_or_else(|| (cores / o.jobs).max(1).to_string());
+    let threads = std::env::var("MPS_THREADS")
+        .ok()
+        .unwrap_or_else(|| (cores / o.jobs).max(1).to_string());
     let start = Instant::now();
     let mut pending: Vec<&'static cases::Case> = Vec::new();
     for case in &o.cases {
         let dir = o.out.join(case.name);
         match read_status(&dir) {
             Some(s) if o.resume && s.complete && s.tier == o.tier => {
-                println!("[{}] resumed: complete output for the {} tier exists", case.name, o.tier);
+                println!(
+                    "[{}] resumed: complete output for the {} tier exists",
+                    case.name, o.tier
+                );
             }
             _ => pending.push(case),
         }
@@ -200,16 +219,25 @@ pub fn validate(o: &ValidateOptions) -> Result<bool> {
             let _ = fs::remove_file(dir.join("status.json"));
             fs::create_dir_all(&dir)?;
             let mut cmd = Command::new(&exe);
-            cmd.arg("run-case").arg(case.name).arg("--tier").arg(o.tier.name()).arg("--out").arg(&o.out);
+            cmd.arg("run-case")
+                .arg(case.name)
+                .arg("--tier")
+                .arg(o.tier.name())
+                .arg("--out")
+                .arg(&o.out);
             if o.accept {
                 cmd.arg("--accept-snapshots");
             }
             cmd.env("MPS_THREADS", &threads);
             if o.jobs > 1 {
                 let log = fs::File::create(dir.join("log.txt"))?;
-                cmd.stdout(Stdio::from(log.try_clone()?)).stderr(Stdio::from(log));
+                cmd.stdout(Stdio::from(log.try_clone()?))
+                    .stderr(Stdio::from(log));
             }
-            println!("[{}] running at the {} tier ({} solver threads)", case.name, o.tier, threads);
+            println!(
+                "[{}] running at the {} tier ({} solver threads)",
+                case.name, o.tier, threads
+            );
             match cmd.spawn() {
                 Ok(child) => running.push((case, child)),
                 Err(e) => launch_failed.push(format!("{}: could not start: {e}", case.name)),
@@ -246,10 +274,17 @@ fn report(o: &ValidateOptions, launch_failed: &[String], wall: f64) -> Result<bo
     let mut failures: Vec<String> = launch_failed.to_vec();
     for case in &o.cases {
         match read_status(&o.out.join(case.name)) {
-            None => failures.push(format!("{}: no complete output (the case process crashed; see its log)", case.name)),
+            None => failures.push(format!(
+                "{}: no complete output (the case process crashed; see its log)",
+                case.name
+            )),
             Some(s) => {
                 for r in &s.summary {
-                    let errs: Vec<String> = r.errors.iter().map(|(k, v)| format!("{k} = {v:.4}")).collect();
+                    let errs: Vec<String> = r
+                        .errors
+                        .iter()
+                        .map(|(k, v)| format!("{k} = {v:.4}"))
+                        .collect();
                     md.push_str(&format!(
                         "| {} | {} | {} | {:.1} | {:.0} | {:.1} |\n",
                         s.case,
@@ -264,10 +299,16 @@ fn report(o: &ValidateOptions, launch_failed: &[String], wall: f64) -> Result<bo
                     failures.push(format!("{}: {e}", s.case));
                 }
                 if s.tier != o.tier {
-                    failures.push(format!("{}: output is for the {} tier, not {}", s.case, s.tier, o.tier));
+                    failures.push(format!(
+                        "{}: output is for the {} tier, not {}",
+                        s.case, s.tier, o.tier
+                    ));
                 }
                 for c in s.checks.iter().filter(|c| !c.passed) {
-                    failures.push(format!("{}: {} = {:.5} misses its tolerance {} ({})", s.case, c.metric, c.value, c.limit, c.source));
+                    failures.push(format!(
+                        "{}: {} = {:.5} misses its tolerance {} ({})",
+                        s.case, c.metric, c.value, c.limit, c.source
+                    ));
                 }
                 match s.snapshot {
                     Some(SnapshotOutcome::Changed) => failures.push(format!(
@@ -298,7 +339,10 @@ fn report(o: &ValidateOptions, launch_failed: &[String], wall: f64) -> Result<bo
         }
     }
     if failures.is_empty() {
-        md.push_str(&format!("\nAll {} case(s) passed in {wall:.0} s.\n", o.cases.len()));
+        md.push_str(&format!(
+            "\nAll {} case(s) passed in {wall:.0} s.\n",
+            o.cases.len()
+        ));
     } else {
         md.push_str("\n## Failures\n\n");
         for f in &failures {
@@ -339,12 +383,20 @@ pub fn run_case(o: &RunCaseOptions) -> Result<bool> {
             }
             let mut metrics = report.metrics.clone();
             metrics["checks"] = serde_json::to_value(&report.checks)?;
-            output::write_atomic(&dir.join("metrics.json"), serde_json::to_string_pretty(&metrics)?.as_bytes())?;
+            output::write_atomic(
+                &dir.join("metrics.json"),
+                serde_json::to_string_pretty(&metrics)?.as_bytes(),
+            )?;
             for f in &report.figures {
                 let path = output::draw(&dir, &report, f)?;
                 println!("[{}] figure {}", o.case.name, path.display());
             }
-            let snapshot = output::assert_snapshot(&workspace_root().join("validation/snapshots"), &report, o.tier, o.accept);
+            let snapshot = output::assert_snapshot(
+                &workspace_root().join("validation/snapshots"),
+                &report,
+                o.tier,
+                o.accept,
+            );
             for c in &report.checks {
                 println!(
                     "[{}] {} {} = {:.5} ({})",
@@ -368,6 +420,9 @@ pub fn run_case(o: &RunCaseOptions) -> Result<bool> {
         }
     };
     let passed = status.passed();
-    output::write_atomic(&dir.join("status.json"), serde_json::to_string_pretty(&status)?.as_bytes())?;
+    output::write_atomic(
+        &dir.join("status.json"),
+        serde_json::to_string_pretty(&status)?.as_bytes(),
+    )?;
     Ok(passed)
 }

@@ -21,7 +21,12 @@ pub fn collide(
     particles: &mut Particles,
     scratch: &mut Vec<Vec2>,
 ) -> usize {
-    let Particles { position, velocity, kind, .. } = particles;
+    let Particles {
+        position,
+        velocity,
+        kind,
+        ..
+    } = particles;
     let limit2 = (model.distance_over_l0 * l0).powi(2);
     let e = model.restitution;
     scratch.clear();
@@ -44,7 +49,11 @@ pub fn collide(
                 let unit = r / r2.sqrt();
                 let approach = (vel[i] - vel[j]).dot(&unit);
                 if approach > 0.0 {
-                    let share = if kind[j] == ParticleKind::Fluid { 0.5 } else { 1.0 };
+                    let share = if kind[j] == ParticleKind::Fluid {
+                        0.5
+                    } else {
+                        1.0
+                    };
                     *dv -= unit * ((1.0 + e) * share * approach);
                     hits += 1;
                 }
@@ -71,11 +80,17 @@ mod tests {
     fn approaching_pair_loses_approach_velocity_and_conserves_momentum() {
         let l0 = 0.01;
         let mut p = Particles::new();
-        p.extend(ParticleKind::Fluid, [Vec2::new(0.0, 0.0), Vec2::new(0.004, 0.0)]);
+        p.extend(
+            ParticleKind::Fluid,
+            [Vec2::new(0.0, 0.0), Vec2::new(0.004, 0.0)],
+        );
         p.velocity = vec![Vec2::new(1.0, 0.0), Vec2::new(-1.0, 0.0)];
         let mut l = NeighbourLists::new();
         l.build(&p.position, 0.031, |_| true).unwrap();
-        let model = CollisionModel { distance_over_l0: 0.5, restitution: 0.2 };
+        let model = CollisionModel {
+            distance_over_l0: 0.5,
+            restitution: 0.2,
+        };
         let hits = collide(&model, l0, 1e-3, &l, &mut p, &mut Vec::new());
         let vel = &p.velocity;
         assert_eq!(hits, 2);
@@ -88,16 +103,26 @@ mod tests {
     fn separating_or_distant_pairs_are_left_alone_and_walls_are_heavy() {
         let l0 = 0.01;
         let mut p = Particles::new();
-        p.extend(ParticleKind::Fluid, [Vec2::new(0.0, 0.0), Vec2::new(0.004, 0.0)]);
+        p.extend(
+            ParticleKind::Fluid,
+            [Vec2::new(0.0, 0.0), Vec2::new(0.004, 0.0)],
+        );
         p.push(ParticleKind::Wall, Vec2::new(0.0, -0.004));
         p.velocity = vec![Vec2::new(-1.0, -1.0), Vec2::new(1.0, 0.0), Vec2::zeros()];
         let mut l = NeighbourLists::new();
         l.build(&p.position, 0.031, |_| true).unwrap();
-        let model = CollisionModel { distance_over_l0: 0.5, restitution: 0.0 };
+        let model = CollisionModel {
+            distance_over_l0: 0.5,
+            restitution: 0.0,
+        };
         collide(&model, l0, 1e-3, &l, &mut p, &mut Vec::new());
         let vel = &p.velocity;
         // Particle 0 separates from 1 in x, but hits the wall below: its normal velocity goes.
-        assert!((vel[0] - Vec2::new(-1.0, 0.0)).norm() < 1e-12, "{:?}", vel[0]);
+        assert!(
+            (vel[0] - Vec2::new(-1.0, 0.0)).norm() < 1e-12,
+            "{:?}",
+            vel[0]
+        );
         assert_eq!(vel[2], Vec2::zeros());
     }
 }

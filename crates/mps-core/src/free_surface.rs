@@ -25,7 +25,11 @@ pub fn detect(
         let low_density = density[i] < dens_limit;
         let few = (count[i] as f64) < count_limit;
         let surface = kind[i] != ParticleKind::Dummy
-            && if rule.require_both { low_density && few } else { low_density || few };
+            && if rule.require_both {
+                low_density && few
+            } else {
+                low_density || few
+            };
         out[i] = surface;
         flagged += usize::from(surface);
     }
@@ -38,16 +42,28 @@ mod tests {
 
     #[test]
     fn and_rule_needs_both_tests() {
-        let rule = FreeSurfaceRule { density_ratio: 0.91, count_ratio: 0.86, require_both: true };
+        let rule = FreeSurfaceRule {
+            density_ratio: 0.91,
+            count_ratio: 0.86,
+            require_both: true,
+        };
         let n0 = 2.5;
-        let kind = [ParticleKind::Fluid, ParticleKind::Fluid, ParticleKind::Wall, ParticleKind::Dummy];
+        let kind = [
+            ParticleKind::Fluid,
+            ParticleKind::Fluid,
+            ParticleKind::Wall,
+            ParticleKind::Dummy,
+        ];
         // Low density but a full count: interior particle with a density dip, not surface.
         let density = [2.0, 2.0, 1.0, 0.0];
         let count = [12, 7, 5, 0];
         let mut out = [false; 4];
         assert_eq!(detect(&rule, n0, 12, &kind, &density, &count, &mut out), 2);
         assert_eq!(out, [false, true, true, false]);
-        let or = FreeSurfaceRule { require_both: false, ..rule };
+        let or = FreeSurfaceRule {
+            require_both: false,
+            ..rule
+        };
         detect(&or, n0, 12, &kind, &density, &count, &mut out);
         assert_eq!(out, [true, true, true, false]);
     }

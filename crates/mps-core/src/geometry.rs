@@ -84,14 +84,20 @@ pub fn fixed_particle_wall(polyline: &[Vec2], l0: f64, layers: usize) -> FixedWa
 /// travel (the fluid side), negative on the right. At an interior vertex the side is
 /// taken from the sum of the two adjacent left normals (the pseudo-normal, exact in 2D).
 /// `None` when the nearest point is an end of the polyline and `p` lies beyond that end.
+/// A polyline whose last point equals its first is closed: its joint is an interior vertex.
 pub fn signed_distance(polyline: &[Vec2], p: Vec2) -> Option<f64> {
     let last = polyline.len() - 2;
+    let closed = polyline.len() > 3 && polyline[0] == polyline[last + 1];
     let mut best = (f64::INFINITY, 0usize, 0.0f64);
     for k in 0..=last {
         let (a, b) = (polyline[k], polyline[k + 1]);
         let ab = b - a;
         let len2 = ab.norm_squared();
-        let t = if len2 > 0.0 { (p - a).dot(&ab) / len2 } else { 0.0 };
+        let t = if len2 > 0.0 {
+            (p - a).dot(&ab) / len2
+        } else {
+            0.0
+        };
         let tc = t.clamp(0.0, 1.0);
         let d2 = (p - (a + ab * tc)).norm_squared();
         if d2 < best.0 - 1e-24 {
@@ -104,15 +110,17 @@ pub fn signed_distance(polyline: &[Vec2], p: Vec2) -> Option<f64> {
         Vec2::new(-ab.y, ab.x).normalize()
     };
     let (foot, normal) = if t < 0.0 {
-        if k == 0 {
-            return None;
+        match (k, closed) {
+            (0, false) => return None,
+            (0, true) => (polyline[0], left(last) + left(0)),
+            _ => (polyline[k], left(k - 1) + left(k)),
         }
-        (polyline[k], left(k - 1) + left(k))
     } else if t > 1.0 {
-        if k == last {
-            return None;
+        match (k == last, closed) {
+            (true, false) => return None,
+            (true, true) => (polyline[k + 1], left(k) + left(0)),
+            _ => (polyline[k + 1], left(k) + left(k + 1)),
         }
-        (polyline[k + 1], left(k) + left(k + 1))
     } else {
         (polyline[k] + (polyline[k + 1] - polyline[k]) * t, left(k))
     };
@@ -178,7 +186,11 @@ mod tests {
 
     #[test]
     fn triangle_fill_keeps_points_inside() {
-        let tri = [Vec2::new(0.0, 0.0), Vec2::new(1.0, 0.0), Vec2::new(0.0, 1.0)];
+        let tri = [
+            Vec2::new(0.0, 0.0),
+            Vec2::new(1.0, 0.0),
+            Vec2::new(0.0, 1.0),
+        ];
         let pts = fill_polygon(&tri, 0.1);
         // Points (i + 1/2, j + 1/2) / 10 with i + j + 1 < 10: 45 of them.
         assert_eq!(pts.len(), 45);
@@ -208,7 +220,10 @@ mod tests {
             .wall
             .iter()
             .any(|p| (p - Vec2::new(-0.005, -0.005)).norm() < 1e-9));
-        assert!(w.dummy.iter().any(|p| (p - Vec2::new(-0.015, 0.025)).norm() < 1e-9));
+        assert!(w
+            .dummy
+            .iter()
+            .any(|p| (p - Vec2::new(-0.015, 0.025)).norm() < 1e-9));
         // Nothing above the top of the walls, nothing inside the tank.
         assert!(all.iter().all(|p| p.y < 0.05));
         assert!(all.iter().all(|p| !(p.x > 0.0 && p.x < 0.1 && p.y > 0.0)));
@@ -225,10 +240,30 @@ mod tests {
     }
 
     #[test]
+    fn closed_box_wall_has_all_four_corners() {
+        let l0 = 0.01;
+        let line = [
+            Vec2::new(0.0, 0.05),
+            Vec2::zeros(),
+            Vec2::new(0.05, 0.0),
+            Vec2::new(0.05, 0.05),
+            Vec2::new(0.0, 0.05),
+        ];
+        let w = fixed_particle_wall(&line, l0, 4);
+        // A ring 4 deep around a 5 x 5 box: 13 x 13 - 5 x 5, less 3 points at each corner.
+        assert_eq!(w.wall.len() + w.dummy.len(), 13 * 13 - 25 - 4 * 3);
+        assert_eq!(w.wall.len(), 4 * 5 + 4);
+    }
+
+    #[test]
     fn slope_wall_is_a_staircase_behind_the_line() {
         let l0 = 0.01;
         // Bed then a 45 degree slope rising to the right.
-        let line = [Vec2::new(0.0, 0.0), Vec2::new(0.1, 0.0), Vec2::new(0.2, 0.1)];
+        let line = [
+            Vec2::new(0.0, 0.0),
+            Vec2::new(0.1, 0.0),
+            Vec2::new(0.2, 0.1),
+        ];
         let w = fixed_particle_wall(&line, l0, 4);
         for p in w.wall.iter().chain(&w.dummy) {
             assert!(signed_distance(&line, *p).unwrap() <= 0.0);

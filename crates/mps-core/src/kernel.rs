@@ -72,7 +72,11 @@ mod tests {
         let l0 = 0.01;
         let c = LatticeConstants::new(radius, l0);
         assert_eq!(c.neighbour_count, count);
-        assert!((c.number_density - n0).abs() < 5e-6, "n0 = {}", c.number_density);
+        assert!(
+            (c.number_density - n0).abs() < 5e-6,
+            "n0 = {}",
+            c.number_density
+        );
         assert!(
             (c.lambda / (l0 * l0) - lambda).abs() < 5e-6,
             "lambda = {}",

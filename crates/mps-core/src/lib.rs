@@ -18,14 +18,14 @@
 //! - [`pressure`]: the pressure Poisson equation (eq. 8) and its conjugate-gradient solve.
 //! - [`solver`]: the two-stage time step that strings the stages together.
 
-pub mod kernel;
-pub mod particles;
-pub mod geometry;
-pub mod neighbours;
-pub mod params;
-pub mod operators;
-pub mod free_surface;
 pub mod collision;
+pub mod free_surface;
+pub mod geometry;
+pub mod kernel;
+pub mod neighbours;
+pub mod operators;
+pub mod params;
+pub mod particles;
 pub mod pressure;
 pub mod solver;
 

@@ -58,8 +58,11 @@ pub struct NeighbourLists {
     cell_of: Vec<u32>,
 }
 
-/// Limit on cells per particle before the search calls the domain a blow-up.
+/// Limit on cells per particle before the search calls the domain a blow-up (beyond a
+/// floor of [`MIN_CELL_LIMIT`] cells, which small or sparse sets may use freely).
 const MAX_CELLS_PER_PARTICLE: u64 = 256;
+/// Cells any particle set may use (16M cells of 4 bytes: 64 MiB).
+const MIN_CELL_LIMIT: u64 = 1 << 24;
 
 impl NeighbourLists {
     /// Empty lists; [`NeighbourLists::build`] fills them.
@@ -121,8 +124,12 @@ impl NeighbourLists {
         let nx = ((hi.x - lo.x) / radius).floor() as u64 + 1;
         let ny = ((hi.y - lo.y) / radius).floor() as u64 + 1;
         let cells = nx * ny;
-        if cells > MAX_CELLS_PER_PARTICLE * n as u64 + 4096 {
-            return Err(NeighbourError::DomainTooLarge { cells, min: lo, max: hi });
+        if cells > (MAX_CELLS_PER_PARTICLE * n as u64).max(MIN_CELL_LIMIT) {
+            return Err(NeighbourError::DomainTooLarge {
+                cells,
+                min: lo,
+                max: hi,
+            });
         }
         let (nx, ny) = (nx as usize, ny as usize);
         let cell = |p: &Vec2| -> (usize, usize) {
@@ -157,7 +164,7 @@ impl NeighbourLists {
 
         let r2 = radius * radius;
         let (cell_start, cell_particles) = (&self.cell_start, &self.cell_particles);
-        let visit = |i: usize, mut f: &mut dyn FnMut(u32)| {
+        let visit = |i: usize, f: &mut dyn FnMut(u32)| {
             let p = positions[i];
             let (cx, cy) = cell(&p);
             for yy in cy.saturating_sub(1)..=(cy + 1).min(ny - 1) {
@@ -165,7 +172,7 @@ impl NeighbourLists {
                     let c = yy * nx + xx;
                     for &j in &cell_particles[cell_start[c] as usize..cell_start[c + 1] as usize] {
                         if j as usize != i && (positions[j as usize] - p).norm_squared() < r2 {
-                            (&mut f)(j);
+                            f(j);
                         }
                     }
                 }
@@ -250,11 +257,16 @@ mod tests {
             })
             .collect();
         let run = |threads| {
-            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
             pool.install(|| {
                 let mut l = NeighbourLists::new();
                 l.build(&positions, 0.05, |_| true).unwrap();
-                (0..positions.len()).map(|i| l.of(i).to_vec()).collect::<Vec<_>>()
+                (0..positions.len())
+                    .map(|i| l.of(i).to_vec())
+                    .collect::<Vec<_>>()
             })
         };
         assert_eq!(run(1), run(2));
@@ -263,14 +275,18 @@ mod tests {
     #[test]
     fn non_finite_position_is_an_error_naming_the_particle() {
         let positions = vec![Vec2::new(0.0, 0.0), Vec2::new(f64::NAN, 0.0)];
-        let err = NeighbourLists::new().build(&positions, 0.1, |_| true).unwrap_err();
+        let err = NeighbourLists::new()
+            .build(&positions, 0.1, |_| true)
+            .unwrap_err();
         assert_eq!(err, NeighbourError::NonFinitePosition { particle: 1 });
     }
 
     #[test]
     fn runaway_particle_is_an_error() {
-        let positions = vec![Vec2::new(0.0, 0.0), Vec2::new(1e6, 1e6)];
-        let err = NeighbourLists::new().build(&positions, 0.01, |_| true).unwrap_err();
+        let positions = vec![Vec2::new(0.0, 0.0), Vec2::new(1e3, 1e3)];
+        let err = NeighbourLists::new()
+            .build(&positions, 0.01, |_| true)
+            .unwrap_err();
         assert!(matches!(err, NeighbourError::DomainTooLarge { .. }));
     }
 }

@@ -70,8 +70,10 @@ pub fn vector_laplacian(
 ) {
     let re2 = re * re;
     let coef = 2.0 * DIM as f64 / (lambda * n0);
-    out.par_iter_mut().enumerate().filter(|(i, _)| hood.kind[*i] == ParticleKind::Fluid).for_each(
-        |(i, o)| {
+    out.par_iter_mut()
+        .enumerate()
+        .filter(|(i, _)| hood.kind[*i] == ParticleKind::Fluid)
+        .for_each(|(i, o)| {
             let p = hood.position[i];
             let mut sum = Vec2::zeros();
             for &j in hood.lists.of(i) {
@@ -82,31 +84,40 @@ pub fn vector_laplacian(
                 }
             }
             *o = sum * coef;
-        },
-    );
+        });
 }
 
 /// Laplacian of a scalar field over fluid and wall neighbours (the pressure-equation
 /// Laplacian, eq. 6; dummies take no part). For tests and diagnostics; the pressure
 /// equation assembles the same sums as a matrix.
-pub fn scalar_laplacian(hood: Neighbourhood, field: &[f64], re: f64, n0: f64, lambda: f64, out: &mut [f64]) {
+pub fn scalar_laplacian(
+    hood: Neighbourhood,
+    field: &[f64],
+    re: f64,
+    n0: f64,
+    lambda: f64,
+    out: &mut [f64],
+) {
     let re2 = re * re;
     let coef = 2.0 * DIM as f64 / (lambda * n0);
-    out.par_iter_mut().enumerate().filter(|(i, _)| hood.is_target(*i)).for_each(|(i, o)| {
-        let p = hood.position[i];
-        let mut sum = 0.0;
-        for &j in hood.lists.of(i) {
-            let j = j as usize;
-            if hood.kind[j] == ParticleKind::Dummy {
-                continue;
+    out.par_iter_mut()
+        .enumerate()
+        .filter(|(i, _)| hood.is_target(*i))
+        .for_each(|(i, o)| {
+            let p = hood.position[i];
+            let mut sum = 0.0;
+            for &j in hood.lists.of(i) {
+                let j = j as usize;
+                if hood.kind[j] == ParticleKind::Dummy {
+                    continue;
+                }
+                let r2 = (hood.position[j] - p).norm_squared();
+                if r2 < re2 {
+                    sum += (field[j] - field[i]) * weight_sq(r2, re2);
+                }
             }
-            let r2 = (hood.position[j] - p).norm_squared();
-            if r2 < re2 {
-                sum += (field[j] - field[i]) * weight_sq(r2, re2);
-            }
-        }
-        *o = sum * coef;
-    });
+            *o = sum * coef;
+        });
 }
 
 /// Corrective matrices of the corrected gradient (the paper's eq. 4; Khayyer & Gotoh
@@ -146,7 +157,11 @@ pub fn corrective_matrices(
             }
             m *= scale;
             let ok = k >= min_neighbours && m.determinant() >= min_determinant;
-            *c = if ok { m.try_inverse().unwrap_or_else(Mat2::identity) } else { Mat2::identity() };
+            *c = if ok {
+                m.try_inverse().unwrap_or_else(Mat2::identity)
+            } else {
+                Mat2::identity()
+            };
             usize::from(!ok)
         })
         .sum()
@@ -171,8 +186,10 @@ pub fn pressure_gradient(
 ) {
     let re2 = re * re;
     let scale = DIM as f64 / n0;
-    out.par_iter_mut().enumerate().filter(|(i, _)| hood.kind[*i] == ParticleKind::Fluid).for_each(
-        |(i, g)| {
+    out.par_iter_mut()
+        .enumerate()
+        .filter(|(i, _)| hood.kind[*i] == ParticleKind::Fluid)
+        .for_each(|(i, g)| {
             let p = hood.position[i];
             let partners = || {
                 hood.lists.of(i).iter().filter_map(move |&j| {
@@ -200,29 +217,37 @@ pub fn pressure_gradient(
                 Some(c) => c[i] * sum,
                 None => sum,
             };
-        },
-    );
+        });
 }
 
 /// Original MPS divergence (the paper's eq. 9):
 /// `<div u>_i = (d / n0) sum_j (u_j - u_i) . r_ij w_ij / r_ij^2` over every kind of
 /// neighbour within `re`.
-pub fn divergence_original(hood: Neighbourhood, velocity: &[Vec2], re: f64, n0: f64, out: &mut [f64]) {
+pub fn divergence_original(
+    hood: Neighbourhood,
+    velocity: &[Vec2],
+    re: f64,
+    n0: f64,
+    out: &mut [f64],
+) {
     let re2 = re * re;
     let scale = DIM as f64 / n0;
-    out.par_iter_mut().enumerate().filter(|(i, _)| hood.is_target(*i)).for_each(|(i, d)| {
-        let p = hood.position[i];
-        let mut sum = 0.0;
-        for &j in hood.lists.of(i) {
-            let j = j as usize;
-            let r = hood.position[j] - p;
-            let r2 = r.norm_squared();
-            if r2 < re2 {
-                sum += (velocity[j] - velocity[i]).dot(&r) * weight_sq(r2, re2) / r2;
+    out.par_iter_mut()
+        .enumerate()
+        .filter(|(i, _)| hood.is_target(*i))
+        .for_each(|(i, d)| {
+            let p = hood.position[i];
+            let mut sum = 0.0;
+            for &j in hood.lists.of(i) {
+                let j = j as usize;
+                let r = hood.position[j] - p;
+                let r2 = r.norm_squared();
+                if r2 < re2 {
+                    sum += (velocity[j] - velocity[i]).dot(&r) * weight_sq(r2, re2) / r2;
+                }
             }
-        }
-        *d = sum * scale;
-    });
+            *d = sum * scale;
+        });
 }
 
 /// Staggered divergence (the paper's eq. 10-11). Around particle `i`, four face points
@@ -243,30 +268,38 @@ pub fn divergence_staggered(
 ) {
     debug_assert!(hood.lists.radius() >= re + delta - 1e-12);
     let re2 = re * re;
-    let faces = [Vec2::new(delta, 0.0), Vec2::new(-delta, 0.0), Vec2::new(0.0, delta), Vec2::new(0.0, -delta)];
-    out.par_iter_mut().enumerate().filter(|(i, _)| hood.is_target(*i)).for_each(|(i, d)| {
-        let p = hood.position[i];
-        // Numerators and weights at E, W, N, S; particle i first.
-        let mut num = [0.0; 4];
-        let mut den = [0.0; 4];
-        let mut add = |q: Vec2, u: Vec2| {
-            for f in 0..4 {
-                let r2 = (q - (p + faces[f])).norm_squared();
-                if r2 < re2 {
-                    let w = weight_sq(r2, re2);
-                    num[f] += w * if f < 2 { u.x } else { u.y };
-                    den[f] += w;
+    let faces = [
+        Vec2::new(delta, 0.0),
+        Vec2::new(-delta, 0.0),
+        Vec2::new(0.0, delta),
+        Vec2::new(0.0, -delta),
+    ];
+    out.par_iter_mut()
+        .enumerate()
+        .filter(|(i, _)| hood.is_target(*i))
+        .for_each(|(i, d)| {
+            let p = hood.position[i];
+            // Numerators and weights at E, W, N, S; particle i first.
+            let mut num = [0.0; 4];
+            let mut den = [0.0; 4];
+            let mut add = |q: Vec2, u: Vec2| {
+                for f in 0..4 {
+                    let r2 = (q - (p + faces[f])).norm_squared();
+                    if r2 < re2 {
+                        let w = weight_sq(r2, re2);
+                        num[f] += w * if f < 2 { u.x } else { u.y };
+                        den[f] += w;
+                    }
                 }
+            };
+            add(p, velocity[i]);
+            for &j in hood.lists.of(i) {
+                let j = j as usize;
+                add(hood.position[j], velocity[j]);
             }
-        };
-        add(p, velocity[i]);
-        for &j in hood.lists.of(i) {
-            let j = j as usize;
-            add(hood.position[j], velocity[j]);
-        }
-        let avg = |f: usize| num[f] / den[f];
-        *d = (avg(0) - avg(1)) / (2.0 * delta) + (avg(2) - avg(3)) / (2.0 * delta);
-    });
+            let avg = |f: usize| num[f] / den[f];
+            *d = (avg(0) - avg(1)) / (2.0 * delta) + (avg(2) - avg(3)) / (2.0 * delta);
+        });
 }
 
 #[cfg(test)]
@@ -306,13 +339,32 @@ mod tests {
     fn gradient_is_exact_for_a_linear_field_in_a_full_neighbourhood() {
         let (pos, kind, c) = patch(5, L0, f64::INFINITY);
         let l = lists(&pos, 3.1 * L0);
-        let hood = Neighbourhood { position: &pos, kind: &kind, lists: &l };
+        let hood = Neighbourhood {
+            position: &pos,
+            kind: &kind,
+            lists: &l,
+        };
         let k = LatticeConstants::new(2.1, L0);
         let p: Vec<f64> = pos.iter().map(|r| 3.0 * r.x - 7.0 * r.y + 11.0).collect();
-        for reference in [GradientReference::MinimumPressure, GradientReference::OwnPressure] {
+        for reference in [
+            GradientReference::MinimumPressure,
+            GradientReference::OwnPressure,
+        ] {
             let mut g = vec![Vec2::zeros(); pos.len()];
-            pressure_gradient(hood, &p, k.radius, k.number_density, reference, None, &mut g);
-            assert!((g[c] - Vec2::new(3.0, -7.0)).norm() < 1e-9, "{reference:?}: {:?}", g[c]);
+            pressure_gradient(
+                hood,
+                &p,
+                k.radius,
+                k.number_density,
+                reference,
+                None,
+                &mut g,
+            );
+            assert!(
+                (g[c] - Vec2::new(3.0, -7.0)).norm() < 1e-9,
+                "{reference:?}: {:?}",
+                g[c]
+            );
         }
     }
 
@@ -321,20 +373,43 @@ mod tests {
         // The centre particle is in the top row: its neighbourhood is cut in half.
         let (pos, kind, c) = patch(5, L0, 0.0);
         let l = lists(&pos, 3.1 * L0);
-        let hood = Neighbourhood { position: &pos, kind: &kind, lists: &l };
+        let hood = Neighbourhood {
+            position: &pos,
+            kind: &kind,
+            lists: &l,
+        };
         let k = LatticeConstants::new(2.1, L0);
         let mut cm = vec![Mat2::identity(); pos.len()];
         let fallbacks = corrective_matrices(hood, k.radius, k.number_density, 0.15, 4, &mut cm);
         assert_eq!(fallbacks, 0);
         // METHOD.md: M is about diag(0.87, 0.50) for the top row.
         let m = cm[c].try_inverse().unwrap();
-        assert!((m[(0, 0)] - 0.87).abs() < 0.01 && (m[(1, 1)] - 0.50).abs() < 0.01, "{m}");
+        assert!(
+            (m[(0, 0)] - 0.87).abs() < 0.01 && (m[(1, 1)] - 0.50).abs() < 0.01,
+            "{m}"
+        );
         let p: Vec<f64> = pos.iter().map(|r| 3.0 * r.x - 7.0 * r.y + 11.0).collect();
         let mut g = vec![Vec2::zeros(); pos.len()];
-        pressure_gradient(hood, &p, k.radius, k.number_density, GradientReference::OwnPressure, Some(&cm), &mut g);
+        pressure_gradient(
+            hood,
+            &p,
+            k.radius,
+            k.number_density,
+            GradientReference::OwnPressure,
+            Some(&cm),
+            &mut g,
+        );
         assert!((g[c] - Vec2::new(3.0, -7.0)).norm() < 1e-9, "{:?}", g[c]);
         // The uncorrected gradient gets the vertical component wrong there.
-        pressure_gradient(hood, &p, k.radius, k.number_density, GradientReference::OwnPressure, None, &mut g);
+        pressure_gradient(
+            hood,
+            &p,
+            k.radius,
+            k.number_density,
+            GradientReference::OwnPressure,
+            None,
+            &mut g,
+        );
         assert!((g[c].y + 7.0).abs() > 1.0);
     }
 
@@ -344,10 +419,17 @@ mod tests {
         let pos: Vec<Vec2> = (0..5).map(|i| Vec2::new(i as f64 * L0, 0.0)).collect();
         let kind = vec![ParticleKind::Fluid; 5];
         let l = lists(&pos, 3.1 * L0);
-        let hood = Neighbourhood { position: &pos, kind: &kind, lists: &l };
+        let hood = Neighbourhood {
+            position: &pos,
+            kind: &kind,
+            lists: &l,
+        };
         let k = LatticeConstants::new(2.1, L0);
         let mut cm = vec![Mat2::zeros(); 5];
-        assert_eq!(corrective_matrices(hood, k.radius, k.number_density, 0.15, 4, &mut cm), 5);
+        assert_eq!(
+            corrective_matrices(hood, k.radius, k.number_density, 0.15, 4, &mut cm),
+            5
+        );
         assert!(cm.iter().all(|c| *c == Mat2::identity()));
     }
 
@@ -355,15 +437,26 @@ mod tests {
     fn divergences_are_exact_for_a_linear_field_in_the_bulk() {
         let (pos, kind, c) = patch(6, L0, f64::INFINITY);
         let l = lists(&pos, 3.1 * L0);
-        let hood = Neighbourhood { position: &pos, kind: &kind, lists: &l };
+        let hood = Neighbourhood {
+            position: &pos,
+            kind: &kind,
+            lists: &l,
+        };
         let k = LatticeConstants::new(2.1, L0);
-        let u: Vec<Vec2> = pos.iter().map(|r| Vec2::new(2.0 * r.x + 5.0 * r.y + 1.0, -4.0 * r.x + 3.0 * r.y)).collect();
+        let u: Vec<Vec2> = pos
+            .iter()
+            .map(|r| Vec2::new(2.0 * r.x + 5.0 * r.y + 1.0, -4.0 * r.x + 3.0 * r.y))
+            .collect();
         let mut d = vec![0.0; pos.len()];
         divergence_original(hood, &u, k.radius, k.number_density, &mut d);
         assert!((d[c] - 5.0).abs() < 1e-9, "original: {}", d[c]);
         for delta in [L0, 0.5 * L0] {
             divergence_staggered(hood, &u, k.radius, delta, &mut d);
-            assert!((d[c] - 5.0).abs() < 1e-9, "staggered delta {delta}: {}", d[c]);
+            assert!(
+                (d[c] - 5.0).abs() < 1e-9,
+                "staggered delta {delta}: {}",
+                d[c]
+            );
         }
     }
 
@@ -371,14 +464,24 @@ mod tests {
     fn laplacian_of_a_quadratic_is_exact() {
         let (pos, kind, c) = patch(6, L0, f64::INFINITY);
         let l = lists(&pos, 3.1 * L0);
-        let hood = Neighbourhood { position: &pos, kind: &kind, lists: &l };
+        let hood = Neighbourhood {
+            position: &pos,
+            kind: &kind,
+            lists: &l,
+        };
         let k = LatticeConstants::new(3.1, L0);
         // lap(x^2 + 3 y^2 + x y) = 2 + 6 = 8.
-        let f: Vec<f64> = pos.iter().map(|r| r.x * r.x + 3.0 * r.y * r.y + r.x * r.y).collect();
+        let f: Vec<f64> = pos
+            .iter()
+            .map(|r| r.x * r.x + 3.0 * r.y * r.y + r.x * r.y)
+            .collect();
         let mut out = vec![0.0; pos.len()];
         scalar_laplacian(hood, &f, k.radius, k.number_density, k.lambda, &mut out);
         assert!((out[c] - 8.0).abs() < 1e-9, "{}", out[c]);
-        let v: Vec<Vec2> = pos.iter().map(|r| Vec2::new(r.x * r.x, r.y * r.y - r.x)).collect();
+        let v: Vec<Vec2> = pos
+            .iter()
+            .map(|r| Vec2::new(r.x * r.x, r.y * r.y - r.x))
+            .collect();
         let mut lv = vec![Vec2::zeros(); pos.len()];
         vector_laplacian(hood, &v, k.radius, k.number_density, k.lambda, &mut lv);
         assert!((lv[c] - Vec2::new(2.0, 2.0)).norm() < 1e-9, "{:?}", lv[c]);
@@ -388,7 +491,11 @@ mod tests {
     fn number_density_of_a_full_lattice_is_n0() {
         let (pos, kind, c) = patch(4, L0, f64::INFINITY);
         let l = lists(&pos, 3.1 * L0);
-        let hood = Neighbourhood { position: &pos, kind: &kind, lists: &l };
+        let hood = Neighbourhood {
+            position: &pos,
+            kind: &kind,
+            lists: &l,
+        };
         let k = LatticeConstants::new(2.1, L0);
         let mut n = vec![0.0; pos.len()];
         let mut cnt = vec![0; pos.len()];

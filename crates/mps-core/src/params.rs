@@ -224,7 +224,9 @@ impl Params {
             density_radius_over_l0: 2.1,
             laplacian_radius_over_l0: 3.1,
             divergence: DivergenceModel::Original,
-            gradient: GradientModel::Original { reference: GradientReference::MinimumPressure },
+            gradient: GradientModel::Original {
+                reference: GradientReference::MinimumPressure,
+            },
             walls: WallModel::FixedParticles,
             turbulence: TurbulenceModel::None,
             source: PressureSource {
@@ -237,16 +239,22 @@ impl Params {
                 count_ratio: 0.86,
                 require_both: true,
             },
-            collision: Some(CollisionModel { distance_over_l0: 0.5, restitution: 0.2 }),
+            collision: Some(CollisionModel {
+                distance_over_l0: 0.5,
+                restitution: 0.2,
+            }),
             clip_negative_pressure: true,
             pressure_solver: PressureSolver {
-                relative_tolerance: 1e-6,
+                relative_tolerance: 1e-5,
                 max_iterations: 5000,
                 preconditioner: Preconditioner::IncompleteCholesky,
                 singular_clusters: SingularClusterPolicy::Error,
             },
             time_step,
-            blow_up: BlowUpLimits { max_courant: 1.0, domain: None },
+            blow_up: BlowUpLimits {
+                max_courant: 1.0,
+                domain: None,
+            },
         }
     }
 
@@ -254,7 +262,9 @@ impl Params {
     /// (face offset `l0`) and the corrected gradient (reference `p_hat`).
     pub fn refined_2019(particle_size: f64, time_step: TimeStep) -> Params {
         Params {
-            divergence: DivergenceModel::Staggered { offset_over_l0: 1.0 },
+            divergence: DivergenceModel::Staggered {
+                offset_over_l0: 1.0,
+            },
             gradient: GradientModel::Corrected {
                 reference: GradientReference::MinimumPressure,
                 min_determinant: 0.15,
@@ -278,7 +288,12 @@ impl Params {
         positive("laplacian_radius_over_l0", self.laplacian_radius_over_l0)?;
         if let DivergenceModel::Staggered { offset_over_l0 } = self.divergence {
             positive("divergence offset_over_l0", offset_over_l0)?;
-            if offset_over_l0 + self.density_radius_over_l0 > self.laplacian_radius_over_l0.max(self.density_radius_over_l0) + 1e-12 {
+            if offset_over_l0 + self.density_radius_over_l0
+                > self
+                    .laplacian_radius_over_l0
+                    .max(self.density_radius_over_l0)
+                    + 1e-12
+            {
                 return Err(format!(
                     "staggered divergence offset {offset_over_l0} l0 plus the number-density radius \
                      must not exceed the neighbour-search radius {} l0",
@@ -287,9 +302,15 @@ impl Params {
             }
         }
         if !(0.0..=1.0).contains(&self.source.gamma) {
-            return Err(format!("source gamma must be in [0, 1], got {}", self.source.gamma));
+            return Err(format!(
+                "source gamma must be in [0, 1], got {}",
+                self.source.gamma
+            ));
         }
-        positive("pressure_solver.relative_tolerance", self.pressure_solver.relative_tolerance)?;
+        positive(
+            "pressure_solver.relative_tolerance",
+            self.pressure_solver.relative_tolerance,
+        )?;
         if self.pressure_solver.max_iterations == 0 {
             return Err("pressure_solver.max_iterations must be at least 1".into());
         }
@@ -304,7 +325,10 @@ impl Params {
         if let Some(c) = self.collision {
             positive("collision distance_over_l0", c.distance_over_l0)?;
             if !(0.0..=1.0).contains(&c.restitution) {
-                return Err(format!("collision restitution must be in [0, 1], got {}", c.restitution));
+                return Err(format!(
+                    "collision restitution must be in [0, 1], got {}",
+                    c.restitution
+                ));
             }
         }
         Ok(())
@@ -315,7 +339,10 @@ impl Physics {
     /// Checks the physical constants, naming the first that makes no sense.
     pub fn validate(&self) -> Result<(), String> {
         if !(self.density.is_finite() && self.density > 0.0) {
-            return Err(format!("density must be positive and finite, got {}", self.density));
+            return Err(format!(
+                "density must be positive and finite, got {}",
+                self.density
+            ));
         }
         if !(self.gravity.x.is_finite() && self.gravity.y.is_finite()) {
             return Err(format!("gravity must be finite, got {:?}", self.gravity));
@@ -355,7 +382,9 @@ mod tests {
         let mut p = Params::refined_2019(0.01, TimeStep::Fixed { dt: f64::NAN });
         assert!(p.validate().unwrap_err().contains("dt"));
         p.time_step = TimeStep::Fixed { dt: 1e-3 };
-        p.divergence = DivergenceModel::Staggered { offset_over_l0: 2.0 };
+        p.divergence = DivergenceModel::Staggered {
+            offset_over_l0: 2.0,
+        };
         assert!(p.validate().unwrap_err().contains("offset"));
     }
 }

@@ -87,7 +87,11 @@ impl Particles {
 
     /// Indices of the particles of a kind, in order.
     pub fn indices_of(&self, kind: ParticleKind) -> impl Iterator<Item = usize> + '_ {
-        self.kind.iter().enumerate().filter(move |(_, &k)| k == kind).map(|(i, _)| i)
+        self.kind
+            .iter()
+            .enumerate()
+            .filter(move |(_, &k)| k == kind)
+            .map(|(i, _)| i)
     }
 }
 
@@ -99,12 +103,18 @@ mod tests {
     fn push_keeps_vectors_aligned() {
         let mut p = Particles::new();
         p.push(ParticleKind::Fluid, Vec2::new(0.0, 1.0));
-        p.extend(ParticleKind::Wall, [Vec2::new(1.0, 0.0), Vec2::new(2.0, 0.0)]);
+        p.extend(
+            ParticleKind::Wall,
+            [Vec2::new(1.0, 0.0), Vec2::new(2.0, 0.0)],
+        );
         assert_eq!(p.len(), 3);
         assert_eq!(p.velocity.len(), 3);
         assert_eq!(p.kind.len(), 3);
         assert_eq!(p.count(ParticleKind::Wall), 2);
-        assert_eq!(p.indices_of(ParticleKind::Wall).collect::<Vec<_>>(), vec![1, 2]);
+        assert_eq!(
+            p.indices_of(ParticleKind::Wall).collect::<Vec<_>>(),
+            vec![1, 2]
+        );
         assert!(ParticleKind::Dummy.is_solid() && !ParticleKind::Fluid.is_solid());
     }
 }

@@ -7,8 +7,9 @@
 //!
 //! with one row per unknown (a fluid or wall particle that is not on the free surface).
 //! Free-surface particles are Dirichlet rows, `p = 0`: they add to the diagonal of their
-//! neighbours and vanish from the system. Dummies take no part. The matrix is assembled
-//! from faer triplets (duplicates summed) and solved by faer's preconditioned conjugate
+//! neighbours and vanish from the system. Dummies take no part. The matrix is a faer
+//! compressed-row matrix (built row by row; equal to faer's triplet assembly, which a test
+//! checks) and solved by faer's preconditioned conjugate
 //! gradient over a row-parallel matrix-vector product; faer's sparse Cholesky is the exact
 //! reference ([`solve_direct`]).
 
@@ -18,9 +19,11 @@ use crate::params::{Preconditioner, PressureSolver, SingularClusterPolicy};
 use crate::particles::ParticleKind;
 use crate::{Vec2, DIM};
 use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
-use faer::matrix_free::conjugate_gradient::{conjugate_gradient, conjugate_gradient_scratch, CgError, CgParams};
+use faer::matrix_free::conjugate_gradient::{
+    conjugate_gradient, conjugate_gradient_scratch, CgError, CgParams,
+};
 use faer::matrix_free::{InitialGuessStatus, LinOp, Precond};
-use faer::sparse::{SparseRowMat, Triplet};
+use faer::sparse::{SparseRowMat, SymbolicSparseRowMat};
 use faer::{MatMut, MatRef, Par};
 use rayon::prelude::*;
 
@@ -59,19 +62,29 @@ pub enum PressureError {
 impl std::fmt::Display for PressureError {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
-            PressureError::SingularCluster { particles, first_particle, position } => write!(
+            PressureError::SingularCluster {
+                particles,
+                first_particle,
+                position,
+            } => write!(
                 f,
                 "singular pressure equation: a cluster of {particles} particles (first: particle \
                  {first_particle} at ({:.4}, {:.4}) m) touches no free surface",
                 position.x, position.y
             ),
-            PressureError::NoConvergence { iterations, relative_residual } => write!(
+            PressureError::NoConvergence {
+                iterations,
+                relative_residual,
+            } => write!(
                 f,
                 "conjugate gradient did not converge: relative residual {relative_residual:.3e} \
                  after {iterations} iterations"
             ),
             PressureError::NotPositiveDefinite => {
-                write!(f, "pressure matrix or preconditioner is not positive definite")
+                write!(
+                    f,
+                    "pressure matrix or preconditioner is not positive definite"
+                )
             }
             PressureError::NonFiniteSource { particle } => {
                 write!(f, "pressure source of particle {particle} is not finite")
@@ -121,13 +134,55 @@ pub fn assemble(
     policy: SingularClusterPolicy,
 ) -> Result<PressureSystem, PressureError> {
     let n = hood.position.len();
+    let mut is_unknown: Vec<bool> = (0..n).map(|i| hood.is_target(i) && !dirichlet[i]).collect();
+    let mut pinned = 0;
+    loop {
+        let (system, anchored) = assemble_unknowns(hood, &is_unknown, source, re, n0, lambda)?;
+        // Clusters of unknowns that reach no Dirichlet particle make the matrix singular.
+        let stranded = stranded_clusters(&system, &anchored);
+        if stranded.is_empty() {
+            return Ok(PressureSystem { pinned, ..system });
+        }
+        match policy {
+            SingularClusterPolicy::Error => {
+                let (first, size) = stranded[0];
+                return Err(PressureError::SingularCluster {
+                    particles: size,
+                    first_particle: first,
+                    position: hood.position[first],
+                });
+            }
+            SingularClusterPolicy::PinFirstParticle => {
+                for &(first, _) in &stranded {
+                    is_unknown[first] = false;
+                    pinned += 1;
+                }
+            }
+        }
+    }
+}
+
+/// One assembled row: sorted `(column, value)` pairs, and whether the row couples to a
+/// Dirichlet particle.
+type Row = (Vec<(usize, f64)>, bool);
+
+/// Assembles the rows of the given unknowns; also returns, per row, whether the row
+/// couples to a Dirichlet particle (its diagonal exceeds its off-diagonal sum).
+///
+/// Rows are built in parallel, each sorted by column, and handed to faer as a compressed
+/// row matrix: the same matrix that faer's triplet assembly gives (a test checks this),
+/// without its global sort, which cost a fifth of a 40k-particle step.
+fn assemble_unknowns(
+    hood: Neighbourhood,
+    is_unknown: &[bool],
+    source: &[f64],
+    re: f64,
+    n0: f64,
+    lambda: f64,
+) -> Result<(PressureSystem, Vec<bool>), PressureError> {
+    let n = hood.position.len();
     let re2 = re * re;
     let coef = 2.0 * DIM as f64 / (lambda * n0);
-    let mut is_unknown: Vec<bool> = (0..n).map(|i| hood.is_target(i) && !dirichlet[i]).collect();
-
-    // Clusters without a Dirichlet neighbour make the matrix singular.
-    let pinned = check_clusters(hood, &mut is_unknown, re2, policy)?;
-
     let mut row_of = vec![NOT_UNKNOWN; n];
     let mut particle_of = Vec::new();
     for i in 0..n {
@@ -136,14 +191,14 @@ pub fn assemble(
             particle_of.push(i as u32);
         }
     }
-    let rows: Vec<Vec<Triplet<usize, usize, f64>>> = particle_of
+    let rows: Vec<Row> = particle_of
         .par_iter()
         .enumerate()
         .map(|(row, &i)| {
             let i = i as usize;
             let p = hood.position[i];
             let mut entries = Vec::with_capacity(hood.lists.of(i).len() + 1);
-            let mut diag = 0.0;
+            let (mut diag, mut anchored) = (0.0, false);
             for &j in hood.lists.of(i) {
                 let j = j as usize;
                 if hood.kind[j] == ParticleKind::Dummy {
@@ -154,98 +209,91 @@ pub fn assemble(
                     let w = coef * weight_sq(r2, re2);
                     diag += w;
                     if row_of[j] != NOT_UNKNOWN {
-                        entries.push(Triplet::new(row, row_of[j] as usize, -w));
+                        entries.push((row_of[j] as usize, -w));
+                    } else {
+                        anchored = true;
                     }
                 }
             }
-            entries.push(Triplet::new(row, row, diag));
-            entries
+            entries.push((row, diag));
+            entries.sort_unstable_by_key(|e| e.0);
+            (entries, anchored)
         })
         .collect();
-    let triplets: Vec<Triplet<usize, usize, f64>> = rows.into_iter().flatten().collect();
     let m = particle_of.len();
-    let matrix = SparseRowMat::try_new_from_triplets(m, m, &triplets)
-        .expect("pressure matrix indices are in range by construction");
+    let nnz = rows.iter().map(|r| r.0.len()).sum();
+    let mut row_ptr = Vec::with_capacity(m + 1);
+    let mut col_idx = Vec::with_capacity(nnz);
+    let mut values = Vec::with_capacity(nnz);
+    let mut anchored = Vec::with_capacity(m);
+    row_ptr.push(0);
+    for (entries, a) in rows {
+        for (c, v) in entries {
+            col_idx.push(c);
+            values.push(v);
+        }
+        row_ptr.push(col_idx.len());
+        anchored.push(a);
+    }
+    let symbolic = SymbolicSparseRowMat::new_checked(m, m, row_ptr, None, col_idx);
+    let matrix = SparseRowMat::new(symbolic, values);
     let mut rhs = Vec::with_capacity(m);
     for &i in &particle_of {
         let s = source[i as usize];
         if !s.is_finite() {
-            return Err(PressureError::NonFiniteSource { particle: i as usize });
+            return Err(PressureError::NonFiniteSource {
+                particle: i as usize,
+            });
         }
         rhs.push(-s);
     }
-    Ok(PressureSystem { row_of, particle_of, matrix, rhs, pinned })
+    Ok((
+        PressureSystem {
+            row_of,
+            particle_of,
+            matrix,
+            rhs,
+            pinned: 0,
+        },
+        anchored,
+    ))
 }
 
-/// Finds connected clusters of unknowns that touch no Dirichlet particle; errors or pins
-/// one particle per cluster according to `policy`. Returns the number pinned.
-fn check_clusters(
-    hood: Neighbourhood,
-    is_unknown: &mut [bool],
-    re2: f64,
-    policy: SingularClusterPolicy,
-) -> Result<usize, PressureError> {
-    let n = is_unknown.len();
-    let mut parent: Vec<u32> = (0..n as u32).collect();
-    fn find(parent: &mut [u32], mut x: u32) -> u32 {
-        while parent[x as usize] != x {
-            parent[x as usize] = parent[parent[x as usize] as usize];
-            x = parent[x as usize];
-        }
-        x
-    }
-    let mut anchored = vec![false; n];
-    for i in 0..n {
-        if !is_unknown[i] {
-            continue;
-        }
-        let p = hood.position[i];
-        for &j in hood.lists.of(i) {
-            let j = j as usize;
-            if hood.kind[j] == ParticleKind::Dummy || (hood.position[j] - p).norm_squared() >= re2 {
-                continue;
-            }
-            if is_unknown[j] {
-                let (a, b) = (find(&mut parent, i as u32), find(&mut parent, j as u32));
-                if a != b {
-                    // Union by smaller index keeps roots deterministic.
-                    let (lo, hi) = if a < b { (a, b) } else { (b, a) };
-                    parent[hi as usize] = lo;
-                }
-            } else {
-                anchored[i] = true;
-            }
-        }
-    }
-    let mut root_anchored = vec![false; n];
-    let mut size = vec![0usize; n];
-    for i in 0..n {
-        if is_unknown[i] {
-            let r = find(&mut parent, i as u32) as usize;
-            root_anchored[r] |= anchored[i];
-            size[r] += 1;
-        }
-    }
-    let mut pinned = 0;
-    for r in 0..n {
-        // A root is the lowest index of its cluster (union by smaller index).
-        if is_unknown[r] && parent[r] as usize == r && !root_anchored[r] {
-            match policy {
-                SingularClusterPolicy::Error => {
-                    return Err(PressureError::SingularCluster {
-                        particles: size[r],
-                        first_particle: r,
-                        position: hood.position[r],
-                    })
-                }
-                SingularClusterPolicy::PinFirstParticle => {
-                    is_unknown[r] = false;
-                    pinned += 1;
+/// Connected clusters of rows (through the matrix graph) that contain no anchored row:
+/// (lowest particle index, size) of each, in particle order. A breadth-first search from
+/// the anchored rows marks everything else.
+fn stranded_clusters(system: &PressureSystem, anchored: &[bool]) -> Vec<(usize, usize)> {
+    let a = Csr::of(&system.matrix);
+    let m = a.n();
+    let mut seen = anchored.to_vec();
+    let mut queue: Vec<usize> = (0..m).filter(|&r| anchored[r]).collect();
+    let flood = |queue: &mut Vec<usize>, seen: &mut Vec<bool>| {
+        let mut count = 0;
+        while let Some(r) = queue.pop() {
+            count += 1;
+            for p in a.row_ptr[r]..a.row_ptr[r + 1] {
+                let c = a.col[p];
+                if !seen[c] {
+                    seen[c] = true;
+                    queue.push(c);
                 }
             }
         }
+        count
+    };
+    flood(&mut queue, &mut seen);
+    let mut stranded = Vec::new();
+    // Rows are in particle order, so the first unseen row of a cluster is its lowest
+    // particle index.
+    for r in 0..m {
+        if !seen[r] {
+            seen[r] = true;
+            queue.push(r);
+            let size = flood(&mut queue, &mut seen);
+            stranded.push((system.particle_of[r] as usize, size));
+        }
     }
-    Ok(pinned)
+    stranded
 }
 
 /// Borrowed compressed-row view with a row-parallel product.
@@ -259,7 +307,11 @@ struct Csr<'a> {
 impl<'a> Csr<'a> {
     fn of(m: &'a SparseRowMat<usize, f64>) -> Csr<'a> {
         let r = m.as_ref();
-        Csr { row_ptr: r.symbolic().row_ptr(), col: r.symbolic().col_idx(), val: r.val() }
+        Csr {
+            row_ptr: r.symbolic().row_ptr(),
+            col: r.symbolic().col_idx(),
+            val: r.val(),
+        }
     }
 
     fn n(&self) -> usize {
@@ -282,14 +334,21 @@ impl<'a> Csr<'a> {
             }
         };
         if out.len() < 4 * CHUNK {
-            out.chunks_mut(CHUNK).enumerate().for_each(|(c, chunk)| rows(c, chunk));
+            out.chunks_mut(CHUNK)
+                .enumerate()
+                .for_each(|(c, chunk)| rows(c, chunk));
         } else {
-            out.par_chunks_mut(CHUNK).enumerate().for_each(|(c, chunk)| rows(c, chunk));
+            out.par_chunks_mut(CHUNK)
+                .enumerate()
+                .for_each(|(c, chunk)| rows(c, chunk));
         }
     }
 }
 
-fn columns<'a>(out: MatMut<'a, f64>, rhs: MatRef<'a, f64>) -> impl Iterator<Item = (&'a mut [f64], &'a [f64])> {
+fn columns<'a>(
+    out: MatMut<'a, f64>,
+    rhs: MatRef<'a, f64>,
+) -> impl Iterator<Item = (&'a mut [f64], &'a [f64])> {
     let k = rhs.ncols();
     let mut out = Some(out);
     (0..k).map(move |c| {
@@ -297,8 +356,16 @@ fn columns<'a>(out: MatMut<'a, f64>, rhs: MatRef<'a, f64>) -> impl Iterator<Item
         let o = out.take().unwrap();
         let (head, tail) = o.split_at_col_mut(1);
         out = Some(tail);
-        let o = head.col_mut(0).try_as_col_major_mut().expect("contiguous column").as_slice_mut();
-        let x = rhs.col(c).try_as_col_major().expect("contiguous column").as_slice();
+        let o = head
+            .col_mut(0)
+            .try_as_col_major_mut()
+            .expect("contiguous column")
+            .as_slice_mut();
+        let x = rhs
+            .col(c)
+            .try_as_col_major()
+            .expect("contiguous column")
+            .as_slice();
         (o, x)
     })
 }
@@ -318,7 +385,13 @@ impl LinOp<f64> for Csr<'_> {
             self.mul(x, o);
         }
     }
-    fn conj_apply(&self, out: MatMut<'_, f64>, rhs: MatRef<'_, f64>, par: Par, stack: &mut MemStack) {
+    fn conj_apply(
+        &self,
+        out: MatMut<'_, f64>,
+        rhs: MatRef<'_, f64>,
+        par: Par,
+        stack: &mut MemStack,
+    ) {
         self.apply(out, rhs, par, stack);
     }
 }
@@ -333,7 +406,9 @@ impl Jacobi {
     fn new(a: Csr) -> Jacobi {
         let inv_diag = (0..a.n())
             .map(|i| {
-                let d = (a.row_ptr[i]..a.row_ptr[i + 1]).find(|&p| a.col[p] == i).map_or(0.0, |p| a.val[p]);
+                let d = (a.row_ptr[i]..a.row_ptr[i + 1])
+                    .find(|&p| a.col[p] == i)
+                    .map_or(0.0, |p| a.val[p]);
                 1.0 / d
             })
             .collect();
@@ -353,10 +428,19 @@ impl LinOp<f64> for Jacobi {
     }
     fn apply(&self, out: MatMut<'_, f64>, rhs: MatRef<'_, f64>, _par: Par, _stack: &mut MemStack) {
         for (o, x) in columns(out, rhs) {
-            o.iter_mut().zip(x).zip(&self.inv_diag).for_each(|((o, x), d)| *o = x * d);
+            o.iter_mut()
+                .zip(x)
+                .zip(&self.inv_diag)
+                .for_each(|((o, x), d)| *o = x * d);
         }
     }
-    fn conj_apply(&self, out: MatMut<'_, f64>, rhs: MatRef<'_, f64>, par: Par, stack: &mut MemStack) {
+    fn conj_apply(
+        &self,
+        out: MatMut<'_, f64>,
+        rhs: MatRef<'_, f64>,
+        par: Par,
+        stack: &mut MemStack,
+    ) {
         self.apply(out, rhs, par, stack);
     }
 }
@@ -460,7 +544,13 @@ impl LinOp<f64> for IncompleteCholesky {
             self.solve(o);
         }
     }
-    fn conj_apply(&self, out: MatMut<'_, f64>, rhs: MatRef<'_, f64>, par: Par, stack: &mut MemStack) {
+    fn conj_apply(
+        &self,
+        out: MatMut<'_, f64>,
+        rhs: MatRef<'_, f64>,
+        par: Par,
+        stack: &mut MemStack,
+    ) {
         self.apply(out, rhs, par, stack);
     }
 }
@@ -470,7 +560,11 @@ impl Precond<f64> for IncompleteCholesky {}
 /// Solves the system by preconditioned conjugate gradient, starting from (and writing
 /// back into) `pressure`, indexed by particle: a warm start from the previous step.
 /// Non-unknown particles get `p = 0`.
-pub fn solve(system: &PressureSystem, params: &PressureSolver, pressure: &mut [f64]) -> Result<SolveStats, PressureError> {
+pub fn solve(
+    system: &PressureSystem,
+    params: &PressureSolver,
+    pressure: &mut [f64],
+) -> Result<SolveStats, PressureError> {
     let m = system.particle_of.len();
     let mut x = faer::Mat::<f64>::zeros(m, 1);
     for (r, &i) in system.particle_of.iter().enumerate() {
@@ -478,11 +572,13 @@ pub fn solve(system: &PressureSystem, params: &PressureSolver, pressure: &mut [f
     }
     let b = faer::Mat::<f64>::from_fn(m, 1, |r, _| system.rhs[r]);
     let a = Csr::of(&system.matrix);
-    let mut cg = CgParams::<f64>::default();
-    cg.initial_guess = InitialGuessStatus::MaybeNonZero;
-    cg.rel_tolerance = params.relative_tolerance;
-    cg.abs_tolerance = 0.0;
-    cg.max_iters = params.max_iterations;
+    let cg = CgParams::<f64> {
+        initial_guess: InitialGuessStatus::MaybeNonZero,
+        rel_tolerance: params.relative_tolerance,
+        abs_tolerance: 0.0,
+        max_iters: params.max_iterations,
+        ..Default::default()
+    };
     let result = match params.preconditioner {
         Preconditioner::IncompleteCholesky => {
             let ic = IncompleteCholesky::new(a).ok_or(PressureError::NotPositiveDefinite)?;
@@ -500,8 +596,16 @@ pub fn solve(system: &PressureSystem, params: &PressureSolver, pressure: &mut [f
         }
         Err(_) => return Err(PressureError::NotPositiveDefinite),
     };
-    scatter(system, x.col(0).try_as_col_major().unwrap().as_slice(), pressure);
-    Ok(SolveStats { unknowns: m, iterations: info.iter_count, relative_residual: info.rel_residual })
+    scatter(
+        system,
+        x.col(0).try_as_col_major().unwrap().as_slice(),
+        pressure,
+    );
+    Ok(SolveStats {
+        unknowns: m,
+        iterations: info.iter_count,
+        relative_residual: info.rel_residual,
+    })
 }
 
 fn cg_with<P: Precond<f64>>(
@@ -512,7 +616,16 @@ fn cg_with<P: Precond<f64>>(
     cg: CgParams<f64>,
 ) -> Result<faer::matrix_free::conjugate_gradient::CgInfo<f64>, CgError<f64>> {
     let mut buf = MemBuffer::new(conjugate_gradient_scratch(precond, a, 1, Par::Seq));
-    conjugate_gradient(x, precond, a, b, cg, |_| {}, Par::Seq, MemStack::new(&mut buf))
+    conjugate_gradient(
+        x,
+        precond,
+        a,
+        b,
+        cg,
+        |_| {},
+        Par::Seq,
+        MemStack::new(&mut buf),
+    )
 }
 
 fn scatter(system: &PressureSystem, x: &[f64], pressure: &mut [f64]) {
@@ -535,7 +648,11 @@ pub fn solve_direct(system: &PressureSystem, pressure: &mut [f64]) -> Result<(),
         .map_err(|_| PressureError::NotPositiveDefinite)?;
     let mut x = faer::Mat::<f64>::from_fn(system.rhs.len(), 1, |r, _| system.rhs[r]);
     llt.solve_in_place(x.as_mut());
-    scatter(system, x.col(0).try_as_col_major().unwrap().as_slice(), pressure);
+    scatter(
+        system,
+        x.col(0).try_as_col_major().unwrap().as_slice(),
+        pressure,
+    );
     Ok(())
 }
 
@@ -551,9 +668,17 @@ mod tests {
 
     fn tank(width: f64, depth: f64) -> Particles {
         let mut p = Particles::new();
-        p.extend(ParticleKind::Fluid, fill_rectangle(Vec2::zeros(), Vec2::new(width, depth), L0));
+        p.extend(
+            ParticleKind::Fluid,
+            fill_rectangle(Vec2::zeros(), Vec2::new(width, depth), L0),
+        );
         let wall = fixed_particle_wall(
-            &[Vec2::new(0.0, depth + 0.05), Vec2::zeros(), Vec2::new(width, 0.0), Vec2::new(width, depth + 0.05)],
+            &[
+                Vec2::new(0.0, depth + 0.05),
+                Vec2::zeros(),
+                Vec2::new(width, 0.0),
+                Vec2::new(width, depth + 0.05),
+            ],
             L0,
             4,
         );
@@ -562,12 +687,30 @@ mod tests {
         p
     }
 
-    fn system(p: &Particles, dirichlet: &[bool], source: &[f64], policy: SingularClusterPolicy) -> Result<PressureSystem, PressureError> {
+    fn system(
+        p: &Particles,
+        dirichlet: &[bool],
+        source: &[f64],
+        policy: SingularClusterPolicy,
+    ) -> Result<PressureSystem, PressureError> {
         let mut l = NeighbourLists::new();
-        l.build(&p.position, 3.1 * L0, |i| p.kind[i] != ParticleKind::Dummy).unwrap();
+        l.build(&p.position, 3.1 * L0, |i| p.kind[i] != ParticleKind::Dummy)
+            .unwrap();
         let k = LatticeConstants::new(3.1, L0);
-        let hood = Neighbourhood { position: &p.position, kind: &p.kind, lists: &l };
-        assemble(hood, dirichlet, source, k.radius, k.number_density, k.lambda, policy)
+        let hood = Neighbourhood {
+            position: &p.position,
+            kind: &p.kind,
+            lists: &l,
+        };
+        assemble(
+            hood,
+            dirichlet,
+            source,
+            k.radius,
+            k.number_density,
+            k.lambda,
+            policy,
+        )
     }
 
     fn surface_flags(p: &Particles, depth: f64) -> Vec<bool> {
@@ -586,7 +729,13 @@ mod tests {
     fn matrix_is_symmetric_with_positive_diagonal() {
         let p = tank(0.1, 0.1);
         let src: Vec<f64> = (0..p.len()).map(|i| (i % 13) as f64 - 6.0).collect();
-        let s = system(&p, &surface_flags(&p, 0.1), &src, SingularClusterPolicy::Error).unwrap();
+        let s = system(
+            &p,
+            &surface_flags(&p, 0.1),
+            &src,
+            SingularClusterPolicy::Error,
+        )
+        .unwrap();
         let a = dense(&s.matrix);
         for i in 0..a.nrows() {
             assert!(a[(i, i)] > 0.0);
@@ -597,10 +746,67 @@ mod tests {
     }
 
     #[test]
+    fn row_assembly_equals_faer_triplet_assembly() {
+        use faer::sparse::Triplet;
+        let p = tank(0.1, 0.1);
+        let src = vec![0.0; p.len()];
+        let s = system(
+            &p,
+            &surface_flags(&p, 0.1),
+            &src,
+            SingularClusterPolicy::Error,
+        )
+        .unwrap();
+        // Rebuild the same sums pair by pair as triplets (duplicates summed by faer).
+        let mut l = NeighbourLists::new();
+        l.build(&p.position, 3.1 * L0, |i| p.kind[i] != ParticleKind::Dummy)
+            .unwrap();
+        let k = LatticeConstants::new(3.1, L0);
+        let coef = 4.0 / (k.lambda * k.number_density);
+        let mut t = Vec::new();
+        for (row, &i) in s.particle_of.iter().enumerate() {
+            let i = i as usize;
+            for &j in l.of(i) {
+                let j = j as usize;
+                let r2 = (p.position[j] - p.position[i]).norm_squared();
+                if p.kind[j] == ParticleKind::Dummy || r2 >= k.radius * k.radius {
+                    continue;
+                }
+                let w = coef * weight_sq(r2, k.radius * k.radius);
+                t.push(Triplet::new(row, row, w));
+                if s.row_of[j] != NOT_UNKNOWN {
+                    t.push(Triplet::new(row, s.row_of[j] as usize, -w));
+                }
+            }
+        }
+        let m = s.particle_of.len();
+        let reference = SparseRowMat::try_new_from_triplets(m, m, &t)
+            .unwrap()
+            .to_dense();
+        let ours = s.matrix.to_dense();
+        let err = (0..m)
+            .flat_map(|i| (0..m).map(move |j| (i, j)))
+            .fold(0.0f64, |e, (i, j)| {
+                e.max((ours[(i, j)] - reference[(i, j)]).abs())
+            });
+        assert!(err < 1e-9 * ours[(0, 0)], "max difference {err}");
+    }
+
+    #[test]
     fn conjugate_gradient_matches_sparse_cholesky() {
         let p = tank(0.2, 0.15);
-        let src: Vec<f64> = p.position.iter().map(|x| 1e4 * (x.x * 31.0).sin() + 5e3 * x.y).collect();
-        let s = system(&p, &surface_flags(&p, 0.15), &src, SingularClusterPolicy::Error).unwrap();
+        let src: Vec<f64> = p
+            .position
+            .iter()
+            .map(|x| 1e4 * (x.x * 31.0).sin() + 5e3 * x.y)
+            .collect();
+        let s = system(
+            &p,
+            &surface_flags(&p, 0.15),
+            &src,
+            SingularClusterPolicy::Error,
+        )
+        .unwrap();
         let mut exact = vec![0.0; p.len()];
         solve_direct(&s, &mut exact).unwrap();
         let scale = exact.iter().fold(0.0f64, |m, v| m.max(v.abs()));
@@ -614,8 +820,14 @@ mod tests {
             let mut cg = vec![0.0; p.len()];
             let stats = solve(&s, &params, &mut cg).unwrap();
             assert!(stats.iterations > 0);
-            let err = exact.iter().zip(&cg).fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
-            assert!(err < 1e-7 * scale, "{preconditioner:?}: max error {err} of {scale}");
+            let err = exact
+                .iter()
+                .zip(&cg)
+                .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+            assert!(
+                err < 1e-7 * scale,
+                "{preconditioner:?}: max error {err} of {scale}"
+            );
         }
     }
 
@@ -626,7 +838,11 @@ mod tests {
         let none = vec![false; p.len()];
         let err = system(&p, &none, &src, SingularClusterPolicy::Error).unwrap_err();
         match err {
-            PressureError::SingularCluster { particles, first_particle, .. } => {
+            PressureError::SingularCluster {
+                particles,
+                first_particle,
+                ..
+            } => {
                 assert_eq!(first_particle, 0);
                 assert_eq!(particles, p.len() - p.count(ParticleKind::Dummy));
                 assert!(err.to_string().contains("touches no free surface"));
@@ -643,8 +859,18 @@ mod tests {
     #[test]
     fn cg_that_cannot_converge_is_an_error() {
         let p = tank(0.2, 0.2);
-        let src: Vec<f64> = p.position.iter().map(|x| 1e4 * (x.x * 50.0).sin()).collect();
-        let s = system(&p, &surface_flags(&p, 0.2), &src, SingularClusterPolicy::Error).unwrap();
+        let src: Vec<f64> = p
+            .position
+            .iter()
+            .map(|x| 1e4 * (x.x * 50.0).sin())
+            .collect();
+        let s = system(
+            &p,
+            &surface_flags(&p, 0.2),
+            &src,
+            SingularClusterPolicy::Error,
+        )
+        .unwrap();
         let params = PressureSolver {
             relative_tolerance: 1e-12,
             max_iterations: 3,
@@ -652,7 +878,10 @@ mod tests {
             singular_clusters: SingularClusterPolicy::Error,
         };
         let err = solve(&s, &params, &mut vec![0.0; p.len()]).unwrap_err();
-        assert!(matches!(err, PressureError::NoConvergence { iterations: 3, .. }), "{err:?}");
+        assert!(
+            matches!(err, PressureError::NoConvergence { iterations: 3, .. }),
+            "{err:?}"
+        );
     }
 
     #[test]
@@ -660,7 +889,13 @@ mod tests {
         let p = tank(0.1, 0.1);
         let mut src = vec![0.0; p.len()];
         src[5] = f64::NAN;
-        let err = system(&p, &surface_flags(&p, 0.1), &src, SingularClusterPolicy::Error).unwrap_err();
+        let err = system(
+            &p,
+            &surface_flags(&p, 0.1),
+            &src,
+            SingularClusterPolicy::Error,
+        )
+        .unwrap_err();
         assert_eq!(err, PressureError::NonFiniteSource { particle: 5 });
     }
 }

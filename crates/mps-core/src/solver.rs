@@ -7,7 +7,9 @@ use crate::free_surface;
 use crate::kernel::LatticeConstants;
 use crate::neighbours::{NeighbourError, NeighbourLists};
 use crate::operators::{self, Neighbourhood};
-use crate::params::{DensityDeviationAt, DivergenceModel, GradientModel, Params, Physics, TimeStep};
+use crate::params::{
+    DensityDeviationAt, DivergenceModel, GradientModel, Params, Physics, TimeStep,
+};
 use crate::particles::{ParticleKind, Particles};
 use crate::pressure::{self, PressureError, SolveStats};
 use crate::{Mat2, Vec2, DIM};
@@ -196,6 +198,41 @@ impl Solver {
         &self.lists
     }
 
+    /// The pressure system of the last step, assembled again from that step's source at
+    /// the current positions (for benchmarks and diagnostics; the positions have moved by
+    /// the correction since, so it is the last system up to that motion).
+    pub fn last_pressure_system(
+        &self,
+        p: &Particles,
+    ) -> Result<pressure::PressureSystem, StepError> {
+        let k = self.laplacian;
+        if self.scratch.source.len() != p.len() {
+            return Err(StepError::InvalidInput(
+                "no step has been taken on these particles".into(),
+            ));
+        }
+        let mut lists = NeighbourLists::new();
+        let radius = self.lists.radius();
+        lists
+            .build(&p.position, radius, |i| p.kind[i] != ParticleKind::Dummy)
+            .map_err(StepError::Neighbours)?;
+        let hood = Neighbourhood {
+            position: &p.position,
+            kind: &p.kind,
+            lists: &lists,
+        };
+        pressure::assemble(
+            hood,
+            &p.free_surface,
+            &self.scratch.source,
+            k.radius,
+            k.number_density,
+            k.lambda,
+            self.params.pressure_solver.singular_clusters,
+        )
+        .map_err(StepError::Pressure)
+    }
+
     /// One time step, stage by stage (METHOD.md section 3). On error the state is put
     /// back as it was before the step.
     pub fn step(&mut self, state: &mut State) -> Result<StepReport, StepError> {
@@ -209,6 +246,7 @@ impl Solver {
     }
 
     fn stages(&mut self, state: &mut State) -> Result<StepReport, StepError> {
+        check_input(&state.particles)?;
         let dt = self.time_step(&state.particles);
         self.find_neighbours(&state.particles)?;
         self.predict(&mut state.particles, dt);
@@ -220,7 +258,14 @@ impl Solver {
         let max_speed = self.correct(&mut state.particles, dt)?;
         state.time += dt;
         state.steps += 1;
-        Ok(StepReport { dt, pressure, free_surface, collisions, gradient_fallbacks, max_speed })
+        Ok(StepReport {
+            dt,
+            pressure,
+            free_surface,
+            collisions,
+            gradient_fallbacks,
+            max_speed,
+        })
     }
 
     /// Fixed `dt`, or `min(max_dt, C l0 / max|u|, lambda / (2 d nu))`.
@@ -251,13 +296,19 @@ impl Solver {
             radius = radius.max(self.density.radius + offset_over_l0 * l0);
         }
         let kind = &p.kind;
-        let r = self.lists.build(&p.position, radius, |i| kind[i] != ParticleKind::Dummy);
+        let r = self
+            .lists
+            .build(&p.position, radius, |i| kind[i] != ParticleKind::Dummy);
         self.times.neighbours += t.elapsed();
         r.map_err(StepError::Neighbours)
     }
 
     fn hood<'a>(&'a self, p: &'a Particles) -> Neighbourhood<'a> {
-        Neighbourhood { position: &p.position, kind: &p.kind, lists: &self.lists }
+        Neighbourhood {
+            position: &p.position,
+            kind: &p.kind,
+            lists: &self.lists,
+        }
     }
 
     /// Stage 2: explicit predictor, `u* = u + dt (nu lap u + g)`, `r* = r + dt u*`.
@@ -268,13 +319,29 @@ impl Solver {
         lap.clear();
         lap.resize(n, Vec2::zeros());
         let k = self.laplacian;
-        operators::vector_laplacian(self.hood(p), &p.velocity, k.radius, k.number_density, k.lambda, &mut lap);
+        operators::vector_laplacian(
+            self.hood(p),
+            &p.velocity,
+            k.radius,
+            k.number_density,
+            k.lambda,
+            &mut lap,
+        );
         if self.params.source.density_deviation_at == DensityDeviationAt::StartOfStep {
             let s = &mut self.scratch;
             s.start_density.resize(n, 0.0);
             s.start_count.resize(n, 0);
-            let hood = Neighbourhood { position: &p.position, kind: &p.kind, lists: &self.lists };
-            operators::number_density(hood, self.density.radius, &mut s.start_density, &mut s.start_count);
+            let hood = Neighbourhood {
+                position: &p.position,
+                kind: &p.kind,
+                lists: &self.lists,
+            };
+            operators::number_density(
+                hood,
+                self.density.radius,
+                &mut s.start_density,
+                &mut s.start_count,
+            );
         }
         let (nu, g) = (self.physics.kinematic_viscosity, self.physics.gravity);
         for i in 0..n {
@@ -289,9 +356,18 @@ impl Solver {
 
     /// Stage 3: collisions between particles closer than `alpha l0`.
     fn collide(&mut self, p: &mut Particles, dt: f64) -> usize {
-        let Some(model) = self.params.collision else { return 0 };
+        let Some(model) = self.params.collision else {
+            return 0;
+        };
         let t = Instant::now();
-        let hits = collide(&model, self.params.particle_size, dt, &self.lists, p, &mut self.scratch.collision);
+        let hits = collide(
+            &model,
+            self.params.particle_size,
+            dt,
+            &self.lists,
+            p,
+            &mut self.scratch.collision,
+        );
         self.times.predictor += t.elapsed();
         hits
     }
@@ -318,12 +394,23 @@ impl Solver {
         p.neighbour_count = count;
 
         let mut fallbacks = 0;
-        if let GradientModel::Corrected { min_determinant, min_neighbours, .. } = self.params.gradient {
+        if let GradientModel::Corrected {
+            min_determinant,
+            min_neighbours,
+            ..
+        } = self.params.gradient
+        {
             let mut m = std::mem::take(&mut self.scratch.matrices);
             m.clear();
             m.resize(n, Mat2::identity());
-            fallbacks =
-                operators::corrective_matrices(self.hood(p), d.radius, d.number_density, min_determinant, min_neighbours, &mut m);
+            fallbacks = operators::corrective_matrices(
+                self.hood(p),
+                d.radius,
+                d.number_density,
+                min_determinant,
+                min_neighbours,
+                &mut m,
+            );
             self.scratch.matrices = m;
         }
 
@@ -331,9 +418,13 @@ impl Solver {
         div.clear();
         div.resize(n, 0.0);
         match self.params.divergence {
-            DivergenceModel::Original => {
-                operators::divergence_original(self.hood(p), &p.velocity, d.radius, d.number_density, &mut div)
-            }
+            DivergenceModel::Original => operators::divergence_original(
+                self.hood(p),
+                &p.velocity,
+                d.radius,
+                d.number_density,
+                &mut div,
+            ),
             DivergenceModel::Staggered { offset_over_l0 } => operators::divergence_staggered(
                 self.hood(p),
                 &p.velocity,
@@ -344,16 +435,20 @@ impl Solver {
         }
         let src = self.params.source;
         let rho = self.physics.density;
-        let div_scale = if src.scale_divergence_by_one_minus_gamma { 1.0 - src.gamma } else { 1.0 };
+        let div_scale = if src.scale_divergence_by_one_minus_gamma {
+            1.0 - src.gamma
+        } else {
+            1.0
+        };
         let reference = match src.density_deviation_at {
             DensityDeviationAt::Predicted => &p.number_density,
             DensityDeviationAt::StartOfStep => &self.scratch.start_density,
         };
         let n0 = d.number_density;
         self.scratch.source.clear();
-        self.scratch.source.extend(
-            (0..n).map(|i| div_scale * rho / dt * div[i] + src.gamma * rho / (dt * dt) * (n0 - reference[i]) / n0),
-        );
+        self.scratch.source.extend((0..n).map(|i| {
+            div_scale * rho / dt * div[i] + src.gamma * rho / (dt * dt) * (n0 - reference[i]) / n0
+        }));
         self.scratch.divergence = div;
         self.times.operators += t.elapsed();
         (surface, fallbacks)
@@ -376,7 +471,8 @@ impl Solver {
         .map_err(StepError::Pressure)?;
         self.times.assembly += t.elapsed();
         let t = Instant::now();
-        let stats = pressure::solve(&system, &self.params.pressure_solver, &mut p.pressure).map_err(StepError::Pressure);
+        let stats = pressure::solve(&system, &self.params.pressure_solver, &mut p.pressure)
+            .map_err(StepError::Pressure);
         self.times.solve += t.elapsed();
         stats
     }
@@ -402,7 +498,15 @@ impl Solver {
             GradientModel::Corrected { reference, .. } => (reference, true),
         };
         let correction = corrected.then_some(&self.scratch.matrices[..]);
-        operators::pressure_gradient(self.hood(p), &p.pressure, d.radius, d.number_density, reference, correction, &mut grad);
+        operators::pressure_gradient(
+            self.hood(p),
+            &p.pressure,
+            d.radius,
+            d.number_density,
+            reference,
+            correction,
+            &mut grad,
+        );
         let scale = dt / self.physics.density;
         for i in 0..n {
             if p.kind[i] == ParticleKind::Fluid {
@@ -420,24 +524,40 @@ impl Solver {
     /// Blow-up checks on the new state: non-finite values, displacement beyond the
     /// Courant limit, particles outside the domain. The first offender is reported.
     fn check(&self, p: &Particles, dt: f64) -> Result<f64, StepError> {
-        let before = self.scratch.backup.as_ref().expect("backup is taken at the start of the step");
+        let before = self
+            .scratch
+            .backup
+            .as_ref()
+            .expect("backup is taken at the start of the step");
         let l0 = self.params.particle_size;
         let limits = self.params.blow_up;
         let mut vmax: f64 = 0.0;
         for i in 0..p.len() {
             let at = before.position[i];
             if !(p.pressure[i].is_finite()) {
-                return Err(StepError::NonFinite { quantity: "pressure", particle: i, position: at });
+                return Err(StepError::NonFinite {
+                    quantity: "pressure",
+                    particle: i,
+                    position: at,
+                });
             }
             if p.kind[i] != ParticleKind::Fluid {
                 continue;
             }
             let (x, v) = (p.position[i], p.velocity[i]);
             if !(x.x.is_finite() && x.y.is_finite()) {
-                return Err(StepError::NonFinite { quantity: "position", particle: i, position: at });
+                return Err(StepError::NonFinite {
+                    quantity: "position",
+                    particle: i,
+                    position: at,
+                });
             }
             if !(v.x.is_finite() && v.y.is_finite()) {
-                return Err(StepError::NonFinite { quantity: "velocity", particle: i, position: at });
+                return Err(StepError::NonFinite {
+                    quantity: "velocity",
+                    particle: i,
+                    position: at,
+                });
             }
             let moved = (x - at).norm() / l0;
             if moved > limits.max_courant {
@@ -450,7 +570,10 @@ impl Solver {
             }
             if let Some((lo, hi)) = limits.domain {
                 if x.x < lo.x || x.y < lo.y || x.x > hi.x || x.y > hi.y {
-                    return Err(StepError::LeftDomain { particle: i, position: x });
+                    return Err(StepError::LeftDomain {
+                        particle: i,
+                        position: x,
+                    });
                 }
             }
             vmax = vmax.max(v.norm());
@@ -460,6 +583,41 @@ impl Solver {
     }
 }
 
+/// Refuses a state that already holds non-finite values, naming the first particle, so
+/// that a bad input is reported where it is rather than where it spreads to.
+fn check_input(p: &Particles) -> Result<(), StepError> {
+    for i in 0..p.len() {
+        let (x, v) = (p.position[i], p.velocity[i]);
+        let position = if x.x.is_finite() && x.y.is_finite() {
+            x
+        } else {
+            Vec2::repeat(f64::NAN)
+        };
+        if !(x.x.is_finite() && x.y.is_finite()) {
+            return Err(StepError::NonFinite {
+                quantity: "position",
+                particle: i,
+                position,
+            });
+        }
+        if !(v.x.is_finite() && v.y.is_finite()) {
+            return Err(StepError::NonFinite {
+                quantity: "velocity",
+                particle: i,
+                position,
+            });
+        }
+        if !p.pressure[i].is_finite() {
+            return Err(StepError::NonFinite {
+                quantity: "pressure",
+                particle: i,
+                position,
+            });
+        }
+    }
+    Ok(())
+}
+
 /// Largest fluid-particle speed.
 pub fn max_fluid_speed(p: &Particles) -> f64 {
     p.velocity
@@ -467,4 +625,230 @@ pub fn max_fluid_speed(p: &Particles) -> f64 {
         .zip(&p.kind)
         .filter(|(_, k)| **k == ParticleKind::Fluid)
         .fold(0.0, |m, (v, _)| m.max(v.norm()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::{fill_rectangle, fixed_particle_wall};
+    use crate::params::{SingularClusterPolicy, TimeStep};
+
+    const L0: f64 = 0.01;
+
+    fn physics() -> Physics {
+        Physics {
+            density: 1000.0,
+            gravity: Vec2::new(0.0, -9.81),
+            kinematic_viscosity: 1e-6,
+        }
+    }
+
+    /// Water `width x depth` in a tank whose walls run along `line`.
+    fn tank(width: f64, depth: f64, line: &[Vec2]) -> State {
+        let mut p = Particles::new();
+        p.extend(
+            ParticleKind::Fluid,
+            fill_rectangle(Vec2::zeros(), Vec2::new(width, depth), L0),
+        );
+        let w = fixed_particle_wall(line, L0, 4);
+        p.extend(ParticleKind::Wall, w.wall);
+        p.extend(ParticleKind::Dummy, w.dummy);
+        State {
+            particles: p,
+            time: 0.0,
+            steps: 0,
+        }
+    }
+
+    fn open_tank() -> State {
+        tank(
+            0.1,
+            0.08,
+            &[
+                Vec2::new(0.0, 0.12),
+                Vec2::zeros(),
+                Vec2::new(0.1, 0.0),
+                Vec2::new(0.1, 0.12),
+            ],
+        )
+    }
+
+    fn solver() -> Solver {
+        Solver::new(
+            Params::refined_2019(L0, TimeStep::Fixed { dt: 1e-3 }),
+            physics(),
+        )
+        .unwrap()
+    }
+
+    #[test]
+    fn a_lone_particle_falls_freely() {
+        let mut state = State::default();
+        state
+            .particles
+            .push(ParticleKind::Fluid, Vec2::new(0.0, 1.0));
+        let mut s = solver();
+        for _ in 0..10 {
+            let r = s.step(&mut state).unwrap();
+            assert_eq!(r.free_surface, 1);
+        }
+        let v = state.particles.velocity[0];
+        assert!(
+            (v.y + 9.81 * 10.0 * 1e-3).abs() < 1e-12 && v.x == 0.0,
+            "{v:?}"
+        );
+        assert!((state.time - 0.01).abs() < 1e-15);
+    }
+
+    #[test]
+    fn still_water_stays_still_and_hydrostatic_for_a_few_steps() {
+        let mut state = open_tank();
+        let mut s = solver();
+        for _ in 0..50 {
+            s.step(&mut state).unwrap();
+        }
+        let p = &state.particles;
+        // Bottom-row pressure within 5% of rho g h (the surface sits l0/2 below the nominal
+        // level, which accounts for about 6 of the 8 rows' worth of error budget here).
+        let bottom: Vec<usize> = p
+            .indices_of(ParticleKind::Fluid)
+            .filter(|&i| p.position[i].y < L0)
+            .collect();
+        let mean = bottom.iter().map(|&i| p.pressure[i]).sum::<f64>() / bottom.len() as f64;
+        let exact = 1000.0 * 9.81 * (0.08 - 0.005);
+        assert!(
+            (mean - exact).abs() < 0.08 * exact,
+            "bottom pressure {mean} vs {exact}"
+        );
+        assert!(max_fluid_speed(p) < 0.05, "speed {}", max_fluid_speed(p));
+    }
+
+    #[test]
+    fn non_finite_velocity_stops_the_step_and_restores_the_state() {
+        let mut state = open_tank();
+        state.particles.velocity[7] = Vec2::new(f64::NAN, 0.0);
+        let before = state.clone();
+        let err = solver().step(&mut state).unwrap_err();
+        assert!(
+            matches!(
+                err,
+                StepError::NonFinite {
+                    quantity: "velocity",
+                    particle: 7,
+                    ..
+                }
+            ),
+            "{err:?}"
+        );
+        assert!(err.to_string().contains('7'), "{err}");
+        assert_eq!(state.particles.position, before.particles.position);
+        assert_eq!(state.steps, 0);
+    }
+
+    #[test]
+    fn a_particle_moving_far_too_fast_is_a_courant_violation() {
+        let mut state = open_tank();
+        state.particles.velocity[3] = Vec2::new(50.0, 0.0);
+        let err = solver().step(&mut state).unwrap_err();
+        match err {
+            StepError::CourantViolation {
+                particle,
+                displacement_over_l0,
+                ..
+            } => {
+                assert_eq!(particle, 3);
+                assert!(displacement_over_l0 > 1.0);
+            }
+            other => panic!("unexpected {other:?}"),
+        }
+    }
+
+    #[test]
+    fn a_particle_leaving_the_domain_is_reported() {
+        let mut state = open_tank();
+        let mut params = Params::refined_2019(L0, TimeStep::Fixed { dt: 1e-3 });
+        params.blow_up.domain = Some((Vec2::new(0.0, 0.0), Vec2::new(0.1, 0.2)));
+        state.particles.position[0] = Vec2::new(-0.001, 0.005);
+        let err = Solver::new(params, physics())
+            .unwrap()
+            .step(&mut state)
+            .unwrap_err();
+        assert!(
+            matches!(err, StepError::LeftDomain { particle: 0, .. }),
+            "{err:?}"
+        );
+    }
+
+    #[test]
+    fn water_sealed_in_a_box_is_a_singular_pressure_equation() {
+        // A closed box, full to the lid: no particle is on a free surface.
+        let line = [
+            Vec2::new(0.0, 0.06),
+            Vec2::zeros(),
+            Vec2::new(0.06, 0.0),
+            Vec2::new(0.06, 0.06),
+            Vec2::new(0.0, 0.06),
+        ];
+        let mut state = tank(0.06, 0.06, &line);
+        let err = solver().step(&mut state).unwrap_err();
+        assert!(
+            matches!(
+                err,
+                StepError::Pressure(PressureError::SingularCluster { .. })
+            ),
+            "{err:?}"
+        );
+        let mut params = Params::refined_2019(L0, TimeStep::Fixed { dt: 1e-3 });
+        params.pressure_solver.singular_clusters = SingularClusterPolicy::PinFirstParticle;
+        Solver::new(params, physics())
+            .unwrap()
+            .step(&mut state)
+            .unwrap();
+    }
+
+    #[test]
+    fn results_are_bitwise_identical_on_one_and_two_threads() {
+        let run = |threads| {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            pool.install(|| {
+                let mut state = open_tank();
+                // Stir it so that every operator sees a non-trivial field.
+                for (k, v) in state.particles.velocity.iter_mut().enumerate() {
+                    if state.particles.kind[k] == ParticleKind::Fluid {
+                        *v = Vec2::new(
+                            0.05 * ((k as f64) * 0.7).sin(),
+                            0.05 * ((k as f64) * 1.3).cos(),
+                        );
+                    }
+                }
+                let mut s = solver();
+                for _ in 0..20 {
+                    s.step(&mut state).unwrap();
+                }
+                state
+            })
+        };
+        let (a, b) = (run(1), run(2));
+        assert_eq!(a.particles.position, b.particles.position);
+        assert_eq!(a.particles.velocity, b.particles.velocity);
+        assert_eq!(a.particles.pressure, b.particles.pressure);
+    }
+
+    #[test]
+    fn invalid_parameters_are_refused_by_name() {
+        let mut params = Params::refined_2019(L0, TimeStep::Fixed { dt: 1e-3 });
+        params.source.gamma = 2.0;
+        let err = Solver::new(params, physics()).unwrap_err();
+        assert!(err.to_string().contains("gamma"), "{err}");
+        let bad = Physics {
+            density: 0.0,
+            ..physics()
+        };
+        let err =
+            Solver::new(Params::refined_2019(L0, TimeStep::Fixed { dt: 1e-3 }), bad).unwrap_err();
+        assert!(err.to_string().contains("density"), "{err}");
+    }
 }

@@ -79,7 +79,10 @@ impl Variant {
             Variant::Refined => Params::refined_2019(l0, ts),
         };
         // The tank's interior plus a margin: a particle outside has gone through a wall.
-        p.blow_up.domain = Some((Vec2::new(-0.5 * l0, -0.5 * l0), Vec2::new(WIDTH + 0.5 * l0, 2.0 * DEPTH)));
+        p.blow_up.domain = Some((
+            Vec2::new(-0.5 * l0, -0.5 * l0),
+            Vec2::new(WIDTH + 0.5 * l0, 2.0 * DEPTH),
+        ));
         p
     }
 }
@@ -101,8 +104,18 @@ impl Setup {
     /// The paper's setup (standard and paper tiers: it is cheap) or a short smoke run.
     pub fn of(tier: Tier) -> Setup {
         match tier {
-            Tier::Smoke => Setup { particle_size: 0.01, dt: 1e-3, end_time: 0.6, window: 0.2 },
-            Tier::Standard | Tier::Paper => Setup { particle_size: 0.01, dt: 1e-3, end_time: 3.0, window: 1.0 },
+            Tier::Smoke => Setup {
+                particle_size: 0.01,
+                dt: 1e-3,
+                end_time: 0.6,
+                window: 0.2,
+            },
+            Tier::Standard | Tier::Paper => Setup {
+                particle_size: 0.01,
+                dt: 1e-3,
+                end_time: 3.0,
+                window: 1.0,
+            },
         }
     }
 }
@@ -136,21 +149,34 @@ pub struct VariantResult {
 /// Runs one variant.
 pub fn run_variant(variant: Variant, setup: Setup) -> Result<VariantResult, String> {
     let l0 = setup.particle_size;
-    let tank = Tank { width: WIDTH, depth: DEPTH, wall_height: DEPTH + 0.04, particle_size: l0 };
+    let tank = Tank {
+        width: WIDTH,
+        depth: DEPTH,
+        wall_height: DEPTH + 0.04,
+        particle_size: l0,
+    };
     let mut state: State = tank.build()?;
-    let physics = Physics { density: RHO, gravity: Vec2::new(0.0, -G), kinematic_viscosity: NU };
+    let physics = Physics {
+        density: RHO,
+        gravity: Vec2::new(0.0, -G),
+        kinematic_viscosity: NU,
+    };
     let params = variant.params(l0, setup.dt);
     let mut solver = Solver::new(params, physics).map_err(|e| e.to_string())?;
     let start: Vec<Vec2> = state.particles.position.clone();
     let probe = Vec2::new(0.5 * WIDTH, 0.5 * l0);
     let radius = params.density_radius_over_l0 * l0;
     let window_start = setup.end_time - setup.window;
-    let mut p1 = Table::new(format!("p1_{}", variant.key()), &["t [s]", "p1 [Pa]", "exact [Pa]"]);
+    let mut p1 = Table::new(
+        format!("p1_{}", variant.key()),
+        &["t [s]", "p1 [Pa]", "exact [Pa]"],
+    );
     let (mut spurious, mut samples) = (0.0, 0usize);
     let stats = run_solver(&mut solver, &mut state, setup.end_time, |s, _| {
         let p = &s.particles;
         let sim = kernel_average(p, probe, radius, |i| p.pressure[i]).unwrap_or(f64::NAN);
-        let exact = kernel_average(p, probe, radius, |i| exact_pressure(p.position[i].y)).unwrap_or(f64::NAN);
+        let exact = kernel_average(p, probe, radius, |i| exact_pressure(p.position[i].y))
+            .unwrap_or(f64::NAN);
         p1.rows.push(vec![s.time, sim, exact]);
         if s.time >= window_start {
             spurious += spurious_fraction(s, l0);
@@ -162,12 +188,19 @@ pub fn run_variant(variant: Variant, setup: Setup) -> Result<VariantResult, Stri
     let window: Vec<&Vec<f64>> = p1.rows.iter().filter(|r| r[0] >= window_start).collect();
     let mean = |k: usize| window.iter().map(|r| r[k]).sum::<f64>() / window.len() as f64;
     let (sim_mean, exact_mean) = (mean(1), mean(2));
-    let var = window.iter().map(|r| (r[1] - sim_mean).powi(2)).sum::<f64>() / window.len() as f64;
+    let var = window
+        .iter()
+        .map(|r| (r[1] - sim_mean).powi(2))
+        .sum::<f64>()
+        / window.len() as f64;
     let p1_mean_rel_error = (sim_mean - exact_mean) / exact_mean;
     let p1_osc_rel_std = var.sqrt() / exact_mean;
 
     let p = &state.particles;
-    let mut field = Table::new(format!("field_{}", variant.key()), &["x [m]", "y [m]", "value", "exact [Pa]", "surface"]);
+    let mut field = Table::new(
+        format!("field_{}", variant.key()),
+        &["x [m]", "y [m]", "value", "exact [Pa]", "surface"],
+    );
     let (mut sq, mut nf, mut drift) = (0.0, 0usize, 0.0f64);
     for i in p.indices_of(ParticleKind::Fluid) {
         let x = p.position[i];
@@ -175,7 +208,13 @@ pub fn run_variant(variant: Variant, setup: Setup) -> Result<VariantResult, Stri
         sq += (p.pressure[i] - exact).powi(2);
         nf += 1;
         drift = drift.max((x - start[i]).norm() / l0);
-        field.rows.push(vec![x.x, x.y, p.pressure[i], exact, f64::from(u8::from(p.free_surface[i]))]);
+        field.rows.push(vec![
+            x.x,
+            x.y,
+            p.pressure[i],
+            exact,
+            f64::from(u8::from(p.free_surface[i])),
+        ]);
     }
     let field_rms_rel_error = (sq / nf as f64).sqrt() / (RHO * G * DEPTH);
     let spurious_surface_fraction = spurious / samples.max(1) as f64;
@@ -232,7 +271,10 @@ fn spurious_fraction(s: &State, l0: f64) -> f64 {
 /// Runs both variants at a tier and reports.
 pub fn run(tier: Tier) -> Result<CaseReport, CaseError> {
     let setup = Setup::of(tier);
-    let err = |message: String| CaseError { case: NAME, message };
+    let err = |message: String| CaseError {
+        case: NAME,
+        message,
+    };
     let variants = [Variant::PnuMps, Variant::Refined];
     let mut results = Vec::new();
     for v in variants {
@@ -245,19 +287,47 @@ pub fn run(tier: Tier) -> Result<CaseReport, CaseError> {
         metrics["variants"][v.key()] = r.metrics.clone();
         tables.push(r.p1.clone());
         tables.push(r.field.clone());
-        for key in ["p1_mean_rel_error", "p1_osc_rel_std", "field_rms_rel_error", "spurious_surface_fraction"] {
-            snapshot.push((format!("{}.{key}", v.key()), r.metrics[key].as_f64().unwrap_or(f64::NAN), 3));
+        for key in [
+            "p1_mean_rel_error",
+            "p1_osc_rel_std",
+            "field_rms_rel_error",
+            "spurious_surface_fraction",
+        ] {
+            snapshot.push((
+                format!("{}.{key}", v.key()),
+                r.metrics[key].as_f64().unwrap_or(f64::NAN),
+                3,
+            ));
         }
-        snapshot.push((format!("{}.max_drift_over_l0", v.key()), r.metrics["max_drift_over_l0"].as_f64().unwrap_or(f64::NAN), 1));
+        snapshot.push((
+            format!("{}.max_drift_over_l0", v.key()),
+            r.metrics["max_drift_over_l0"].as_f64().unwrap_or(f64::NAN),
+            1,
+        ));
     }
     // Tolerances hold for the refined variant; PNU-MPS is reported beside it.
     let refined = &results[1];
     let source = "issue #2 / VALIDATION.md section 1 (refined variant, standard tier)";
     let prefix = "variants.refined";
     let checks = vec![
-        Check::new(format!("{prefix}.p1_mean_rel_error"), refined.p1_mean_rel_error, Limit::AbsAtMost(TOL_P1_MEAN), source),
-        Check::new(format!("{prefix}.p1_osc_rel_std"), refined.p1_osc_rel_std, Limit::AtMost(TOL_P1_OSC), source),
-        Check::new(format!("{prefix}.field_rms_rel_error"), refined.field_rms_rel_error, Limit::AtMost(TOL_FIELD_RMS), source),
+        Check::new(
+            format!("{prefix}.p1_mean_rel_error"),
+            refined.p1_mean_rel_error,
+            Limit::AbsAtMost(TOL_P1_MEAN),
+            source,
+        ),
+        Check::new(
+            format!("{prefix}.p1_osc_rel_std"),
+            refined.p1_osc_rel_std,
+            Limit::AtMost(TOL_P1_OSC),
+            source,
+        ),
+        Check::new(
+            format!("{prefix}.field_rms_rel_error"),
+            refined.field_rms_rel_error,
+            Limit::AtMost(TOL_FIELD_RMS),
+            source,
+        ),
         Check::new(
             format!("{prefix}.spurious_surface_fraction"),
             refined.spurious_surface_fraction,
@@ -268,13 +338,24 @@ pub fn run(tier: Tier) -> Result<CaseReport, CaseError> {
     let figures = vec![
         Figure::Fields {
             name: "pressure_fields".into(),
-            title: format!("Pressure after {} s (hydrostatic tank, l0 = {} m)", setup.end_time, setup.particle_size),
+            title: format!(
+                "Pressure after {} s (hydrostatic tank, l0 = {} m)",
+                setup.end_time, setup.particle_size
+            ),
             value_label: "p [Pa]".into(),
             range: Some((0.0, RHO * G * DEPTH)),
-            marker_size: setup.particle_size,
+            // Slightly larger than l0 so that neighbouring markers overlap instead of leaving
+            // hairline gaps.
+            marker_size: 1.15 * setup.particle_size,
             panels: variants
                 .iter()
-                .map(|v| (v.label().to_string(), format!("field_{}", v.key()), "value".to_string()))
+                .map(|v| {
+                    (
+                        v.label().to_string(),
+                        format!("field_{}", v.key()),
+                        "value".to_string(),
+                    )
+                })
                 .collect(),
         },
         Figure::Lines {
@@ -318,5 +399,13 @@ pub fn run(tier: Tier) -> Result<CaseReport, CaseError> {
             mean_ppe_iterations: r.stats.mean_ppe_iterations,
         })
         .collect();
-    Ok(CaseReport { case: NAME.into(), metrics, checks, tables, figures, snapshot, summary })
+    Ok(CaseReport {
+        case: NAME.into(),
+        metrics,
+        checks,
+        tables,
+        figures,
+        snapshot,
+        summary,
+    })
 }

@@ -1,0 +1,78 @@
+//! Prints, per tank size, thread count and preconditioner: time per refined step,
+//! particle-steps per second, mean conjugate-gradient iterations, the share of each stage,
+//! and resident memory per particle. Timings are measurements of this machine, not
+//! assertions.
+//!
+//! `cargo run --release -p mps-benches --example step_profile [-- STEPS]`
+
+use std::time::Instant;
+
+use mps_benches::{settled_tank, Variant};
+use mps_core::params::Preconditioner;
+use mps_core::ParticleKind;
+
+fn rss_kib() -> f64 {
+    std::fs::read_to_string("/proc/self/status")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("VmRSS:"))
+                .map(|l| l.split_whitespace().nth(1).unwrap().parse().unwrap())
+        })
+        .unwrap_or(f64::NAN)
+}
+
+fn main() {
+    let steps: usize = std::env::args()
+        .nth(1)
+        .map_or(20, |s| s.parse().expect("STEPS is a number"));
+    println!("| fluid particles | threads | preconditioner | ms/step | particle-steps/s | mean CG its | neighbours | predictor | operators | assembly | solve | correction | RSS B/particle |");
+    println!("|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
+    for side in [40, 100, 200] {
+        for preconditioner in [Preconditioner::Jacobi, Preconditioner::IncompleteCholesky] {
+            for threads in [1, 2] {
+                let pool = rayon::ThreadPoolBuilder::new()
+                    .num_threads(threads)
+                    .build()
+                    .unwrap();
+                let before = rss_kib();
+                let (mut solver, mut state) =
+                    pool.install(|| settled_tank(side, Variant::Refined, preconditioner, 20));
+                let t0 = solver.stage_times();
+                let start = Instant::now();
+                let mut iters = 0;
+                pool.install(|| {
+                    for _ in 0..steps {
+                        iters += solver.step(&mut state).unwrap().pressure.iterations;
+                    }
+                });
+                let wall = start.elapsed().as_secs_f64();
+                let after = rss_kib();
+                let t1 = solver.stage_times();
+                let d = [
+                    (t1.neighbours - t0.neighbours).as_secs_f64(),
+                    (t1.predictor - t0.predictor).as_secs_f64(),
+                    (t1.operators - t0.operators).as_secs_f64(),
+                    (t1.assembly - t0.assembly).as_secs_f64(),
+                    (t1.solve - t0.solve).as_secs_f64(),
+                    (t1.correction - t0.correction).as_secs_f64(),
+                ];
+                let total: f64 = d.iter().sum();
+                let fluid = state.particles.count(ParticleKind::Fluid);
+                let all = state.particles.len();
+                print!(
+                    "| {fluid} | {threads} | {preconditioner:?} | {:.2} | {:.0} | {:.1} |",
+                    1e3 * wall / steps as f64,
+                    fluid as f64 * steps as f64 / wall,
+                    iters as f64 / steps as f64
+                );
+                for x in d {
+                    print!(" {:.0}% |", 100.0 * x / total);
+                }
+                println!(" {:.0} |", (after - before).max(0.0) * 1024.0 / all as f64);
+                drop(solver);
+                drop(state);
+            }
+        }
+    }
+}
