@@ -28,8 +28,21 @@ fn main() {
         .map_or(20, |s| s.parse().expect("STEPS is a number"));
     println!("| fluid particles | threads | preconditioner | ms/step | particle-steps/s | mean CG its | neighbours | predictor | operators | assembly | solve | correction | RSS B/particle |");
     println!("|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
-    for side in [40, 100, 200] {
-        for preconditioner in [Preconditioner::Jacobi, Preconditioner::IncompleteCholesky] {
+    // `PROFILE_SIDES=200 PROFILE_ONLY_IC=1` narrows the sweep (e.g. for a peak-memory reading).
+    let sides: Vec<usize> = std::env::var("PROFILE_SIDES")
+        .map(|s| {
+            s.split(',')
+                .map(|v| v.parse().expect("PROFILE_SIDES is a list of numbers"))
+                .collect()
+        })
+        .unwrap_or_else(|_| vec![40, 100, 200]);
+    let preconditioners = if std::env::var("PROFILE_ONLY_IC").is_ok() {
+        vec![Preconditioner::IncompleteCholesky]
+    } else {
+        vec![Preconditioner::Jacobi, Preconditioner::IncompleteCholesky]
+    };
+    for &side in &sides {
+        for &preconditioner in &preconditioners {
             for threads in [1, 2] {
                 let pool = rayon::ThreadPoolBuilder::new()
                     .num_threads(threads)

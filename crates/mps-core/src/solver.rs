@@ -838,6 +838,42 @@ mod tests {
     }
 
     #[test]
+    fn courant_step_follows_the_fastest_particle_and_the_viscous_bound() {
+        let mut state = State::default();
+        state
+            .particles
+            .push(ParticleKind::Fluid, Vec2::new(0.0, 1.0));
+        state.particles.velocity[0] = Vec2::new(10.0, 0.0);
+        let params = Params::refined_2019(
+            L0,
+            TimeStep::Courant {
+                courant: 0.2,
+                max_dt: 1e-3,
+            },
+        );
+        let r = Solver::new(params, physics())
+            .unwrap()
+            .step(&mut state)
+            .unwrap();
+        assert!((r.dt - 0.2 * L0 / 10.0).abs() < 1e-15, "dt = {}", r.dt);
+        // A very viscous fluid at rest: the viscous bound lambda / (2 d nu) rules.
+        let mut still = State::default();
+        still
+            .particles
+            .push(ParticleKind::Fluid, Vec2::new(0.0, 1.0));
+        let syrup = Physics {
+            kinematic_viscosity: 1.0,
+            ..physics()
+        };
+        let r = Solver::new(params, syrup)
+            .unwrap()
+            .step(&mut still)
+            .unwrap();
+        let lambda = LatticeConstants::new(3.1, L0).lambda;
+        assert!((r.dt - lambda / 4.0).abs() < 1e-15, "dt = {}", r.dt);
+    }
+
+    #[test]
     fn invalid_parameters_are_refused_by_name() {
         let mut params = Params::refined_2019(L0, TimeStep::Fixed { dt: 1e-3 });
         params.source.gamma = 2.0;
