@@ -2,11 +2,21 @@
 
 use mps_core::geometry::{fill_rectangle, fixed_particle_wall};
 use mps_core::solver::State;
+use mps_core::walls::MirrorWall;
 use mps_core::{ParticleKind, Particles, Vec2};
 
 /// Layers of a fixed-particle wall (wall layer plus dummies): `ceil(re_lap / l0) = 4` for
 /// the Laplacian radius 3.1 l0 (METHOD.md section 5).
 pub const WALL_LAYERS: usize = 4;
+
+/// How a scene's walls are represented: the same geometry either way.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum WallKind {
+    /// Fixed wall particles and dummy layers on the lattice (PNU-MPS; Fig. 2a).
+    FixedParticles,
+    /// Moving-particle walls: mirror ghosts behind the wall polylines (Fig. 2b).
+    Mirror,
+}
 
 /// A rectangular tank with still water: bed at `y = 0`, side walls at `x = 0` and
 /// `x = width`, water filling `[0, width] x [0, depth]`, walls up to `wall_height`.
@@ -37,6 +47,11 @@ impl Tank {
     /// Fluid on the lattice, then a fixed-particle wall (wall layer and dummies).
     /// Errors when the particle size does not fit the geometry.
     pub fn build(&self) -> Result<State, String> {
+        self.build_with(WallKind::FixedParticles)
+    }
+
+    /// Fluid on the lattice and walls of the given kind.
+    pub fn build_with(&self, walls: WallKind) -> Result<State, String> {
         let l0 = self.particle_size;
         for (name, v) in [
             ("width", self.width),
@@ -62,14 +77,17 @@ impl Tank {
             ParticleKind::Fluid,
             fill_rectangle(Vec2::zeros(), Vec2::new(self.width, self.depth), l0),
         );
-        let wall = fixed_particle_wall(&self.wall_line(), l0, WALL_LAYERS);
-        particles.extend(ParticleKind::Wall, wall.wall);
-        particles.extend(ParticleKind::Dummy, wall.dummy);
-        Ok(State {
-            particles,
-            time: 0.0,
-            steps: 0,
-        })
+        let mut state = State::default();
+        match walls {
+            WallKind::FixedParticles => {
+                let wall = fixed_particle_wall(&self.wall_line(), l0, WALL_LAYERS);
+                particles.extend(ParticleKind::Wall, wall.wall);
+                particles.extend(ParticleKind::Dummy, wall.dummy);
+            }
+            WallKind::Mirror => state.walls.push(MirrorWall::fixed(self.wall_line())),
+        }
+        state.particles = particles;
+        Ok(state)
     }
 }
 

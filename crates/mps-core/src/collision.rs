@@ -8,7 +8,8 @@ use rayon::prelude::*;
 
 /// For every fluid pair closer than `distance_over_l0 * l0` that is approaching, removes
 /// `(1 + e) m_j / (m_i + m_j)` of the approach velocity along the line of centres (equal
-/// masses: half; a wall or dummy partner counts as infinitely heavy: all of it), and
+/// masses, and a ghost, which mirrors a fluid particle: half; a wall or dummy partner
+/// counts as infinitely heavy: all of it), and
 /// moves the particle by the velocity change times `dt`. All changes are computed from
 /// the velocities before the collision stage, so the result does not depend on the order
 /// of the pairs or the number of threads. Returns the number of colliding pairs seen from
@@ -49,10 +50,12 @@ pub fn collide(
                 let unit = r / r2.sqrt();
                 let approach = (vel[i] - vel[j]).dot(&unit);
                 if approach > 0.0 {
-                    let share = if kind[j] == ParticleKind::Fluid {
-                        0.5
-                    } else {
-                        1.0
+                    // A ghost mirrors a fluid particle of equal mass; its approach speed
+                    // towards its own source is twice the normal speed towards the wall,
+                    // so half of it is exactly a bounce off the wall.
+                    let share = match kind[j] {
+                        ParticleKind::Fluid | ParticleKind::Ghost => 0.5,
+                        ParticleKind::Wall | ParticleKind::Dummy => 1.0,
                     };
                     *dv -= unit * ((1.0 + e) * share * approach);
                     hits += 1;

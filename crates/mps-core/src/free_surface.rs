@@ -24,7 +24,7 @@ pub fn detect(
     for i in 0..kind.len() {
         let low_density = density[i] < dens_limit;
         let few = (count[i] as f64) < count_limit;
-        let surface = kind[i] != ParticleKind::Dummy
+        let surface = kind[i].is_target()
             && if rule.require_both {
                 low_density && few
             } else {

@@ -10,6 +10,8 @@
 //! - [`kernel`]: the weight function (eq. 3) and the ideal-lattice constants n0, lambda.
 //! - [`particles`]: the particle state as plain struct-of-arrays data.
 //! - [`geometry`]: filling polygons with a lattice and building fixed-particle walls.
+//! - [`walls`]: moving-particle (mirror-ghost) walls and their ghost particles.
+//! - [`walls`]: moving-particle (mirror-ghost) walls and their ghost particles.
 //! - [`neighbours`]: the cell-linked list and deterministic neighbour lists.
 //! - [`params`]: model switches, numerical parameters and their named presets.
 //! - [`operators`]: number density, Laplacian, gradients, divergences (eq. 4-11).
@@ -28,6 +30,7 @@ pub mod params;
 pub mod particles;
 pub mod pressure;
 pub mod solver;
+pub mod walls;
 
 /// A 2D vector in metres (positions) or metres per second (velocities).
 pub type Vec2 = nalgebra::Vector2<f64>;

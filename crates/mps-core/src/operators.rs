@@ -25,10 +25,10 @@ pub struct Neighbourhood<'a> {
 }
 
 impl Neighbourhood<'_> {
-    /// Whether `i` gets operator values (fluid and wall particles; dummies do not).
+    /// Whether `i` gets operator values (fluid and wall particles; dummies and ghosts do not).
     #[inline]
     pub fn is_target(&self, i: usize) -> bool {
-        self.kind[i] != ParticleKind::Dummy
+        self.kind[i].is_target()
     }
 }
 
@@ -108,7 +108,7 @@ pub fn scalar_laplacian(
             let mut sum = 0.0;
             for &j in hood.lists.of(i) {
                 let j = j as usize;
-                if hood.kind[j] == ParticleKind::Dummy {
+                if !hood.kind[j].has_pressure() {
                     continue;
                 }
                 let r2 = (hood.position[j] - p).norm_squared();
@@ -145,7 +145,7 @@ pub fn corrective_matrices(
             let mut k = 0u32;
             for &j in hood.lists.of(i) {
                 let j = j as usize;
-                if hood.kind[j] == ParticleKind::Dummy {
+                if !hood.kind[j].has_pressure() {
                     continue;
                 }
                 let r = hood.position[j] - p;
@@ -194,7 +194,7 @@ pub fn pressure_gradient(
             let partners = || {
                 hood.lists.of(i).iter().filter_map(move |&j| {
                     let j = j as usize;
-                    if hood.kind[j] == ParticleKind::Dummy {
+                    if !hood.kind[j].has_pressure() {
                         return None;
                     }
                     let r = hood.position[j] - p;

@@ -68,6 +68,12 @@ pub enum GradientModel {
 pub enum WallModel {
     /// Fixed wall particles with dummy layers behind them (PNU-MPS; the paper's Fig. 2a).
     FixedParticles,
+    /// Moving-particle walls: mirror ghosts of the fluid behind wall polylines (the
+    /// paper's Fig. 2b; see [`crate::walls`]).
+    MirrorGhosts {
+        /// No-slip (`true`, the paper's choice) or free-slip ghost velocities.
+        no_slip: bool,
+    },
 }
 
 /// Turbulence closure.

@@ -13,13 +13,30 @@ pub enum ParticleKind {
     /// A dummy particle behind the wall layer: counts in the number density only; its
     /// pressure is zero and it takes no part in the pressure equation or the gradient.
     Dummy,
+    /// A mirror image of a fluid particle behind a moving-particle wall (the paper's
+    /// Fig. 2b). Ghosts are made by the solver at every stage and never stored in a
+    /// scene's state.
+    Ghost,
 }
 
 impl ParticleKind {
     /// Whether the particle is part of a solid (wall or dummy).
     #[inline]
     pub fn is_solid(self) -> bool {
-        !matches!(self, ParticleKind::Fluid)
+        matches!(self, ParticleKind::Wall | ParticleKind::Dummy)
+    }
+
+    /// Whether operators are evaluated at the particle (fluid and wall particles).
+    #[inline]
+    pub fn is_target(self) -> bool {
+        matches!(self, ParticleKind::Fluid | ParticleKind::Wall)
+    }
+
+    /// Whether the particle carries a pressure that the gradient and the pressure
+    /// Laplacian use (all but dummies).
+    #[inline]
+    pub fn has_pressure(self) -> bool {
+        !matches!(self, ParticleKind::Dummy)
     }
 }
 
@@ -78,6 +95,17 @@ impl Particles {
         for p in positions {
             self.push(kind, p);
         }
+    }
+
+    /// Keeps the first `n` particles.
+    pub fn truncate(&mut self, n: usize) {
+        self.position.truncate(n);
+        self.velocity.truncate(n);
+        self.pressure.truncate(n);
+        self.number_density.truncate(n);
+        self.neighbour_count.truncate(n);
+        self.free_surface.truncate(n);
+        self.kind.truncate(n);
     }
 
     /// Number of particles of a kind.

@@ -110,6 +110,17 @@ pub struct PressureSystem {
     pub pinned: usize,
 }
 
+/// How ghost particles (indices `first..`) map to the fluid particles they mirror.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct GhostMap<'a> {
+    /// Index of the first ghost in the particle arrays.
+    pub first: usize,
+    /// Source particle of each ghost.
+    pub source: &'a [u32],
+    /// `p_ghost - p_source` of each ghost.
+    pub offset: &'a [f64],
+}
+
 /// Statistics of one solve.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct SolveStats {
@@ -123,9 +134,13 @@ pub struct SolveStats {
 
 /// Assembles the pressure equation at the current positions. `dirichlet[i]` marks the
 /// free-surface particles; `source[i]` is the right-hand side of eq. 8 (the Laplacian of
-/// the pressure), so `b = -source`.
+/// the pressure), so `b = -source`. A ghost is no unknown: its coupling
+/// `c w (p_i - p_source - offset)` adds to the coefficient of its source particle, and its
+/// offset to the right-hand side.
+#[allow(clippy::too_many_arguments)]
 pub fn assemble(
     hood: Neighbourhood,
+    ghosts: GhostMap,
     dirichlet: &[bool],
     source: &[f64],
     re: f64,
@@ -137,7 +152,8 @@ pub fn assemble(
     let mut is_unknown: Vec<bool> = (0..n).map(|i| hood.is_target(i) && !dirichlet[i]).collect();
     let mut pinned = 0;
     loop {
-        let (system, anchored) = assemble_unknowns(hood, &is_unknown, source, re, n0, lambda)?;
+        let (system, anchored) =
+            assemble_unknowns(hood, ghosts, &is_unknown, source, re, n0, lambda)?;
         // Clusters of unknowns that reach no Dirichlet particle make the matrix singular.
         let stranded = stranded_clusters(&system, &anchored);
         if stranded.is_empty() {
@@ -164,7 +180,7 @@ pub fn assemble(
 
 /// One assembled row: sorted `(column, value)` pairs, and whether the row couples to a
 /// Dirichlet particle.
-type Row = (Vec<(usize, f64)>, bool);
+type Row = (Vec<(usize, f64)>, bool, f64);
 
 /// Assembles the rows of the given unknowns; also returns, per row, whether the row
 /// couples to a Dirichlet particle (its diagonal exceeds its off-diagonal sum).
@@ -174,6 +190,7 @@ type Row = (Vec<(usize, f64)>, bool);
 /// without its global sort, which cost a fifth of a 40k-particle step.
 fn assemble_unknowns(
     hood: Neighbourhood,
+    ghosts: GhostMap,
     is_unknown: &[bool],
     source: &[f64],
     re: f64,
@@ -198,26 +215,47 @@ fn assemble_unknowns(
             let i = i as usize;
             let p = hood.position[i];
             let mut entries = Vec::with_capacity(hood.lists.of(i).len() + 1);
-            let (mut diag, mut anchored) = (0.0, false);
+            let (mut diag, mut anchored, mut extra) = (0.0, false, 0.0);
             for &j in hood.lists.of(i) {
                 let j = j as usize;
                 if hood.kind[j] == ParticleKind::Dummy {
                     continue;
                 }
                 let r2 = (hood.position[j] - p).norm_squared();
-                if r2 < re2 {
-                    let w = coef * weight_sq(r2, re2);
-                    diag += w;
-                    if row_of[j] != NOT_UNKNOWN {
-                        entries.push((row_of[j] as usize, -w));
-                    } else {
-                        anchored = true;
-                    }
+                if r2 >= re2 {
+                    continue;
+                }
+                let w = coef * weight_sq(r2, re2);
+                let target = if hood.kind[j] == ParticleKind::Ghost {
+                    let g = j - ghosts.first;
+                    extra += w * ghosts.offset[g];
+                    ghosts.source[g] as usize
+                } else {
+                    j
+                };
+                if target == i {
+                    // A particle's own ghost: p_i cancels, only the offset remains.
+                    continue;
+                }
+                diag += w;
+                if row_of[target] != NOT_UNKNOWN {
+                    entries.push((row_of[target] as usize, -w));
+                } else {
+                    anchored = true;
                 }
             }
             entries.push((row, diag));
             entries.sort_unstable_by_key(|e| e.0);
-            (entries, anchored)
+            // A particle and its ghost share a column: sum them.
+            entries.dedup_by(|later, kept| {
+                if later.0 == kept.0 {
+                    kept.1 += later.1;
+                    true
+                } else {
+                    false
+                }
+            });
+            (entries, anchored, extra)
         })
         .collect();
     let m = particle_of.len();
@@ -226,26 +264,28 @@ fn assemble_unknowns(
     let mut col_idx = Vec::with_capacity(nnz);
     let mut values = Vec::with_capacity(nnz);
     let mut anchored = Vec::with_capacity(m);
+    let mut extras = Vec::with_capacity(m);
     row_ptr.push(0);
-    for (entries, a) in rows {
+    for (entries, a, e) in rows {
         for (c, v) in entries {
             col_idx.push(c);
             values.push(v);
         }
         row_ptr.push(col_idx.len());
         anchored.push(a);
+        extras.push(e);
     }
     let symbolic = SymbolicSparseRowMat::new_checked(m, m, row_ptr, None, col_idx);
     let matrix = SparseRowMat::new(symbolic, values);
     let mut rhs = Vec::with_capacity(m);
-    for &i in &particle_of {
+    for (r, &i) in particle_of.iter().enumerate() {
         let s = source[i as usize];
         if !s.is_finite() {
             return Err(PressureError::NonFiniteSource {
                 particle: i as usize,
             });
         }
-        rhs.push(-s);
+        rhs.push(-s + extras[r]);
     }
     Ok((
         PressureSystem {
@@ -704,6 +744,7 @@ mod tests {
         };
         assemble(
             hood,
+            GhostMap::default(),
             dirichlet,
             source,
             k.radius,

@@ -8,17 +8,21 @@ use crate::kernel::LatticeConstants;
 use crate::neighbours::{NeighbourError, NeighbourLists};
 use crate::operators::{self, Neighbourhood};
 use crate::params::{
-    DensityDeviationAt, DivergenceModel, GradientModel, Params, Physics, TimeStep,
+    DensityDeviationAt, DivergenceModel, GradientModel, Params, Physics, TimeStep, WallModel,
 };
 use crate::particles::{ParticleKind, Particles};
-use crate::pressure::{self, PressureError, SolveStats};
+use crate::pressure::{self, GhostMap, PressureError, SolveStats};
+use crate::walls::{make_ghosts, Ghosts, MirrorWall};
 use crate::{Mat2, Vec2, DIM};
 
-/// The state a run advances: particles and the clock.
+/// The state a run advances: particles, moving-particle walls and the clock.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct State {
-    /// All particles.
+    /// All particles (fluid, and the wall and dummy particles of fixed-particle walls).
     pub particles: Particles,
+    /// Moving-particle (mirror-ghost) walls, used with [`WallModel::MirrorGhosts`]. A
+    /// moving wall is positioned by the caller for the end of each step before the step.
+    pub walls: Vec<MirrorWall>,
     /// Simulated time in seconds.
     pub time: f64,
     /// Number of steps taken.
@@ -55,6 +59,15 @@ pub enum StepError {
         /// The limit.
         limit: f64,
     },
+    /// A fluid particle crossed a moving-particle wall.
+    ThroughWall {
+        /// The particle.
+        particle: usize,
+        /// Where it went.
+        position: Vec2,
+        /// Index of the wall in `State::walls`.
+        wall: usize,
+    },
     /// A fluid particle left the domain box.
     LeftDomain {
         /// The particle.
@@ -79,6 +92,11 @@ impl std::fmt::Display for StepError {
                 f,
                 "particle {particle} (at ({:.4}, {:.4}) m) moved {displacement_over_l0:.2} l0 in one \
                  step, beyond the blow-up limit of {limit} l0",
+                position.x, position.y
+            ),
+            StepError::ThroughWall { particle, position, wall } => write!(
+                f,
+                "particle {particle} went through wall {wall}, now at ({:.4}, {:.4}) m",
                 position.x, position.y
             ),
             StepError::LeftDomain { particle, position } => write!(
@@ -137,6 +155,10 @@ pub struct Solver {
     lists: NeighbourLists,
     scratch: Scratch,
     times: StageTimes,
+    /// The particles of the step being taken followed by this stage's ghosts.
+    work: Particles,
+    ghosts: Ghosts,
+    fluid: Vec<u32>,
 }
 
 #[derive(Clone, Debug, Default)]
@@ -165,6 +187,9 @@ impl Solver {
             lists: NeighbourLists::new(),
             scratch: Scratch::default(),
             times: StageTimes::default(),
+            work: Particles::new(),
+            ghosts: Ghosts::default(),
+            fluid: Vec::new(),
         })
     }
 
@@ -214,7 +239,7 @@ impl Solver {
         let mut lists = NeighbourLists::new();
         let radius = self.lists.radius();
         lists
-            .build(&p.position, radius, |i| p.kind[i] != ParticleKind::Dummy)
+            .build(&p.position, radius, |i| p.kind[i].is_target())
             .map_err(StepError::Neighbours)?;
         let hood = Neighbourhood {
             position: &p.position,
@@ -223,6 +248,7 @@ impl Solver {
         };
         pressure::assemble(
             hood,
+            GhostMap::default(),
             &p.free_surface,
             &self.scratch.source,
             k.radius,
@@ -247,17 +273,50 @@ impl Solver {
 
     fn stages(&mut self, state: &mut State) -> Result<StepReport, StepError> {
         check_input(&state.particles)?;
+        self.check_walls(&state.walls)?;
         let dt = self.time_step(&state.particles);
-        self.find_neighbours(&state.particles)?;
-        self.predict(&mut state.particles, dt);
-        let collisions = self.collide(&mut state.particles, dt);
-        self.find_neighbours(&state.particles)?;
-        let (free_surface, gradient_fallbacks) = self.particle_state(&mut state.particles, dt);
-        let pressure = self.solve_pressure(&mut state.particles)?;
-        self.clip_pressure(&mut state.particles);
-        let max_speed = self.correct(&mut state.particles, dt)?;
+        let mut w = std::mem::take(&mut self.work);
+        w.clone_from(&state.particles);
+        let result = self.stages_on(&mut w, &state.walls, dt);
+        let n = state.particles.len();
+        if result.is_ok() {
+            let p = &mut state.particles;
+            p.position.copy_from_slice(&w.position[..n]);
+            p.velocity.copy_from_slice(&w.velocity[..n]);
+            p.pressure.copy_from_slice(&w.pressure[..n]);
+            p.number_density.copy_from_slice(&w.number_density[..n]);
+            p.neighbour_count.copy_from_slice(&w.neighbour_count[..n]);
+            p.free_surface.copy_from_slice(&w.free_surface[..n]);
+        }
+        self.work = w;
+        let mut report = result?;
+        report.dt = dt;
         state.time += dt;
         state.steps += 1;
+        self.check_walls_crossed(&state.particles, &state.walls)?;
+        Ok(report)
+    }
+
+    /// The stages on the working set: the step's particles followed by ghosts.
+    fn stages_on(
+        &mut self,
+        w: &mut Particles,
+        walls: &[MirrorWall],
+        dt: f64,
+    ) -> Result<StepReport, StepError> {
+        let n = w.len();
+        self.fluid.clear();
+        self.fluid
+            .extend((0..n as u32).filter(|&i| w.kind[i as usize] == ParticleKind::Fluid));
+        self.find_neighbours(w, n, walls)?;
+        self.predict(w, dt);
+        let collisions = self.collide(w, dt);
+        self.find_neighbours(w, n, walls)?;
+        let (free_surface, gradient_fallbacks) = self.particle_state(w, dt);
+        let pressure = self.solve_pressure(w, n)?;
+        self.clip_pressure(w);
+        self.update_ghost_pressure(w, n);
+        let max_speed = self.correct(w, n, dt)?;
         Ok(StepReport {
             dt,
             pressure,
@@ -266,6 +325,53 @@ impl Solver {
             gradient_fallbacks,
             max_speed,
         })
+    }
+
+    /// Mirror walls need the mirror-ghost model, and must be well formed.
+    fn check_walls(&self, walls: &[MirrorWall]) -> Result<(), StepError> {
+        if !walls.is_empty() && self.params.walls == WallModel::FixedParticles {
+            return Err(StepError::InvalidInput(
+                "the state has moving-particle walls but the wall model is FixedParticles".into(),
+            ));
+        }
+        for (k, wall) in walls.iter().enumerate() {
+            wall.validate()
+                .map_err(|e| StepError::InvalidInput(format!("wall {k}: {e}")))?;
+        }
+        Ok(())
+    }
+
+    /// A fluid particle behind a moving-particle wall (within the wall's reach, where the
+    /// side is defined) has gone through it.
+    fn check_walls_crossed(&self, p: &Particles, walls: &[MirrorWall]) -> Result<(), StepError> {
+        let reach = self.laplacian.radius;
+        for (k, wall) in walls.iter().enumerate() {
+            for i in p.indices_of(ParticleKind::Fluid) {
+                if let Some(d) = crate::geometry::signed_distance(&wall.polyline, p.position[i]) {
+                    if d < 0.0 && -d < reach {
+                        return Err(StepError::ThroughWall {
+                            particle: i,
+                            position: p.position[i],
+                            wall: k,
+                        });
+                    }
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Ghost pressures follow their sources: `p_g = p_j + rho (g - a_w) . (r_g - r_j)`.
+    fn update_ghost_pressure(&self, w: &mut Particles, n: usize) {
+        for (g, (&src, &offset)) in self
+            .ghosts
+            .source
+            .iter()
+            .zip(&self.ghosts.pressure_offset)
+            .enumerate()
+        {
+            w.pressure[n + g] = w.pressure[src as usize] + offset;
+        }
     }
 
     /// Fixed `dt`, or `min(max_dt, C l0 / max|u|, lambda / (2 d nu))`.
@@ -287,20 +393,55 @@ impl Solver {
         }
     }
 
-    /// Stage 1 (and again at `r*`): neighbour lists within the largest radius.
-    fn find_neighbours(&mut self, p: &Particles) -> Result<(), StepError> {
+    /// Stage 1 (and again at `r*`): ghosts of the fluid behind moving-particle walls,
+    /// then neighbour lists within the largest radius over particles and ghosts.
+    fn find_neighbours(
+        &mut self,
+        w: &mut Particles,
+        n: usize,
+        walls: &[MirrorWall],
+    ) -> Result<(), StepError> {
         let t = Instant::now();
-        let l0 = self.params.particle_size;
-        let mut radius = self.laplacian.radius.max(self.density.radius);
-        if let DivergenceModel::Staggered { offset_over_l0 } = self.params.divergence {
-            radius = radius.max(self.density.radius + offset_over_l0 * l0);
+        let radius = self.search_radius();
+        w.truncate(n);
+        if let WallModel::MirrorGhosts { no_slip } = self.params.walls {
+            make_ghosts(
+                walls,
+                &self.fluid,
+                &w.position,
+                &w.velocity,
+                radius,
+                self.physics.gravity,
+                self.physics.density,
+                no_slip,
+                &mut self.ghosts,
+            );
+            let g = &self.ghosts;
+            for k in 0..g.len() {
+                w.push(ParticleKind::Ghost, g.position[k]);
+                let last = w.len() - 1;
+                w.velocity[last] = g.velocity[k];
+                w.pressure[last] = w.pressure[g.source[k] as usize] + g.pressure_offset[k];
+            }
+        } else {
+            self.ghosts = Ghosts::default();
         }
-        let kind = &p.kind;
+        let kind = &w.kind;
         let r = self
             .lists
-            .build(&p.position, radius, |i| kind[i] != ParticleKind::Dummy);
+            .build(&w.position, radius, |i| kind[i].is_target());
         self.times.neighbours += t.elapsed();
         r.map_err(StepError::Neighbours)
+    }
+
+    /// The neighbour-search radius: the largest interaction radius, and for the staggered
+    /// divergence the number-density radius plus the face offset.
+    fn search_radius(&self) -> f64 {
+        let mut radius = self.laplacian.radius.max(self.density.radius);
+        if let DivergenceModel::Staggered { offset_over_l0 } = self.params.divergence {
+            radius = radius.max(self.density.radius + offset_over_l0 * self.params.particle_size);
+        }
+        radius
     }
 
     fn hood<'a>(&'a self, p: &'a Particles) -> Neighbourhood<'a> {
@@ -456,11 +597,17 @@ impl Solver {
 
     /// Stage 5: assemble and solve the pressure Poisson equation, warm-started from the
     /// previous pressure.
-    fn solve_pressure(&mut self, p: &mut Particles) -> Result<SolveStats, StepError> {
+    fn solve_pressure(&mut self, p: &mut Particles, n: usize) -> Result<SolveStats, StepError> {
         let t = Instant::now();
         let k = self.laplacian;
+        let ghosts = GhostMap {
+            first: n,
+            source: &self.ghosts.source,
+            offset: &self.ghosts.pressure_offset,
+        };
         let system = pressure::assemble(
             self.hood(p),
+            ghosts,
             &p.free_surface,
             &self.scratch.source,
             k.radius,
@@ -486,7 +633,7 @@ impl Solver {
 
     /// Stage 7: `u' = -(dt / rho) grad p`, `u += u'`, `r += dt u'`; then the blow-up checks.
     /// Returns the largest fluid speed.
-    fn correct(&mut self, p: &mut Particles, dt: f64) -> Result<f64, StepError> {
+    fn correct(&mut self, p: &mut Particles, n_real: usize, dt: f64) -> Result<f64, StepError> {
         let t = Instant::now();
         let n = p.len();
         let d = self.density;
@@ -516,14 +663,14 @@ impl Solver {
             }
         }
         self.scratch.vectors = grad;
-        let r = self.check(p, dt);
+        let r = self.check(p, n_real);
         self.times.correction += t.elapsed();
         r
     }
 
     /// Blow-up checks on the new state: non-finite values, displacement beyond the
     /// Courant limit, particles outside the domain. The first offender is reported.
-    fn check(&self, p: &Particles, dt: f64) -> Result<f64, StepError> {
+    fn check(&self, p: &Particles, n: usize) -> Result<f64, StepError> {
         let before = self
             .scratch
             .backup
@@ -532,7 +679,7 @@ impl Solver {
         let l0 = self.params.particle_size;
         let limits = self.params.blow_up;
         let mut vmax: f64 = 0.0;
-        for i in 0..p.len() {
+        for i in 0..n {
             let at = before.position[i];
             if !(p.pressure[i].is_finite()) {
                 return Err(StepError::NonFinite {
@@ -578,7 +725,6 @@ impl Solver {
             }
             vmax = vmax.max(v.norm());
         }
-        let _ = dt;
         Ok(vmax)
     }
 }
@@ -655,8 +801,7 @@ mod tests {
         p.extend(ParticleKind::Dummy, w.dummy);
         State {
             particles: p,
-            time: 0.0,
-            steps: 0,
+            ..State::default()
         }
     }
 

@@ -16,7 +16,7 @@
 //! (W/2, l0/2), compared with the same weighted average of the exact pressure at the same
 //! particles, so that the probe's own smoothing is not counted as error.
 
-use mps_core::params::{Params, TimeStep};
+use mps_core::params::{Params, TimeStep, WallModel};
 use mps_core::solver::State;
 use mps_core::{ParticleKind, Physics, Solver, Vec2};
 use serde_json::{json, Value};
@@ -25,7 +25,7 @@ use crate::cases::CaseError;
 use crate::probes::kernel_average;
 use crate::report::{CaseReport, Check, Curve, CurveStyle, Figure, Limit, SummaryRow, Table};
 use crate::runner::{run as run_solver, RunStats};
-use crate::scenes::Tank;
+use crate::scenes::{Tank, WallKind};
 use crate::tier::Tier;
 
 /// Case name.
@@ -49,9 +49,11 @@ const TOL_SPURIOUS: f64 = 0.01;
 pub enum Variant {
     /// PNU-MPS (Lee et al. 2011): original divergence, original gradient, fixed walls.
     PnuMps,
-    /// Refined (Jeong et al. 2019): staggered divergence and corrected gradient, here with
+    /// Refined (Jeong et al. 2019): staggered divergence and corrected gradient, with
     /// fixed-particle walls.
     Refined,
+    /// Refined with moving-particle (mirror-ghost) walls: the paper's Figs. 4b and 5b.
+    RefinedMirror,
 }
 
 impl Variant {
@@ -60,6 +62,7 @@ impl Variant {
         match self {
             Variant::PnuMps => "pnu_mps",
             Variant::Refined => "refined",
+            Variant::RefinedMirror => "refined_mirror",
         }
     }
 
@@ -68,6 +71,7 @@ impl Variant {
         match self {
             Variant::PnuMps => "PNU-MPS (fixed walls)",
             Variant::Refined => "refined (fixed walls)",
+            Variant::RefinedMirror => "refined (moving-particle walls)",
         }
     }
 
@@ -77,6 +81,10 @@ impl Variant {
         let mut p = match self {
             Variant::PnuMps => Params::pnu_mps_2011(l0, ts),
             Variant::Refined => Params::refined_2019(l0, ts),
+            Variant::RefinedMirror => Params {
+                walls: WallModel::MirrorGhosts { no_slip: true },
+                ..Params::refined_2019(l0, ts)
+            },
         };
         // The tank's interior plus a margin: a particle outside has gone through a wall.
         p.blow_up.domain = Some((
@@ -155,7 +163,11 @@ pub fn run_variant(variant: Variant, setup: Setup) -> Result<VariantResult, Stri
         wall_height: DEPTH + 0.04,
         particle_size: l0,
     };
-    let mut state: State = tank.build()?;
+    let walls = match variant {
+        Variant::RefinedMirror => WallKind::Mirror,
+        Variant::PnuMps | Variant::Refined => WallKind::FixedParticles,
+    };
+    let mut state: State = tank.build_with(walls)?;
     let physics = Physics {
         density: RHO,
         gravity: Vec2::new(0.0, -G),
@@ -275,7 +287,7 @@ pub fn run(tier: Tier) -> Result<CaseReport, CaseError> {
         case: NAME,
         message,
     };
-    let variants = [Variant::PnuMps, Variant::Refined];
+    let variants = [Variant::PnuMps, Variant::Refined, Variant::RefinedMirror];
     let mut results = Vec::new();
     for v in variants {
         results.push(run_variant(v, setup).map_err(|e| err(format!("variant {}: {e}", v.key())))?);
@@ -305,36 +317,43 @@ pub fn run(tier: Tier) -> Result<CaseReport, CaseError> {
             1,
         ));
     }
-    // Tolerances hold for the refined variant; PNU-MPS is reported beside it.
-    let refined = &results[1];
-    let source = "issue #2 / VALIDATION.md section 1 (refined variant, standard tier)";
-    let prefix = "variants.refined";
-    let checks = vec![
-        Check::new(
+    // Tolerances hold for the refined variants (issue #2 for fixed walls, issue #3 for
+    // moving-particle walls: "the same metrics and tolerances"); PNU-MPS is reported beside.
+    let mut checks = Vec::new();
+    for (v, r) in variants.iter().zip(&results) {
+        let source = match v {
+            Variant::PnuMps => continue,
+            Variant::Refined => "issue #2 / VALIDATION.md section 1 (refined, fixed walls)",
+            Variant::RefinedMirror => {
+                "issue #3 / VALIDATION.md section 1 (refined, moving-particle walls)"
+            }
+        };
+        let prefix = format!("variants.{}", v.key());
+        checks.push(Check::new(
             format!("{prefix}.p1_mean_rel_error"),
-            refined.p1_mean_rel_error,
+            r.p1_mean_rel_error,
             Limit::AbsAtMost(TOL_P1_MEAN),
             source,
-        ),
-        Check::new(
+        ));
+        checks.push(Check::new(
             format!("{prefix}.p1_osc_rel_std"),
-            refined.p1_osc_rel_std,
+            r.p1_osc_rel_std,
             Limit::AtMost(TOL_P1_OSC),
             source,
-        ),
-        Check::new(
+        ));
+        checks.push(Check::new(
             format!("{prefix}.field_rms_rel_error"),
-            refined.field_rms_rel_error,
+            r.field_rms_rel_error,
             Limit::AtMost(TOL_FIELD_RMS),
             source,
-        ),
-        Check::new(
+        ));
+        checks.push(Check::new(
             format!("{prefix}.spurious_surface_fraction"),
-            refined.spurious_surface_fraction,
+            r.spurious_surface_fraction,
             Limit::AtMost(TOL_SPURIOUS),
             source,
-        ),
-    ];
+        ));
+    }
     let figures = vec![
         Figure::Fields {
             name: "pressure_fields".into(),

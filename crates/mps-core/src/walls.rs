@@ -1,0 +1,428 @@
+//! Moving-particle (mirror-ghost) walls (the paper's Fig. 2b; METHOD.md section 5).
+//!
+//! A wall is a polyline with the fluid on its left, moving rigidly with a velocity and an
+//! acceleration. Every fluid particle `j` within reach of a segment (its foot point on
+//! that segment) gets a ghost mirrored across the segment,
+//! `r_g = r_j - 2 ((r_j - x_w) . n) n`, and every fluid particle near a concave corner
+//! (one the fluid sees from inside, such as bed and side wall) gets a ghost reflected
+//! through the corner point, which fills the wedge behind the corner that neither
+//! segment's mirror reaches. A ghost is kept only where it lies behind the wall and the
+//! feature that made it (a segment, or a corner) is the ghost's nearest feature of the
+//! polyline: the regions of the features do not overlap, so no place behind the wall is
+//! covered twice, and across the segments and the corner wedges none is left out.
+//!
+//! Ghost velocity: normal component `2 V_n - u_n`; tangential `2 V_t - u_t` (no-slip,
+//! the paper's choice) or `u_t` (free slip); through a corner `2 V - u`. Ghost pressure:
+//! `p_g = p_j + rho (g - a_w) . (r_g - r_j)`, the hydrostatic adjustment. Reflections
+//! and point reflections are isometries, which keeps the pressure matrix symmetric.
+
+use crate::Vec2;
+
+/// A moving-particle wall: a polyline (fluid on the left of the direction of travel)
+/// with the wall's current velocity and acceleration (a rigid translation). Moving walls
+/// are positioned by the caller for the end of the step before each step.
+#[derive(Clone, Debug, PartialEq)]
+pub struct MirrorWall {
+    /// Vertices, in metres; a polyline whose last point equals its first is closed.
+    pub polyline: Vec<Vec2>,
+    /// Wall velocity, m/s.
+    pub velocity: Vec2,
+    /// Wall acceleration, m/s^2.
+    pub acceleration: Vec2,
+}
+
+impl MirrorWall {
+    /// A wall at rest.
+    pub fn fixed(polyline: Vec<Vec2>) -> MirrorWall {
+        MirrorWall {
+            polyline,
+            velocity: Vec2::zeros(),
+            acceleration: Vec2::zeros(),
+        }
+    }
+
+    /// Checks that the wall is usable, naming what is wrong.
+    pub fn validate(&self) -> Result<(), String> {
+        if self.polyline.len() < 2 {
+            return Err(format!(
+                "a wall needs at least 2 vertices, got {}",
+                self.polyline.len()
+            ));
+        }
+        for (k, p) in self.polyline.iter().enumerate() {
+            if !(p.x.is_finite() && p.y.is_finite()) {
+                return Err(format!("wall vertex {k} is not finite: {p:?}"));
+            }
+        }
+        for k in 0..self.polyline.len() - 1 {
+            if (self.polyline[k + 1] - self.polyline[k]).norm() == 0.0 {
+                return Err(format!("wall segment {k} has zero length"));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Ghost particles of one stage, in the order they were made (wall by wall, fluid
+/// particle by particle), so the set is deterministic.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Ghosts {
+    /// Positions.
+    pub position: Vec<Vec2>,
+    /// Velocities (already reflected).
+    pub velocity: Vec<Vec2>,
+    /// Index of the fluid particle each ghost mirrors.
+    pub source: Vec<u32>,
+    /// `p_g - p_source`, the hydrostatic adjustment, Pa.
+    pub pressure_offset: Vec<f64>,
+}
+
+impl Ghosts {
+    /// Number of ghosts.
+    pub fn len(&self) -> usize {
+        self.position.len()
+    }
+
+    /// Whether there are none.
+    pub fn is_empty(&self) -> bool {
+        self.position.is_empty()
+    }
+
+    fn clear(&mut self) {
+        self.position.clear();
+        self.velocity.clear();
+        self.source.clear();
+        self.pressure_offset.clear();
+    }
+}
+
+/// The nearest feature of a polyline to a point.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Feature {
+    /// Inside segment `k`.
+    Segment(usize),
+    /// Vertex `k`.
+    Vertex(usize),
+}
+
+/// Nearest feature and signed distance (positive on the fluid side); `None` beyond an
+/// open end.
+fn nearest(polyline: &[Vec2], p: Vec2) -> Option<(Feature, f64)> {
+    let last = polyline.len() - 2;
+    let closed = polyline.len() > 3 && polyline[0] == polyline[last + 1];
+    let mut best = (f64::INFINITY, 0usize, 0.0f64);
+    for k in 0..=last {
+        let (a, b) = (polyline[k], polyline[k + 1]);
+        let ab = b - a;
+        let t = (p - a).dot(&ab) / ab.norm_squared();
+        let d2 = (p - (a + ab * t.clamp(0.0, 1.0))).norm_squared();
+        if d2 < best.0 - 1e-24 {
+            best = (d2, k, t);
+        }
+    }
+    let (d2, k, t) = best;
+    let left = |k: usize| {
+        let ab = polyline[k + 1] - polyline[k];
+        Vec2::new(-ab.y, ab.x).normalize()
+    };
+    let wrap = |v: usize| if closed && v == last + 1 { 0 } else { v };
+    let (feature, foot, normal) = if (0.0..=1.0).contains(&t) {
+        (
+            Feature::Segment(k),
+            polyline[k] + (polyline[k + 1] - polyline[k]) * t,
+            left(k),
+        )
+    } else {
+        let v = if t < 0.0 { k } else { k + 1 };
+        let v = wrap(v);
+        let (before, after) = match (v, closed) {
+            (0, false) => return None,
+            (0, true) => (last, 0),
+            (v, _) if v == last + 1 => return None,
+            (v, _) => (v - 1, v),
+        };
+        (Feature::Vertex(v), polyline[v], left(before) + left(after))
+    };
+    let side = (p - foot).dot(&normal);
+    Some((feature, if side < 0.0 { -d2.sqrt() } else { d2.sqrt() }))
+}
+
+/// Whether the polyline turns left at interior vertex `v` (a concave corner seen from
+/// the fluid, which is on the left).
+fn concave(polyline: &[Vec2], v: usize, closed: bool) -> bool {
+    let n = polyline.len();
+    let (prev, next) = match v {
+        0 if closed => (polyline[n - 2], polyline[1]),
+        0 => return false,
+        v if v == n - 1 => return false,
+        v => (polyline[v - 1], polyline[v + 1]),
+    };
+    let (d1, d2) = (polyline[v] - prev, next - polyline[v]);
+    d1.x * d2.y - d1.y * d2.x > 0.0
+}
+
+/// Makes the ghosts of `fluid` particles (given by index into `position` and `velocity`)
+/// within `reach` of the walls. `gravity` and `density` give the hydrostatic adjustment.
+#[allow(clippy::too_many_arguments)]
+pub fn make_ghosts(
+    walls: &[MirrorWall],
+    fluid: &[u32],
+    position: &[Vec2],
+    velocity: &[Vec2],
+    reach: f64,
+    gravity: Vec2,
+    density: f64,
+    no_slip: bool,
+    out: &mut Ghosts,
+) {
+    out.clear();
+    for wall in walls {
+        let line = &wall.polyline;
+        let closed = line.len() > 3 && line[0] == line[line.len() - 1];
+        let load = density * (gravity - wall.acceleration);
+        let vw = wall.velocity;
+        let segments = line.len() - 1;
+        for &j in fluid {
+            let (r, u) = (position[j as usize], velocity[j as usize]);
+            let mut push = |g: Vec2, ug: Vec2| {
+                out.position.push(g);
+                out.velocity.push(ug);
+                out.source.push(j);
+                out.pressure_offset.push(load.dot(&(g - r)));
+            };
+            for k in 0..segments {
+                let (a, b) = (line[k], line[k + 1]);
+                let ab = b - a;
+                let t = (r - a).dot(&ab) / ab.norm_squared();
+                if !(0.0..=1.0).contains(&t) {
+                    continue;
+                }
+                let n = Vec2::new(-ab.y, ab.x).normalize();
+                let d = (r - a).dot(&n);
+                if !(d > 0.0 && d < reach) {
+                    continue;
+                }
+                let g = r - n * (2.0 * d);
+                if !matches!(nearest(line, g), Some((Feature::Segment(s), sd)) if s == k && sd < 0.0)
+                {
+                    continue;
+                }
+                let (un, vn) = (n * u.dot(&n), n * vw.dot(&n));
+                let (ut, vt) = (u - un, vw - vn);
+                let tangential = if no_slip { vt * 2.0 - ut } else { ut };
+                push(g, vn * 2.0 - un + tangential);
+            }
+            for v in 0..line.len() {
+                if (closed && v == line.len() - 1) || !concave(line, v, closed) {
+                    continue;
+                }
+                let c = line[v];
+                if (r - c).norm() >= reach {
+                    continue;
+                }
+                let g = c * 2.0 - r;
+                if matches!(nearest(line, g), Some((Feature::Vertex(w), sd)) if w == v && sd < 0.0)
+                {
+                    push(g, vw * 2.0 - u);
+                }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn tank() -> MirrorWall {
+        MirrorWall::fixed(vec![
+            Vec2::new(0.0, 1.0),
+            Vec2::zeros(),
+            Vec2::new(1.0, 0.0),
+            Vec2::new(1.0, 1.0),
+        ])
+    }
+
+    fn lattice(l0: f64, w: f64, h: f64) -> Vec<Vec2> {
+        let mut v = Vec::new();
+        let (nx, ny) = ((w / l0).round() as i64, (h / l0).round() as i64);
+        for j in 0..ny {
+            for i in 0..nx {
+                v.push(Vec2::new((i as f64 + 0.5) * l0, (j as f64 + 0.5) * l0));
+            }
+        }
+        v
+    }
+
+    #[test]
+    fn ghosts_of_a_lattice_in_a_tank_continue_the_lattice_without_gaps_or_doubles() {
+        let l0 = 0.1;
+        let pos = lattice(l0, 1.0, 0.5);
+        let fluid: Vec<u32> = (0..pos.len() as u32).collect();
+        let vel = vec![Vec2::new(0.3, -0.2); pos.len()];
+        let mut g = Ghosts::default();
+        make_ghosts(
+            &[tank()],
+            &fluid,
+            &pos,
+            &vel,
+            0.31,
+            Vec2::new(0.0, -9.81),
+            1000.0,
+            true,
+            &mut g,
+        );
+        // Every lattice point behind the walls within 0.31 of the fluid below y = 0.5,
+        // exactly once: 3 rows under the bed (10 + 3 + 3 wide) and 3 columns on each side.
+        for p in &g.position {
+            let snapped = Vec2::new(
+                ((p.x / l0) - 0.5).round() + 0.5,
+                ((p.y / l0) - 0.5).round() + 0.5,
+            ) * l0;
+            assert!((p - snapped).norm() < 1e-12, "ghost off the lattice: {p:?}");
+        }
+        for (a, p) in g.position.iter().enumerate() {
+            for q in &g.position[a + 1..] {
+                assert!((p - q).norm() > 1e-9, "doubled ghost at {p:?}");
+            }
+        }
+        let has = |x: f64, y: f64| {
+            g.position
+                .iter()
+                .any(|p| (p - Vec2::new(x, y)).norm() < 1e-9)
+        };
+        assert!(
+            has(-0.05, -0.05)
+                && has(-0.15, -0.15)
+                && has(1.05, -0.15)
+                && has(0.55, -0.25)
+                && has(-0.15, 0.45)
+        );
+        assert!(!has(-0.35, 0.05) && !has(0.55, -0.35) && !has(-0.25, -0.25));
+        // Velocities: no-slip reflection below the bed, point reflection in the corner.
+        let k = g
+            .position
+            .iter()
+            .position(|p| (p - Vec2::new(0.55, -0.05)).norm() < 1e-9)
+            .unwrap();
+        assert!((g.velocity[k] - Vec2::new(-0.3, 0.2)).norm() < 1e-12);
+        // Hydrostatic adjustment: a ghost 0.1 below its source carries rho g 0.1 more.
+        assert!((g.pressure_offset[k] - 1000.0 * 9.81 * 0.1).abs() < 1e-9);
+        let c = g
+            .position
+            .iter()
+            .position(|p| (p - Vec2::new(-0.05, -0.05)).norm() < 1e-9)
+            .unwrap();
+        assert!((g.velocity[c] - Vec2::new(-0.3, 0.2)).norm() < 1e-12);
+    }
+
+    #[test]
+    fn free_slip_keeps_the_tangential_velocity() {
+        let pos = vec![Vec2::new(0.5, 0.05)];
+        let mut g = Ghosts::default();
+        make_ghosts(
+            &[tank()],
+            &[0],
+            &pos,
+            &[Vec2::new(0.3, -0.2)],
+            0.31,
+            Vec2::zeros(),
+            1000.0,
+            false,
+            &mut g,
+        );
+        assert_eq!(g.len(), 1);
+        assert!((g.velocity[0] - Vec2::new(0.3, 0.2)).norm() < 1e-12);
+    }
+
+    #[test]
+    fn a_moving_wall_reflects_relative_velocity_and_loads_the_ghost_pressure() {
+        let mut wall = MirrorWall::fixed(vec![Vec2::new(0.0, 1.0), Vec2::new(0.0, 0.0)]);
+        wall.velocity = Vec2::new(0.5, 0.0);
+        wall.acceleration = Vec2::new(2.0, 0.0);
+        let pos = vec![Vec2::new(0.1, 0.5)];
+        let mut g = Ghosts::default();
+        make_ghosts(
+            &[wall],
+            &[0],
+            &pos,
+            &[Vec2::new(0.0, 0.0)],
+            0.31,
+            Vec2::new(0.0, -9.81),
+            1000.0,
+            true,
+            &mut g,
+        );
+        assert_eq!(g.len(), 1);
+        // Normal: 2 V_n - u_n = 1.0; the ghost sits at x = -0.1.
+        assert!((g.velocity[0] - Vec2::new(1.0, 0.0)).norm() < 1e-12);
+        // rho (g - a) . (r_g - r_j) = 1000 * (-2) * (-0.2) = 400 Pa.
+        assert!((g.pressure_offset[0] - 400.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn slope_corners_neither_double_nor_leave_out_the_wall_band() {
+        // Bed, 45-degree slope (concave at its foot), then a flat crest (convex).
+        let line = vec![
+            Vec2::new(0.0, 0.0),
+            Vec2::new(1.0, 0.0),
+            Vec2::new(1.5, 0.5),
+            Vec2::new(2.5, 0.5),
+        ];
+        let wall = MirrorWall::fixed(line.clone());
+        let l0 = 0.05;
+        let mut pos = Vec::new();
+        for j in 0..30 {
+            for i in 0..50 {
+                let p = Vec2::new((i as f64 + 0.5) * l0, (j as f64 + 0.5) * l0);
+                if matches!(nearest(&line, p), Some((_, d)) if d > 0.0) {
+                    pos.push(p);
+                }
+            }
+        }
+        let fluid: Vec<u32> = (0..pos.len() as u32).collect();
+        let vel = vec![Vec2::zeros(); pos.len()];
+        let mut g = Ghosts::default();
+        make_ghosts(
+            &[wall],
+            &fluid,
+            &pos,
+            &vel,
+            3.1 * l0,
+            Vec2::zeros(),
+            1000.0,
+            true,
+            &mut g,
+        );
+        // No two ghosts closer than a third of a spacing (no doubled layer), all behind the wall.
+        for (a, p) in g.position.iter().enumerate() {
+            assert!(nearest(&line, *p).unwrap().1 < 0.0);
+            for q in &g.position[a + 1..] {
+                assert!((p - q).norm() > l0 / 3.0, "ghosts crowd at {p:?} and {q:?}");
+            }
+        }
+        // The band behind the wall is covered: every point 0.4 l0 behind the line, along its
+        // whole length, has a ghost within one spacing.
+        let mut s = 0.02;
+        while s < 2.48 {
+            let (p, n) = if s < 1.0 {
+                (Vec2::new(s, 0.0), Vec2::new(0.0, 1.0))
+            } else if s < 1.5 {
+                (Vec2::new(s, s - 1.0), Vec2::new(-1.0, 1.0).normalize())
+            } else {
+                (Vec2::new(s, 0.5), Vec2::new(0.0, 1.0))
+            };
+            let probe = p - n * (0.4 * l0);
+            let d = g
+                .position
+                .iter()
+                .map(|q| (q - probe).norm())
+                .fold(f64::INFINITY, f64::min);
+            assert!(
+                d < l0,
+                "gap behind the wall near {probe:?}: nearest ghost {d}"
+            );
+            s += 0.01;
+        }
+    }
+}
