@@ -8,11 +8,13 @@
 //! Modules, in dependency order:
 //! - [`tier`]: the smoke, standard and paper tiers.
 //! - [`report`]: what a case returns: metrics, checks, tables, figures.
+//! - [`analytic`]: solitary waves, run-up laws.
 //! - [`scenes`]: tanks and walls built from the paper's geometry.
 //! - [`probes`]: pressure probes and other measurements on particle sets.
 //! - [`runner`]: runs a solver over a time span, recording timing and solver statistics.
 //! - [`cases`]: one module per paper test, and the registry of cases.
 
+pub mod analytic;
 pub mod cases;
 pub mod probes;
 pub mod report;

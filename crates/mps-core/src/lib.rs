@@ -19,6 +19,7 @@
 //! - [`collision`]: the anti-clustering collision model.
 //! - [`pressure`]: the pressure Poisson equation (eq. 8) and its conjugate-gradient solve.
 //! - [`solver`]: the two-stage time step that strings the stages together.
+//! - [`wavemaker`]: paddle motions: Goring piston, fitted tanh, measured trajectory.
 
 pub mod collision;
 pub mod free_surface;
@@ -31,6 +32,7 @@ pub mod particles;
 pub mod pressure;
 pub mod solver;
 pub mod walls;
+pub mod wavemaker;
 
 /// A 2D vector in metres (positions) or metres per second (velocities).
 pub type Vec2 = nalgebra::Vector2<f64>;
