@@ -51,7 +51,12 @@ impl SolitaryThirdOrder {
         let e = height / depth;
         let alpha = (0.75 * e).sqrt() * (1.0 - 5.0 * e / 8.0 + 71.0 * e * e / 128.0) / depth;
         let c2 = gravity * depth * (1.0 + e - e * e / 20.0 - 3.0 * e.powi(3) / 70.0);
-        SolitaryThirdOrder { depth, eps: e, alpha, celerity: c2.sqrt() }
+        SolitaryThirdOrder {
+            depth,
+            eps: e,
+            alpha,
+            celerity: c2.sqrt(),
+        }
     }
 
     /// Surface elevation at distance `xi` from the crest.
@@ -59,7 +64,9 @@ impl SolitaryThirdOrder {
         let a = self.alpha * xi;
         let (s, q) = (1.0 / a.cosh(), a.tanh());
         let (s2, q2, e) = (s * s, q * q, self.eps);
-        self.depth * (e * s2 - 0.75 * e * e * s2 * q2 + e.powi(3) * (0.625 * s2 * q2 - 101.0 / 80.0 * s2 * s2 * q2))
+        self.depth
+            * (e * s2 - 0.75 * e * e * s2 * q2
+                + e.powi(3) * (0.625 * s2 * q2 - 101.0 / 80.0 * s2 * s2 * q2))
     }
 }
 
@@ -85,7 +92,11 @@ mod tests {
         let want = [0.2058, 0.426, 0.6653, 0.928, 1.2188, 1.542];
         for (k, w) in want.iter().enumerate() {
             let e = 0.1 * (k + 1) as f64;
-            assert!((su_mirie_runup(e) - w).abs() < 5e-4, "eps {e}: {}", su_mirie_runup(e));
+            assert!(
+                (su_mirie_runup(e) - w).abs() < 5e-4,
+                "eps {e}: {}",
+                su_mirie_runup(e)
+            );
         }
     }
 
@@ -109,9 +120,15 @@ mod tests {
         assert!((one.elevation(0.0) - 0.03).abs() < 1e-15);
         assert!((three.elevation(0.0) - 0.03).abs() < 1e-15);
         assert!(three.elevation(0.3) < three.elevation(0.1));
-        let (a, b) = (SolitaryFirstOrder::new(h, 0.001, g), SolitaryThirdOrder::new(h, 0.001, g));
+        let (a, b) = (
+            SolitaryFirstOrder::new(h, 0.001, g),
+            SolitaryThirdOrder::new(h, 0.001, g),
+        );
         for xi in [0.0, 0.1, 0.3, 0.6] {
-            assert!((a.elevation(xi) - b.elevation(xi)).abs() < 0.02 * 0.001, "xi {xi}");
+            assert!(
+                (a.elevation(xi) - b.elevation(xi)).abs() < 0.02 * 0.001,
+                "xi {xi}"
+            );
         }
         assert!((a.celerity - b.celerity).abs() < 1e-3);
     }

@@ -91,6 +91,65 @@ impl Tank {
     }
 }
 
+/// Still water over a bed given as a polyline (fluid on the left), up to the still level
+/// `depth`: a flat tank, a beach, or the composite bathymetry. Fluid particles fill the
+/// lattice points below the still level and at least half a spacing inside the walls
+/// (so a mirror ghost is never closer than one spacing to its source); walls are built
+/// from the same polyline in either treatment.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Basin {
+    /// The walls as one polyline, fluid on the left (for a tank: down the left wall, along
+    /// the bed, up the right wall or slope).
+    pub walls: Vec<Vec2>,
+    /// Still-water level above `y = 0`, metres.
+    pub depth: f64,
+    /// Particle size `l0`, metres.
+    pub particle_size: f64,
+}
+
+impl Basin {
+    /// Builds the basin with walls of the given kind.
+    pub fn build(&self, walls: WallKind) -> Result<State, String> {
+        let l0 = self.particle_size;
+        if !(l0.is_finite() && l0 > 0.0) {
+            return Err(format!("particle size must be positive, got {l0}"));
+        }
+        if self.walls.len() < 2 {
+            return Err("a basin needs a wall polyline of at least 2 points".into());
+        }
+        let (mut lo, mut hi) = (Vec2::repeat(f64::INFINITY), Vec2::repeat(f64::NEG_INFINITY));
+        for p in &self.walls {
+            lo = lo.inf(p);
+            hi = hi.sup(p);
+        }
+        let mut particles = Particles::new();
+        let candidates = fill_rectangle(lo, Vec2::new(hi.x, self.depth), l0);
+        particles.extend(
+            ParticleKind::Fluid,
+            candidates.into_iter().filter(|p| {
+                matches!(mps_core::geometry::signed_distance(&self.walls, *p), Some(d) if d >= 0.5 * l0 - 1e-9 * l0)
+            }),
+        );
+        if particles.is_empty() {
+            return Err(format!(
+                "no fluid particle fits below the still level {} m",
+                self.depth
+            ));
+        }
+        let mut state = State::default();
+        match walls {
+            WallKind::FixedParticles => {
+                let wall = fixed_particle_wall(&self.walls, l0, WALL_LAYERS);
+                particles.extend(ParticleKind::Wall, wall.wall);
+                particles.extend(ParticleKind::Dummy, wall.dummy);
+            }
+            WallKind::Mirror => state.walls.push(MirrorWall::fixed(self.walls.clone())),
+        }
+        state.particles = particles;
+        Ok(state)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -108,6 +108,9 @@ pub struct PressureSystem {
     pub rhs: Vec<f64>,
     /// Number of particles pinned to zero by [`SingularClusterPolicy::PinFirstParticle`].
     pub pinned: usize,
+    /// Largest `|a_ij - a_ji|` before symmetrisation, over the largest diagonal entry
+    /// (zero without ghosts, and for ghosts of walls meeting at right angles).
+    pub asymmetry: f64,
 }
 
 /// How ghost particles (indices `first..`) map to the fluid particles they mirror.
@@ -260,9 +263,9 @@ fn assemble_unknowns(
         .collect();
     let m = particle_of.len();
     let nnz = rows.iter().map(|r| r.0.len()).sum();
-    let mut row_ptr = Vec::with_capacity(m + 1);
-    let mut col_idx = Vec::with_capacity(nnz);
-    let mut values = Vec::with_capacity(nnz);
+    let mut row_ptr: Vec<usize> = Vec::with_capacity(m + 1);
+    let mut col_idx: Vec<usize> = Vec::with_capacity(nnz);
+    let mut values: Vec<f64> = Vec::with_capacity(nnz);
     let mut anchored = Vec::with_capacity(m);
     let mut extras = Vec::with_capacity(m);
     row_ptr.push(0);
@@ -274,6 +277,18 @@ fn assemble_unknowns(
         row_ptr.push(col_idx.len());
         anchored.push(a);
         extras.push(e);
+    }
+    let mut asymmetry = 0.0;
+    if !ghosts.source.is_empty() {
+        // Reflections are isometries, so a pair's ghost couplings match from both sides
+        // wherever both ghosts exist; near a corner that is not a right angle one of the
+        // two may be cut by its feature region. Averaging with the transpose restores
+        // exact symmetry there and changes nothing where the couplings already match.
+        let (p, c, v, a) = symmetrize(&row_ptr, &col_idx, &values);
+        row_ptr = p;
+        col_idx = c;
+        values = v;
+        asymmetry = a;
     }
     let symbolic = SymbolicSparseRowMat::new_checked(m, m, row_ptr, None, col_idx);
     let matrix = SparseRowMat::new(symbolic, values);
@@ -294,9 +309,86 @@ fn assemble_unknowns(
             matrix,
             rhs,
             pinned: 0,
+            asymmetry,
         },
         anchored,
     ))
+}
+
+/// `(A + A^T) / 2` of a compressed-row matrix with sorted columns, and the largest
+/// `|a_ij - a_ji|` relative to the largest diagonal entry.
+fn symmetrize(
+    row_ptr: &[usize],
+    col: &[usize],
+    val: &[f64],
+) -> (Vec<usize>, Vec<usize>, Vec<f64>, f64) {
+    let m = row_ptr.len() - 1;
+    // The transpose, by counting sort on columns (rows come out sorted).
+    let mut t_ptr = vec![0usize; m + 1];
+    for &c in col {
+        t_ptr[c + 1] += 1;
+    }
+    for r in 0..m {
+        t_ptr[r + 1] += t_ptr[r];
+    }
+    let mut fill = t_ptr.clone();
+    let mut t_col = vec![0usize; col.len()];
+    let mut t_val = vec![0.0; col.len()];
+    for r in 0..m {
+        for p in row_ptr[r]..row_ptr[r + 1] {
+            let c = col[p];
+            t_col[fill[c]] = r;
+            t_val[fill[c]] = val[p];
+            fill[c] += 1;
+        }
+    }
+    let mut out_ptr = Vec::with_capacity(m + 1);
+    let mut out_col = Vec::with_capacity(col.len());
+    let mut out_val = Vec::with_capacity(col.len());
+    let (mut worst, mut diag_max) = (0.0f64, 0.0f64);
+    out_ptr.push(0);
+    for r in 0..m {
+        let (mut a, mut b) = (row_ptr[r], t_ptr[r]);
+        let (ae, be) = (row_ptr[r + 1], t_ptr[r + 1]);
+        while a < ae || b < be {
+            let (ca, cb) = (
+                if a < ae { col[a] } else { usize::MAX },
+                if b < be { t_col[b] } else { usize::MAX },
+            );
+            let (c, x, y) = match ca.cmp(&cb) {
+                std::cmp::Ordering::Equal => {
+                    a += 1;
+                    b += 1;
+                    (ca, val[a - 1], t_val[b - 1])
+                }
+                std::cmp::Ordering::Less => {
+                    a += 1;
+                    (ca, val[a - 1], 0.0)
+                }
+                std::cmp::Ordering::Greater => {
+                    b += 1;
+                    (cb, 0.0, t_val[b - 1])
+                }
+            };
+            if c == r {
+                diag_max = diag_max.max(x.abs());
+            }
+            worst = worst.max((x - y).abs());
+            out_col.push(c);
+            out_val.push(0.5 * (x + y));
+        }
+        out_ptr.push(out_col.len());
+    }
+    (
+        out_ptr,
+        out_col,
+        out_val,
+        if diag_max > 0.0 {
+            worst / diag_max
+        } else {
+            0.0
+        },
+    )
 }
 
 /// Connected clusters of rows (through the matrix graph) that contain no anchored row:
@@ -783,6 +875,118 @@ mod tests {
             for j in 0..a.ncols() {
                 assert_eq!(a[(i, j)], a[(j, i)]);
             }
+        }
+    }
+
+    /// Fluid in a mirror-walled tank (optionally with a sloped right side), its ghosts
+    /// appended, and the pressure system with the top row as the free surface.
+    fn ghost_system(slope: bool) -> PressureSystem {
+        use crate::walls::{make_ghosts, Ghosts, MirrorWall};
+        let (w, h) = (0.12, 0.08);
+        let line = if slope {
+            vec![
+                Vec2::new(0.0, 0.1),
+                Vec2::zeros(),
+                Vec2::new(0.06, 0.0),
+                Vec2::new(0.16, 0.1),
+            ]
+        } else {
+            vec![
+                Vec2::new(0.0, 0.1),
+                Vec2::zeros(),
+                Vec2::new(w, 0.0),
+                Vec2::new(w, 0.1),
+            ]
+        };
+        let mut p = Particles::new();
+        let fluid: Vec<Vec2> = fill_rectangle(Vec2::zeros(), Vec2::new(0.16, h), L0)
+            .into_iter()
+            .filter(|x| matches!(crate::geometry::signed_distance(&line, *x), Some(d) if d >= 0.5 * L0 - 1e-12))
+            .collect();
+        p.extend(ParticleKind::Fluid, fluid);
+        let idx: Vec<u32> = (0..p.len() as u32).collect();
+        let mut g = Ghosts::default();
+        make_ghosts(
+            &[MirrorWall::fixed(line)],
+            &idx,
+            &p.position,
+            &p.velocity,
+            3.1 * L0,
+            Vec2::new(0.0, -9.81),
+            1000.0,
+            true,
+            &mut g,
+        );
+        let first = p.len();
+        p.extend(ParticleKind::Ghost, g.position.iter().copied());
+        let mut l = NeighbourLists::new();
+        l.build(&p.position, 3.1 * L0, |i| p.kind[i].is_target())
+            .unwrap();
+        let k = LatticeConstants::new(3.1, L0);
+        let hood = Neighbourhood {
+            position: &p.position,
+            kind: &p.kind,
+            lists: &l,
+        };
+        let dirichlet: Vec<bool> = p
+            .position
+            .iter()
+            .zip(&p.kind)
+            .map(|(x, k)| *k == ParticleKind::Fluid && x.y > h - L0)
+            .collect();
+        let src = vec![0.0; p.len()];
+        let map = GhostMap {
+            first,
+            source: &g.source,
+            offset: &g.pressure_offset,
+        };
+        assemble(
+            hood,
+            map,
+            &dirichlet,
+            &src,
+            k.radius,
+            k.number_density,
+            k.lambda,
+            SingularClusterPolicy::Error,
+        )
+        .unwrap()
+    }
+
+    #[test]
+    fn ghost_couplings_fold_into_a_symmetric_matrix() {
+        // Right-angle corners: the reflections pair up exactly, nothing to average.
+        let s = ghost_system(false);
+        assert!(s.asymmetry < 1e-12, "asymmetry {}", s.asymmetry);
+        // A 45 degree toe: a few couplings are cut on one side and averaged.
+        let sloped = ghost_system(true);
+        assert!(sloped.asymmetry < 0.1, "asymmetry {}", sloped.asymmetry);
+        for sys in [&s, &sloped] {
+            let a = sys.matrix.to_dense();
+            for i in 0..a.nrows() {
+                for j in 0..a.ncols() {
+                    assert_eq!(a[(i, j)], a[(j, i)]);
+                }
+            }
+            // With hydrostatic ghost offsets and no source, the solution is the
+            // hydrostatic field's discrete counterpart: positive and finite.
+            let mut exact = vec![0.0; sys.row_of.len()];
+            solve_direct(sys, &mut exact).unwrap();
+            let params = PressureSolver {
+                relative_tolerance: 1e-10,
+                max_iterations: 2000,
+                preconditioner: Preconditioner::IncompleteCholesky,
+                singular_clusters: SingularClusterPolicy::Error,
+            };
+            let mut cg = vec![0.0; sys.row_of.len()];
+            solve(sys, &params, &mut cg).unwrap();
+            let scale = exact.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            assert!(scale > 0.0);
+            let err = exact
+                .iter()
+                .zip(&cg)
+                .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+            assert!(err < 1e-6 * scale, "CG error {err} of {scale}");
         }
     }
 
