@@ -19,26 +19,48 @@
 use crate::Vec2;
 
 /// A moving-particle wall: a polyline (fluid on the left of the direction of travel)
-/// with the wall's current velocity and acceleration (a rigid translation). Moving walls
-/// are positioned by the caller for the end of the step before each step.
+/// with each segment's current velocity and acceleration, so that a wave paddle can be
+/// one segment of a tank whose bed is at rest. Moving walls are positioned by the caller
+/// for the end of the step before each step.
 #[derive(Clone, Debug, PartialEq)]
 pub struct MirrorWall {
     /// Vertices, in metres; a polyline whose last point equals its first is closed.
     pub polyline: Vec<Vec2>,
-    /// Wall velocity, m/s.
-    pub velocity: Vec2,
-    /// Wall acceleration, m/s^2.
-    pub acceleration: Vec2,
+    /// Velocity of each segment, m/s (one per segment).
+    pub velocity: Vec<Vec2>,
+    /// Acceleration of each segment, m/s^2 (one per segment).
+    pub acceleration: Vec<Vec2>,
 }
 
 impl MirrorWall {
     /// A wall at rest.
     pub fn fixed(polyline: Vec<Vec2>) -> MirrorWall {
+        let segments = polyline.len().saturating_sub(1);
         MirrorWall {
             polyline,
-            velocity: Vec2::zeros(),
-            acceleration: Vec2::zeros(),
+            velocity: vec![Vec2::zeros(); segments],
+            acceleration: vec![Vec2::zeros(); segments],
         }
+    }
+
+    /// Velocity and acceleration of a corner between segments `a` and `b`: the vectors
+    /// whose components along the two segment normals are those of the two segments
+    /// (for a piston over a bed at rest: the piston's velocity).
+    fn corner_motion(&self, a: usize, b: usize) -> (Vec2, Vec2) {
+        let normal = |k: usize| {
+            let d = self.polyline[k + 1] - self.polyline[k];
+            Vec2::new(-d.y, d.x).normalize()
+        };
+        let (n1, n2) = (normal(a), normal(b));
+        let m = crate::Mat2::new(n1.x, n1.y, n2.x, n2.y);
+        let solve = |v1: Vec2, v2: Vec2| match m.try_inverse() {
+            Some(inv) => inv * Vec2::new(v1.dot(&n1), v2.dot(&n2)),
+            None => 0.5 * (v1 + v2),
+        };
+        (
+            solve(self.velocity[a], self.velocity[b]),
+            solve(self.acceleration[a], self.acceleration[b]),
+        )
     }
 
     /// Checks that the wall is usable, naming what is wrong.
@@ -58,6 +80,14 @@ impl MirrorWall {
             if (self.polyline[k + 1] - self.polyline[k]).norm() == 0.0 {
                 return Err(format!("wall segment {k} has zero length"));
             }
+        }
+        let segments = self.polyline.len() - 1;
+        if self.velocity.len() != segments || self.acceleration.len() != segments {
+            return Err(format!(
+                "a wall of {segments} segments has {} velocities and {} accelerations",
+                self.velocity.len(),
+                self.acceleration.len()
+            ));
         }
         Ok(())
     }
@@ -179,16 +209,15 @@ pub fn make_ghosts(
     for wall in walls {
         let line = &wall.polyline;
         let closed = line.len() > 3 && line[0] == line[line.len() - 1];
-        let load = density * (gravity - wall.acceleration);
-        let vw = wall.velocity;
         let segments = line.len() - 1;
         for &j in fluid {
             let (r, u) = (position[j as usize], velocity[j as usize]);
-            let mut push = |g: Vec2, ug: Vec2| {
+            let mut push = |g: Vec2, ug: Vec2, accel: Vec2| {
                 out.position.push(g);
                 out.velocity.push(ug);
                 out.source.push(j);
-                out.pressure_offset.push(load.dot(&(g - r)));
+                out.pressure_offset
+                    .push((density * (gravity - accel)).dot(&(g - r)));
             };
             for k in 0..segments {
                 let (a, b) = (line[k], line[k + 1]);
@@ -207,10 +236,11 @@ pub fn make_ghosts(
                 {
                     continue;
                 }
+                let vw = wall.velocity[k];
                 let (un, vn) = (n * u.dot(&n), n * vw.dot(&n));
                 let (ut, vt) = (u - un, vw - vn);
                 let tangential = if no_slip { vt * 2.0 - ut } else { ut };
-                push(g, vn * 2.0 - un + tangential);
+                push(g, vn * 2.0 - un + tangential, wall.acceleration[k]);
             }
             for v in 0..line.len() {
                 if (closed && v == line.len() - 1) || !concave(line, v, closed) {
@@ -223,7 +253,13 @@ pub fn make_ghosts(
                 let g = c * 2.0 - r;
                 if matches!(nearest(line, g), Some((Feature::Vertex(w), sd)) if w == v && sd < 0.0)
                 {
-                    push(g, vw * 2.0 - u);
+                    let (before, after) = if v == 0 {
+                        (segments - 1, 0)
+                    } else {
+                        (v - 1, v)
+                    };
+                    let (vc, ac) = wall.corner_motion(before, after);
+                    push(g, vc * 2.0 - u, ac);
                 }
             }
         }
@@ -317,6 +353,46 @@ mod tests {
     }
 
     #[test]
+    fn a_piston_corner_moves_with_the_piston() {
+        // Piston (segment 0) moving right over a bed at rest (segment 1).
+        let mut wall = MirrorWall::fixed(vec![
+            Vec2::new(0.0, 1.0),
+            Vec2::zeros(),
+            Vec2::new(2.0, 0.0),
+        ]);
+        wall.velocity[0] = Vec2::new(0.4, 0.0);
+        wall.acceleration[0] = Vec2::new(1.0, 0.0);
+        wall.validate().unwrap();
+        let (v, a) = wall.corner_motion(0, 1);
+        assert!(
+            (v - Vec2::new(0.4, 0.0)).norm() < 1e-12 && (a - Vec2::new(1.0, 0.0)).norm() < 1e-12
+        );
+        let pos = vec![Vec2::new(0.05, 0.05)];
+        let mut g = Ghosts::default();
+        make_ghosts(
+            &[wall.clone()],
+            &[0],
+            &pos,
+            &[Vec2::new(0.1, 0.0)],
+            0.31,
+            Vec2::new(0.0, -9.81),
+            1000.0,
+            true,
+            &mut g,
+        );
+        // Mirror in the piston, mirror in the bed, and the corner's point reflection.
+        assert_eq!(g.len(), 3);
+        let c = g
+            .position
+            .iter()
+            .position(|p| (p - Vec2::new(-0.05, -0.05)).norm() < 1e-12)
+            .unwrap();
+        assert!((g.velocity[c] - Vec2::new(0.7, 0.0)).norm() < 1e-12);
+        wall.velocity.pop();
+        assert!(wall.validate().unwrap_err().contains("velocities"));
+    }
+
+    #[test]
     fn free_slip_keeps_the_tangential_velocity() {
         let pos = vec![Vec2::new(0.5, 0.05)];
         let mut g = Ghosts::default();
@@ -338,8 +414,8 @@ mod tests {
     #[test]
     fn a_moving_wall_reflects_relative_velocity_and_loads_the_ghost_pressure() {
         let mut wall = MirrorWall::fixed(vec![Vec2::new(0.0, 1.0), Vec2::new(0.0, 0.0)]);
-        wall.velocity = Vec2::new(0.5, 0.0);
-        wall.acceleration = Vec2::new(2.0, 0.0);
+        wall.velocity = vec![Vec2::new(0.5, 0.0)];
+        wall.acceleration = vec![Vec2::new(2.0, 0.0)];
         let pos = vec![Vec2::new(0.1, 0.5)];
         let mut g = Ghosts::default();
         make_ghosts(
