@@ -27,8 +27,34 @@ pub fn kernel_average(
     (den > 0.0).then(|| num / den)
 }
 
+/// Wave-gauge elevation at `x` (METHOD.md section 9): the highest fluid particle in the
+/// strip `|x_i - x| < l0 / 2`, plus `l0 / 2`, minus the still level (the top of the
+/// initial particle layer plus `l0 / 2`). `None` when the strip is empty.
+pub fn surface_elevation(p: &Particles, x: f64, l0: f64, still_level: f64) -> Option<f64> {
+    let mut top: Option<f64> = None;
+    for i in 0..p.len() {
+        if p.kind[i] == ParticleKind::Fluid && (p.position[i].x - x).abs() < 0.5 * l0 {
+            let y = p.position[i].y;
+            top = Some(top.map_or(y, |t| t.max(y)));
+        }
+    }
+    top.map(|t| t + 0.5 * l0 - still_level)
+}
+
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn gauge_reads_the_top_particle_plus_half_a_spacing() {
+        use super::*;
+        let mut p = Particles::new();
+        for (x, y) in [(0.105, 0.095), (0.105, 0.105), (0.115, 0.125), (0.2, 0.3)] {
+            p.push(ParticleKind::Fluid, Vec2::new(x, y));
+        }
+        let eta = surface_elevation(&p, 0.1, 0.01, 0.1).unwrap();
+        assert!((eta - 0.01).abs() < 1e-12, "{eta}");
+        assert!(surface_elevation(&p, 0.5, 0.01, 0.1).is_none());
+    }
+
     use super::*;
 
     #[test]

@@ -87,13 +87,30 @@ pub fn run_with_threads(
         .num_threads(threads)
         .build()
         .expect("a thread pool can be built");
-    pool.install(|| run_in_pool(solver, state, end_time, observe))
+    pool.install(|| run_in_pool(solver, state, end_time, |_, _| {}, observe))
+}
+
+/// [`run`] with `prepare(state, t_end_of_step)` called before every step, which positions
+/// moving walls (a wave paddle) for the end of the step.
+pub fn run_prepared(
+    solver: &mut Solver,
+    state: &mut State,
+    end_time: f64,
+    prepare: impl FnMut(&mut State, f64) + Send,
+    observe: impl FnMut(&State, &StepReport) + Send,
+) -> Result<RunStats, RunError> {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads())
+        .build()
+        .expect("a thread pool can be built");
+    pool.install(|| run_in_pool(solver, state, end_time, prepare, observe))
 }
 
 fn run_in_pool(
     solver: &mut Solver,
     state: &mut State,
     end_time: f64,
+    mut prepare: impl FnMut(&mut State, f64),
     mut observe: impl FnMut(&State, &StepReport),
 ) -> Result<RunStats, RunError> {
     let fluid = state.particles.count(ParticleKind::Fluid);
@@ -103,6 +120,8 @@ fn run_in_pool(
     let t0 = Instant::now();
     // Stop half a step early so that rounding does not add a step.
     while state.time < end_time - 0.5 * last_dt(solver, dt) {
+        let next = state.time + solver.next_dt(&state.particles);
+        prepare(state, next);
         let report = solver.step(state).map_err(|error| RunError {
             time: state.time,
             step: state.steps + 1,

@@ -150,6 +150,54 @@ impl Basin {
     }
 }
 
+/// A flat wave tank with a piston wave maker: paddle at rest at `x = 0`, flat bed, a
+/// vertical wall at `x = length`, still water `depth` deep, walls `wall_height` high. The
+/// walls are one moving-particle polyline whose first segment is the paddle.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct WaveTank {
+    /// Distance from the paddle's rest position to the far wall, metres.
+    pub length: f64,
+    /// Still-water depth, metres.
+    pub depth: f64,
+    /// Height of paddle and wall, metres.
+    pub wall_height: f64,
+    /// Particle size `l0`, metres.
+    pub particle_size: f64,
+}
+
+impl WaveTank {
+    /// The tank at rest, with moving-particle walls.
+    pub fn build(&self) -> Result<State, String> {
+        let basin = Basin {
+            walls: vec![
+                Vec2::new(0.0, self.wall_height),
+                Vec2::zeros(),
+                Vec2::new(self.length, 0.0),
+                Vec2::new(self.length, self.wall_height),
+            ],
+            depth: self.depth,
+            particle_size: self.particle_size,
+        };
+        if self.wall_height <= self.depth {
+            return Err(format!(
+                "walls ({} m) must stand above the water ({} m)",
+                self.wall_height, self.depth
+            ));
+        }
+        basin.build(WallKind::Mirror)
+    }
+
+    /// Moves the paddle (the first segment of wall 0) to `paddle`'s position, with its
+    /// velocity and acceleration.
+    pub fn place_paddle(state: &mut State, paddle: mps_core::wavemaker::PaddleState) {
+        let wall = &mut state.walls[0];
+        wall.polyline[0].x = paddle.position;
+        wall.polyline[1].x = paddle.position;
+        wall.velocity[0] = Vec2::new(paddle.velocity, 0.0);
+        wall.acceleration[0] = Vec2::new(paddle.acceleration, 0.0);
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -38,6 +38,11 @@ fn hydrostatic() {
 }
 
 #[test]
+fn solitary_profile() {
+    check("solitary_profile");
+}
+
+#[test]
 fn every_registered_case_has_a_smoke_test_here() {
     let source = include_str!("smoke.rs");
     for c in validation::cases::CASES {

@@ -374,6 +374,12 @@ impl Solver {
         }
     }
 
+    /// The step size the next step will take from these particles (so that a caller can
+    /// position moving walls for the end of the step).
+    pub fn next_dt(&self, p: &Particles) -> f64 {
+        self.time_step(p)
+    }
+
     /// Fixed `dt`, or `min(max_dt, C l0 / max|u|, lambda / (2 d nu))`.
     fn time_step(&self, p: &Particles) -> f64 {
         match self.params.time_step {

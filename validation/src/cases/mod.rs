@@ -4,6 +4,7 @@ use crate::report::CaseReport;
 use crate::tier::Tier;
 
 pub mod hydrostatic;
+pub mod solitary_profile;
 
 /// Why a case could not produce a report.
 #[derive(Clone, Debug, PartialEq)]
@@ -38,6 +39,10 @@ pub const CASES: &[Case] = &[Case {
     name: hydrostatic::NAME,
     summary: "Hydrostatic tank (paper 3.1, Figs. 3-5): still-water pressure of PNU-MPS and refined",
     run: hydrostatic::run,
+}, Case {
+    name: solitary_profile::NAME,
+    summary: "Solitary wave profile (paper Fig. 8): Goring piston, H/h = 0.3, against third-order theory",
+    run: solitary_profile::run,
 }];
 
 /// A case by name.

@@ -1,0 +1,369 @@
+//! Solitary-wave profile (VALIDATION.md section 2; the paper's Fig. 8).
+//!
+//! A Goring piston (eq. 19-21) makes a solitary wave of H/h = 0.3 on h = 0.1 m in a flat
+//! tank with moving-particle walls. While the crest travels between about 0.7 and 1.3 m
+//! from the paddle (away from the paddle, before the wave reaches the far wall at 2 m),
+//! the surface is sampled by wave gauges one particle apart (METHOD.md section 9) and
+//! compared with the analytic solitary waves (METHOD.md section 8):
+//! - `crest_height_rel_error`: mean crest height over the window against the target H;
+//! - `crest_speed_rel_error`: least-squares crest speed against the third-order celerity
+//!   at the target height (`..._first_order` against `sqrt(g (h + H))`);
+//! - `shape_l2_rel_error`: L2 difference over crest +- 2/k, third-order profile of the
+//!   target height placed at the measured crest, relative to the profile's L2 norm
+//!   (`..._first_order` against the first-order profile);
+//! - `generated_h_over_h`: the measured height over the depth.
+//!
+//! The crest is the parabola vertex through the highest gauge and its two neighbours.
+
+use mps_core::params::{Params, TimeStep, WallModel};
+use mps_core::wavemaker::{GoringPiston, PaddleMotion, SolitaryTheory};
+use mps_core::{ParticleKind, Physics, Solver, Vec2};
+use serde_json::json;
+
+use crate::analytic::{SolitaryFirstOrder, SolitaryThirdOrder};
+use crate::cases::CaseError;
+use crate::probes::surface_elevation;
+use crate::report::{CaseReport, Check, Curve, CurveStyle, Figure, Limit, SummaryRow, Table};
+use crate::runner::run_prepared;
+use crate::scenes::WaveTank;
+use crate::tier::Tier;
+
+/// Case name.
+pub const NAME: &str = "solitary_profile";
+
+const DEPTH: f64 = 0.1;
+const EPS: f64 = 0.3;
+const LENGTH: f64 = 2.0;
+const G: f64 = 9.81;
+const RHO: f64 = 1000.0;
+
+/// Tolerances at the standard and paper tiers (issue #3): crest height within 5%, crest
+/// speed within 3%.
+const TOL_HEIGHT: f64 = 0.05;
+const TOL_SPEED: f64 = 0.03;
+
+/// Resolution and end of the measurement window of a tier: `(l0, dt, end)`, with
+/// `dt = 0.1 l0 / (1 m/s)`, a particle Courant number of 0.03 at the paddle's top speed
+/// of 0.26 m/s. The smoke tier is the standard run (two minutes): at l0 = 0.01 m the
+/// depth holds 10 particles and the crest travels 9% slow, and a shorter window leaves
+/// the crest speed to the jitter of the crest position (+4.9% over 0.25 s).
+fn setup(tier: Tier) -> (f64, f64, f64) {
+    match tier {
+        Tier::Smoke | Tier::Standard => (0.005, 5e-4, 1.9),
+        Tier::Paper => (0.0025, 2.5e-4, 1.9),
+    }
+}
+
+struct Sample {
+    time: f64,
+    crest_x: f64,
+    height: f64,
+    profile: Vec<(f64, f64)>,
+}
+
+/// Crest position and height from gauge readings `(x, eta)` one spacing apart.
+fn crest(profile: &[(f64, f64)]) -> (f64, f64) {
+    let k = (0..profile.len())
+        .max_by(|&a, &b| profile[a].1.total_cmp(&profile[b].1))
+        .unwrap_or(0);
+    if k == 0 || k + 1 >= profile.len() {
+        return profile
+            .get(k)
+            .map_or((f64::NAN, f64::NAN), |&(x, e)| (x, e));
+    }
+    let ((x0, a), (_, b), (x2, c)) = (profile[k - 1], profile[k], profile[k + 1]);
+    let h = 0.5 * (x2 - x0);
+    let den = a - 2.0 * b + c;
+    if den >= 0.0 {
+        return (profile[k].0, b);
+    }
+    let s = 0.5 * (a - c) / den;
+    (profile[k].0 + s * h, b - 0.25 * (a - c) * s)
+}
+
+/// Runs the case.
+pub fn run(tier: Tier) -> Result<CaseReport, CaseError> {
+    let err = |message: String| CaseError {
+        case: NAME,
+        message,
+    };
+    let (l0, dt, end) = setup(tier);
+    let height = EPS * DEPTH;
+    let tank = WaveTank {
+        length: LENGTH,
+        depth: DEPTH,
+        wall_height: 2.5 * DEPTH,
+        particle_size: l0,
+    };
+    let mut state = tank.build().map_err(err)?;
+    let piston = GoringPiston::new(DEPTH, height, G, SolitaryTheory::Boussinesq).map_err(err)?;
+    let ts = TimeStep::Fixed { dt };
+    let mut params = Params {
+        walls: WallModel::MirrorGhosts { no_slip: true },
+        ..Params::refined_2019(l0, ts)
+    };
+    params.blow_up.domain = Some((
+        Vec2::new(-0.5, -0.5 * l0),
+        Vec2::new(LENGTH + 0.5 * l0, 1.0),
+    ));
+    let physics = Physics {
+        density: RHO,
+        gravity: Vec2::new(0.0, -G),
+        kinematic_viscosity: 1e-6,
+    };
+    let mut solver = Solver::new(params, physics).map_err(|e| err(e.to_string()))?;
+
+    let third = SolitaryThirdOrder::new(DEPTH, height, G);
+    let first = SolitaryFirstOrder::new(DEPTH, height, G);
+    let window_start = 1.3;
+    let every = (0.05 / dt).round() as u64;
+    let gauges: Vec<f64> = (0..(LENGTH / l0) as usize)
+        .map(|i| (i as f64 + 0.5) * l0)
+        .collect();
+    let mut samples: Vec<Sample> = Vec::new();
+    let mut pressure_field = Table::new("dynamic_pressure", &["x [m]", "y [m]", "value"]);
+    let mid_time = 0.5 * (window_start + end);
+    let stats = run_prepared(
+        &mut solver,
+        &mut state,
+        end,
+        |s, t| WaveTank::place_paddle(s, piston.at(t)),
+        |s, _| {
+            if s.time + 0.5 * dt < window_start || s.steps % every != 0 {
+                return;
+            }
+            let p = &s.particles;
+            let profile: Vec<(f64, f64)> = gauges
+                .iter()
+                .filter_map(|&x| surface_elevation(p, x, l0, DEPTH).map(|e| (x, e)))
+                .collect();
+            let (crest_x, h) = crest(&profile);
+            if pressure_field.rows.is_empty() && s.time + 0.5 * dt >= mid_time {
+                for i in p.indices_of(ParticleKind::Fluid) {
+                    let x = p.position[i];
+                    pressure_field.rows.push(vec![
+                        x.x,
+                        x.y,
+                        p.pressure[i] - RHO * G * (DEPTH - x.y),
+                    ]);
+                }
+            }
+            samples.push(Sample {
+                time: s.time,
+                crest_x,
+                height: h,
+                profile,
+            });
+        },
+    )
+    .map_err(|e| err(e.to_string()))?;
+    if samples.len() < 3 {
+        return Err(err(format!(
+            "only {} surface samples in the window",
+            samples.len()
+        )));
+    }
+
+    let n = samples.len() as f64;
+    let mean_height = samples.iter().map(|s| s.height).sum::<f64>() / n;
+    let (tm, xm) = (
+        samples.iter().map(|s| s.time).sum::<f64>() / n,
+        samples.iter().map(|s| s.crest_x).sum::<f64>() / n,
+    );
+    let slope = samples
+        .iter()
+        .map(|s| (s.time - tm) * (s.crest_x - xm))
+        .sum::<f64>()
+        / samples.iter().map(|s| (s.time - tm).powi(2)).sum::<f64>();
+    let crest_height_rel_error = (mean_height - height) / height;
+    let crest_speed_rel_error = (slope - third.celerity) / third.celerity;
+    let crest_speed_rel_error_first = (slope - first.celerity) / first.celerity;
+
+    // Shape, averaged over the window's samples.
+    let reach = 2.0 / first.wave_number;
+    let (mut e3, mut e1) = (0.0, 0.0);
+    for s in &samples {
+        let (mut d3, mut d1, mut n3, mut n1) = (0.0, 0.0, 0.0, 0.0);
+        for &(x, eta) in &s.profile {
+            let xi = x - s.crest_x;
+            if xi.abs() <= reach {
+                let (a3, a1) = (third.elevation(xi), first.elevation(xi));
+                d3 += (eta - a3).powi(2);
+                n3 += a3 * a3;
+                d1 += (eta - a1).powi(2);
+                n1 += a1 * a1;
+            }
+        }
+        e3 += (d3 / n3).sqrt();
+        e1 += (d1 / n1).sqrt();
+    }
+    let (shape3, shape1) = (e3 / n, e1 / n);
+
+    let mid = &samples[samples.len() / 2];
+    let mut profile = Table::new(
+        "profile",
+        &[
+            "xi [m]",
+            "eta/h simulated",
+            "eta/h third order",
+            "eta/h first order",
+        ],
+    );
+    for &(x, eta) in &mid.profile {
+        let xi = x - mid.crest_x;
+        if xi.abs() <= 2.0 * reach {
+            profile.rows.push(vec![
+                xi,
+                eta / DEPTH,
+                third.elevation(xi) / DEPTH,
+                first.elevation(xi) / DEPTH,
+            ]);
+        }
+    }
+    let mut crest_table = Table::new("crest", &["t [s]", "crest x [m]", "crest height [m]"]);
+    for s in &samples {
+        crest_table.rows.push(vec![s.time, s.crest_x, s.height]);
+    }
+
+    let (tol_h, tol_c) = (TOL_HEIGHT, TOL_SPEED);
+    let source = "issue #3 / VALIDATION.md section 2 (standard tier)";
+    let checks = vec![
+        Check::new(
+            "crest_height_rel_error",
+            crest_height_rel_error,
+            Limit::AbsAtMost(tol_h),
+            source,
+        ),
+        Check::new(
+            "crest_speed_rel_error",
+            crest_speed_rel_error,
+            Limit::AbsAtMost(tol_c),
+            source,
+        ),
+    ];
+    let metrics = json!({
+        "case": NAME,
+        "tier": tier.name(),
+        "depth": DEPTH,
+        "target_h_over_h": EPS,
+        "generated_h_over_h": mean_height / DEPTH,
+        "crest_height_rel_error": crest_height_rel_error,
+        "crest_speed_m_per_s": slope,
+        "crest_speed_rel_error": crest_speed_rel_error,
+        "crest_speed_rel_error_first_order": crest_speed_rel_error_first,
+        "shape_l2_rel_error": shape3,
+        "shape_l2_rel_error_first_order": shape1,
+        "samples": samples.len(),
+        "window_s": [window_start, end],
+        "l0": l0,
+        "dt": stats.dt,
+        "steps": stats.steps,
+        "fluid_particles": stats.fluid_particles,
+        "wall_time_s": stats.wall_time_s,
+        "particle_steps_per_s": stats.particle_steps_per_s,
+        "mean_ppe_iterations": stats.mean_ppe_iterations,
+        "max_ppe_iterations": stats.max_ppe_iterations,
+        "paddle": {"theory": "boussinesq", "stroke_m": piston.stroke(), "duration_s": piston.duration()},
+        "model": serde_json::to_value(params).expect("parameters serialise"),
+    });
+    let snapshot = vec![
+        ("generated_h_over_h".to_string(), mean_height / DEPTH, 3),
+        (
+            "crest_height_rel_error".to_string(),
+            crest_height_rel_error,
+            3,
+        ),
+        (
+            "crest_speed_rel_error".to_string(),
+            crest_speed_rel_error,
+            3,
+        ),
+        ("shape_l2_rel_error".to_string(), shape3, 3),
+    ];
+    let figures = vec![
+        Figure::Lines {
+            name: "profile".into(),
+            title: format!(
+                "Solitary wave H/h = {EPS}, t = {:.2} s, l0 = {l0} m",
+                mid.time
+            ),
+            x_label: "x - x_crest [m]".into(),
+            y_label: "eta / h".into(),
+            x_log: false,
+            y_log: false,
+            curves: vec![
+                Curve {
+                    label: "MPS (refined, moving walls)".into(),
+                    table: "profile".into(),
+                    x: "xi [m]".into(),
+                    y: "eta/h simulated".into(),
+                    style: CurveStyle::Points,
+                },
+                Curve {
+                    label: "third order (Grimshaw/Fenton)".into(),
+                    table: "profile".into(),
+                    x: "xi [m]".into(),
+                    y: "eta/h third order".into(),
+                    style: CurveStyle::Line,
+                },
+                Curve {
+                    label: "first order (Boussinesq)".into(),
+                    table: "profile".into(),
+                    x: "xi [m]".into(),
+                    y: "eta/h first order".into(),
+                    style: CurveStyle::Dashed,
+                },
+            ],
+        },
+        Figure::Fields {
+            name: "dynamic_pressure".into(),
+            title: format!("Dynamic pressure p - rho g (h - y) at t = {mid_time:.2} s"),
+            value_label: "p_dyn [Pa]".into(),
+            range: None,
+            marker_size: 1.15 * l0,
+            panels: vec![(
+                "refined, moving-particle walls".into(),
+                "dynamic_pressure".into(),
+                "value".into(),
+            )],
+        },
+    ];
+    let summary = vec![SummaryRow {
+        variant: format!("refined_mirror l0={l0}"),
+        errors: vec![
+            ("crest_height_rel_error".into(), crest_height_rel_error),
+            ("crest_speed_rel_error".into(), crest_speed_rel_error),
+            ("shape_l2_rel_error".into(), shape3),
+        ],
+        wall_time_s: stats.wall_time_s,
+        particle_steps_per_s: stats.particle_steps_per_s,
+        mean_ppe_iterations: stats.mean_ppe_iterations,
+    }];
+    Ok(CaseReport {
+        case: NAME.into(),
+        metrics,
+        checks,
+        tables: vec![profile, crest_table, pressure_field],
+        figures,
+        snapshot,
+        summary,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::crest;
+
+    #[test]
+    fn crest_is_the_vertex_of_the_parabola_through_the_top_three_gauges() {
+        let f = |x: f64| 1.0 - (x - 0.123).powi(2);
+        let profile: Vec<(f64, f64)> = (0..30)
+            .map(|i| (i as f64 * 0.01, f(i as f64 * 0.01)))
+            .collect();
+        let (x, h) = crest(&profile);
+        assert!(
+            (x - 0.123).abs() < 1e-9 && (h - 1.0).abs() < 1e-9,
+            "{x} {h}"
+        );
+    }
+}
