@@ -41,8 +41,75 @@ pub fn surface_elevation(p: &Particles, x: f64, l0: f64, still_level: f64) -> Op
     top.map(|t| t + 0.5 * l0 - still_level)
 }
 
+/// Run-up tip (METHOD.md section 9): the highest fluid particle within `band` of the
+/// wall polyline that is still connected to the main body, through chains of particles
+/// closer than `link` to each other, where the main body is every fluid particle below
+/// `body_below`. Splash (drops or sheets cut off from the water) does not count. Returns
+/// the tip's height, `None` when no connected particle is near the wall.
+pub fn runup_tip(
+    p: &Particles,
+    wall: &[Vec2],
+    band: f64,
+    link: f64,
+    body_below: f64,
+) -> Option<f64> {
+    let fluid: Vec<usize> = p.indices_of(ParticleKind::Fluid).collect();
+    let positions: Vec<Vec2> = fluid.iter().map(|&i| p.position[i]).collect();
+    let mut lists = mps_core::neighbours::NeighbourLists::new();
+    lists.build(&positions, link, |_| true).ok()?;
+    let mut seen: Vec<bool> = positions.iter().map(|x| x.y < body_below).collect();
+    let mut stack: Vec<usize> = (0..positions.len()).filter(|&k| seen[k]).collect();
+    while let Some(k) = stack.pop() {
+        for &j in lists.of(k) {
+            let j = j as usize;
+            if !seen[j] {
+                seen[j] = true;
+                stack.push(j);
+            }
+        }
+    }
+    let mut tip: Option<f64> = None;
+    for (k, x) in positions.iter().enumerate() {
+        if seen[k] && matches!(mps_core::geometry::signed_distance(wall, *x), Some(d) if d < band) {
+            tip = Some(tip.map_or(x.y, |t| t.max(x.y)));
+        }
+    }
+    tip
+}
+
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn runup_tip_ignores_splash_and_particles_away_from_the_wall() {
+        use super::*;
+        let l0 = 0.01;
+        let wall = [
+            Vec2::new(0.0, 0.0),
+            Vec2::new(1.0, 0.0),
+            Vec2::new(1.0, 1.0),
+        ];
+        let mut p = Particles::new();
+        // A body of water, a sheet climbing the wall to y = 0.205, a detached drop higher up
+        // at the wall, and a tall column away from the wall.
+        for i in 0..50 {
+            for j in 0..10 {
+                p.push(
+                    ParticleKind::Fluid,
+                    Vec2::new(0.5 + (i as f64 + 0.5) * l0, (j as f64 + 0.5) * l0),
+                );
+            }
+        }
+        for j in 10..21 {
+            p.push(ParticleKind::Fluid, Vec2::new(0.995, (j as f64 + 0.5) * l0));
+        }
+        p.push(ParticleKind::Fluid, Vec2::new(0.995, 0.4));
+        for j in 10..40 {
+            p.push(ParticleKind::Fluid, Vec2::new(0.7, (j as f64 + 0.5) * l0));
+        }
+        let tip = runup_tip(&p, &wall, 1.5 * l0, 1.5 * l0, 0.05).unwrap();
+        assert!((tip - 0.205).abs() < 1e-12, "{tip}");
+    }
+
     #[test]
     fn gauge_reads_the_top_particle_plus_half_a_spacing() {
         use super::*;

@@ -43,6 +43,11 @@ fn solitary_profile() {
 }
 
 #[test]
+fn runup_vertical_wall() {
+    check("runup_vertical_wall");
+}
+
+#[test]
 fn every_registered_case_has_a_smoke_test_here() {
     let source = include_str!("smoke.rs");
     for c in validation::cases::CASES {

@@ -4,6 +4,7 @@ use crate::report::CaseReport;
 use crate::tier::Tier;
 
 pub mod hydrostatic;
+pub mod runup_vertical_wall;
 pub mod solitary_profile;
 
 /// Why a case could not produce a report.
@@ -43,6 +44,10 @@ pub const CASES: &[Case] = &[Case {
     name: solitary_profile::NAME,
     summary: "Solitary wave profile (paper Fig. 8): Goring piston, H/h = 0.3, against third-order theory",
     run: solitary_profile::run,
+}, Case {
+    name: runup_vertical_wall::NAME,
+    summary: "Solitary-wave run-up on a vertical wall (paper Figs. 6, 7, 9): R/h against Su & Mirie, convergence in l0",
+    run: runup_vertical_wall::run,
 }];
 
 /// A case by name.

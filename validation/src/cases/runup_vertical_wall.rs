@@ -1,0 +1,418 @@
+//! Solitary-wave run-up on a vertical wall and particle-size convergence (VALIDATION.md
+//! section 3; the paper's Figs. 6, 7 and 9, Table 1).
+//!
+//! A Goring piston at x = 0 sends a solitary wave along a flat bed (h = 0.1 m) to a
+//! vertical wall at L = 1.5 m (height Z = 0.3 m); walls are moving-particle walls and the
+//! solver is the refined preset. Per run (H/h, l0):
+//! - `generated_h_over_h`: the incident crest height at a gauge at L/2 (before the
+//!   reflection returns there), over h;
+//! - `runup_over_h`: the maximum run-up on the wall, R = max_t (z_tip + l0/2 - h), with
+//!   z_tip the highest fluid particle within 1.5 l0 of the wall still connected to the
+//!   water body (METHOD.md section 9);
+//! - `reference_runup_over_h`: Su & Mirie (1980) at the generated height, and
+//!   `rel_error` against it (`target_reference_runup_over_h` at the target height);
+//! - `fluid_outside_domain`: fluid particles outside the tank after the run (must be 0).
+//!
+//! Convergence, per H/h with at least three sizes: observed order
+//! `p = ln((f3 - f2) / (f2 - f1)) / ln 2` and Roache's GCI on the finest grid,
+//! `1.25 |(f2 - f1) / f1| / (2^p - 1)`; NaN when the sequence is not monotone.
+
+use mps_core::params::{Params, TimeStep, WallModel};
+use mps_core::wavemaker::{GoringPiston, PaddleMotion, SolitaryTheory};
+use mps_core::{ParticleKind, Physics, Solver, Vec2};
+use serde_json::{json, Value};
+
+use crate::analytic::su_mirie_runup;
+use crate::cases::CaseError;
+use crate::probes::{runup_tip, surface_elevation};
+use crate::report::{CaseReport, Check, Curve, CurveStyle, Figure, Limit, SummaryRow, Table};
+use crate::runner::{run_prepared, RunStats};
+use crate::scenes::WaveTank;
+use crate::tier::Tier;
+
+/// Case name.
+pub const NAME: &str = "runup_vertical_wall";
+
+const DEPTH: f64 = 0.1;
+const LENGTH: f64 = 1.5;
+const WALL: f64 = 0.3;
+const G: f64 = 9.81;
+const RHO: f64 = 1000.0;
+const HEIGHTS: [f64; 6] = [0.1, 0.2, 0.3, 0.4, 0.5, 0.6];
+const SIZES: [f64; 4] = [0.01, 0.005, 0.0025, 0.00125];
+
+/// Tolerance (issue #3): at the finest size run, run-up within 10% of the third-order
+/// reference at the generated height, for H/h <= 0.3.
+const TOL_RUNUP: f64 = 0.10;
+
+/// The (H/h, l0) runs of a tier.
+pub fn runs(tier: Tier) -> Vec<(f64, f64)> {
+    match tier {
+        Tier::Smoke => vec![(0.3, 0.01)],
+        // Every height at l0 = 0.01 m, and three sizes at H/h = 0.3 (about 20 minutes).
+        Tier::Standard => {
+            let mut v: Vec<(f64, f64)> = HEIGHTS.iter().map(|&e| (e, 0.01)).collect();
+            v.extend([(0.3, 0.005), (0.3, 0.0025)]);
+            v
+        }
+        Tier::Paper => HEIGHTS
+            .iter()
+            .flat_map(|&e| SIZES.iter().map(move |&l| (e, l)))
+            .collect(),
+    }
+}
+
+/// One run's results.
+#[derive(Clone, Debug)]
+pub struct RunResult {
+    /// Target H/h.
+    pub eps: f64,
+    /// Particle size.
+    pub l0: f64,
+    /// Incident crest height at the gauge over h.
+    pub generated: f64,
+    /// Maximum run-up over h.
+    pub runup: f64,
+    /// Fluid particles outside the tank at the end.
+    pub outside: usize,
+    /// Run-up time history: (t, R/h).
+    pub history: Vec<(f64, f64)>,
+    /// Cost.
+    pub stats: RunStats,
+}
+
+/// Runs one (H/h, l0).
+pub fn run_one(eps: f64, l0: f64) -> Result<RunResult, String> {
+    let dt = 0.1 * l0;
+    let tank = WaveTank {
+        length: LENGTH,
+        depth: DEPTH,
+        wall_height: WALL,
+        particle_size: l0,
+    };
+    let mut state = tank.build()?;
+    let piston = GoringPiston::new(DEPTH, eps * DEPTH, G, SolitaryTheory::Boussinesq)?;
+    let mut params = Params {
+        walls: WallModel::MirrorGhosts { no_slip: true },
+        ..Params::refined_2019(l0, TimeStep::Fixed { dt })
+    };
+    params.blow_up.domain = Some((
+        Vec2::new(-0.5, -0.5 * l0),
+        Vec2::new(LENGTH + 0.5 * l0, 2.0 * WALL),
+    ));
+    let physics = Physics {
+        density: RHO,
+        gravity: Vec2::new(0.0, -G),
+        kinematic_viscosity: 1e-6,
+    };
+    let mut solver = Solver::new(params, physics).map_err(|e| e.to_string())?;
+    // The crest reaches the wall about (L + L_half) / c after the start; the run-up peaks
+    // and the water falls back within half a second.
+    let end = (LENGTH + piston.half_length) / piston.celerity + 0.5;
+    let wall_line = [Vec2::new(LENGTH, WALL), Vec2::new(LENGTH, 0.0)];
+    let gauge = 0.5 * LENGTH;
+    // The reflection returns to the gauge no earlier than (L + L_half + L / 2) / c.
+    let incident_until = (LENGTH + piston.half_length + 0.5 * LENGTH) / piston.celerity;
+    let (mut generated, mut runup) = (f64::NEG_INFINITY, f64::NEG_INFINITY);
+    let mut history = Vec::new();
+    let every = ((0.01 / dt).round() as u64).max(1);
+    let stats = run_prepared(
+        &mut solver,
+        &mut state,
+        end,
+        |s, t| WaveTank::place_paddle(s, piston.at(t)),
+        |s, _| {
+            let p = &s.particles;
+            if s.time < incident_until {
+                if let Some(e) = surface_elevation(p, gauge, l0, DEPTH) {
+                    generated = generated.max(e);
+                }
+            }
+            if s.steps % every == 0 {
+                // Wall band 1.5 l0; links 1.5 l0; the body is the lower half of the water.
+                if let Some(tip) = runup_tip(p, &wall_line, 1.5 * l0, 1.5 * l0, 0.5 * DEPTH) {
+                    let r = (tip + 0.5 * l0 - DEPTH) / DEPTH;
+                    runup = runup.max(r);
+                    history.push((s.time, r));
+                }
+            }
+        },
+    )
+    .map_err(|e| e.to_string())?;
+    let p = &state.particles;
+    let outside = p
+        .indices_of(ParticleKind::Fluid)
+        .filter(|&i| {
+            let x = p.position[i];
+            x.x < state.walls[0].polyline[1].x || x.x > LENGTH || x.y < 0.0
+        })
+        .count();
+    Ok(RunResult {
+        eps,
+        l0,
+        generated: generated / DEPTH,
+        runup,
+        outside,
+        history,
+        stats,
+    })
+}
+
+/// Observed order and GCI from three sizes (coarse to fine, ratio 2).
+pub fn convergence(f_coarse: f64, f_mid: f64, f_fine: f64) -> (f64, f64) {
+    let (e32, e21) = (f_coarse - f_mid, f_mid - f_fine);
+    if e32 == 0.0 || e21 == 0.0 || e32.signum() != e21.signum() {
+        return (f64::NAN, f64::NAN);
+    }
+    let p = (e32 / e21).ln() / 2f64.ln();
+    let gci = 1.25 * (e21 / f_fine).abs() / (2f64.powf(p) - 1.0);
+    (p, gci)
+}
+
+/// Runs the case.
+pub fn run(tier: Tier) -> Result<CaseReport, CaseError> {
+    let err = |message: String| CaseError {
+        case: NAME,
+        message,
+    };
+    let mut results = Vec::new();
+    for (eps, l0) in runs(tier) {
+        let r = run_one(eps, l0).map_err(|e| err(format!("H/h = {eps}, l0 = {l0}: {e}")))?;
+        results.push(r);
+    }
+    let mut runs_json = Vec::new();
+    let mut table = Table::new(
+        "runs",
+        &[
+            "H/h target",
+            "l0 [m]",
+            "H/h generated",
+            "R/h",
+            "R/h Su-Mirie (generated)",
+            "rel error",
+            "wall time [s]",
+            "particle-steps/s",
+        ],
+    );
+    let mut checks = Vec::new();
+    let mut snapshot = Vec::new();
+    let mut summary = Vec::new();
+    let mut histories = Vec::new();
+    for r in &results {
+        let reference = su_mirie_runup(r.generated);
+        let rel = (r.runup - reference) / reference;
+        runs_json.push(json!({
+            "target_h_over_h": r.eps,
+            "l0": r.l0,
+            "runup_over_h": r.runup,
+            "generated_h_over_h": r.generated,
+            "reference_runup_over_h": reference,
+            "target_reference_runup_over_h": su_mirie_runup(r.eps),
+            "rel_error": rel,
+            "fluid_outside_domain": r.outside,
+            "fluid_particles": r.stats.fluid_particles,
+            "dt": r.stats.dt,
+            "steps": r.stats.steps,
+            "wall_time_s": r.stats.wall_time_s,
+            "particle_steps_per_s": r.stats.particle_steps_per_s,
+            "mean_ppe_iterations": r.stats.mean_ppe_iterations,
+            "max_ppe_iterations": r.stats.max_ppe_iterations,
+        }));
+        table.rows.push(vec![
+            r.eps,
+            r.l0,
+            r.generated,
+            r.runup,
+            reference,
+            rel,
+            r.stats.wall_time_s,
+            r.stats.particle_steps_per_s,
+        ]);
+        let key = format!("eps{}_l0_{}", r.eps, r.l0);
+        snapshot.push((format!("{key}.runup_over_h"), r.runup, 2));
+        snapshot.push((format!("{key}.generated_h_over_h"), r.generated, 2));
+        checks.push(Check::new(
+            format!("runs[{key}].fluid_outside_domain"),
+            r.outside as f64,
+            Limit::AtMost(0.0),
+            "issue #3 stability: no particle through a wall",
+        ));
+        summary.push(SummaryRow {
+            variant: format!("H/h={} l0={}", r.eps, r.l0),
+            errors: vec![("rel_error".into(), rel)],
+            wall_time_s: r.stats.wall_time_s,
+            particle_steps_per_s: r.stats.particle_steps_per_s,
+            mean_ppe_iterations: r.stats.mean_ppe_iterations,
+        });
+        let mut h = Table::new(format!("history_{key}"), &["t [s]", "R/h"]);
+        h.rows = r.history.iter().map(|&(t, v)| vec![t, v]).collect();
+        histories.push(h);
+    }
+    // Tolerance at the finest size run for each H/h <= 0.3 (standard and paper tiers).
+    if tier != Tier::Smoke {
+        for &eps in HEIGHTS.iter().filter(|&&e| e <= 0.3 + 1e-12) {
+            let finest = results
+                .iter()
+                .filter(|r| (r.eps - eps).abs() < 1e-12)
+                .min_by(|a, b| a.l0.total_cmp(&b.l0));
+            if let Some(r) = finest {
+                let reference = su_mirie_runup(r.generated);
+                checks.push(Check::new(
+                    format!("runs[eps{}_l0_{}].rel_error", r.eps, r.l0),
+                    (r.runup - reference) / reference,
+                    Limit::AbsAtMost(TOL_RUNUP),
+                    "issue #3 / VALIDATION.md section 3 (finest size, H/h <= 0.3)",
+                ));
+            }
+        }
+    }
+    let mut conv = Vec::<Value>::new();
+    for &eps in &HEIGHTS {
+        let mut rs: Vec<&RunResult> = results
+            .iter()
+            .filter(|r| (r.eps - eps).abs() < 1e-12)
+            .collect();
+        rs.sort_by(|a, b| b.l0.total_cmp(&a.l0));
+        if rs.len() >= 3 {
+            let n = rs.len();
+            let (p, gci) = convergence(rs[n - 3].runup, rs[n - 2].runup, rs[n - 1].runup);
+            conv.push(json!({"target_h_over_h": eps, "sizes": [rs[n - 3].l0, rs[n - 2].l0, rs[n - 1].l0], "observed_order": p, "gci_fine": gci}));
+        }
+    }
+    let mut theory = Table::new("theory", &["H/h", "R/h Su-Mirie", "R/h linear 2 eps"]);
+    for k in 0..=60 {
+        let e = 0.01 * k as f64;
+        theory.rows.push(vec![e, su_mirie_runup(e), 2.0 * e]);
+    }
+    let mut by_size = Vec::new();
+    let mut sizes: Vec<f64> = results.iter().map(|r| r.l0).collect();
+    sizes.sort_by(|a, b| b.total_cmp(a));
+    sizes.dedup();
+    for &l0 in &sizes {
+        let mut t = Table::new(format!("runup_l0_{l0}"), &["H/h generated", "R/h"]);
+        t.rows = results
+            .iter()
+            .filter(|r| r.l0 == l0)
+            .map(|r| vec![r.generated, r.runup])
+            .collect();
+        by_size.push(t);
+    }
+    let mut cost = Table::new("cost", &["wall time [s]", "abs rel error"]);
+    cost.rows = table
+        .rows
+        .iter()
+        .map(|row| vec![row[6], row[5].abs()])
+        .collect();
+    let mut curves: Vec<Curve> = sizes
+        .iter()
+        .map(|l0| Curve {
+            label: format!("MPS l0 = {l0} m"),
+            table: format!("runup_l0_{l0}"),
+            x: "H/h generated".into(),
+            y: "R/h".into(),
+            style: CurveStyle::Points,
+        })
+        .collect();
+    curves.push(Curve {
+        label: "Su & Mirie (1980), third order".into(),
+        table: "theory".into(),
+        x: "H/h".into(),
+        y: "R/h Su-Mirie".into(),
+        style: CurveStyle::Line,
+    });
+    curves.push(Curve {
+        label: "linear, 2 H/h".into(),
+        table: "theory".into(),
+        x: "H/h".into(),
+        y: "R/h linear 2 eps".into(),
+        style: CurveStyle::Dashed,
+    });
+    let mut figures = vec![
+        Figure::Lines {
+            name: "runup_vs_height".into(),
+            title: "Maximum run-up on a vertical wall (cf. paper Fig. 9)".into(),
+            x_label: "H/h".into(),
+            y_label: "R/h".into(),
+            x_log: false,
+            y_log: false,
+            curves,
+        },
+        Figure::Lines {
+            name: "speed_vs_error".into(),
+            title: "Wall time against run-up error, one point per (H/h, l0)".into(),
+            x_label: "wall time [s]".into(),
+            y_label: "|R - R_Su-Mirie| / R_Su-Mirie".into(),
+            x_log: true,
+            y_log: true,
+            curves: vec![Curve {
+                label: "refined, moving walls".into(),
+                table: "cost".into(),
+                x: "wall time [s]".into(),
+                y: "abs rel error".into(),
+                style: CurveStyle::Points,
+            }],
+        },
+    ];
+    let mut per_eps_tables = Vec::new();
+    for &eps in &HEIGHTS {
+        let rows: Vec<Vec<f64>> = results
+            .iter()
+            .filter(|r| (r.eps - eps).abs() < 1e-12)
+            .map(|r| vec![r.l0, r.runup])
+            .collect();
+        if rows.len() >= 2 {
+            let mut t = Table::new(format!("convergence_eps_{eps}"), &["l0 [m]", "R/h"]);
+            t.rows = rows;
+            per_eps_tables.push(t);
+        }
+    }
+    if !per_eps_tables.is_empty() {
+        figures.push(Figure::Lines {
+            name: "runup_vs_size".into(),
+            title: "Run-up against particle size (cf. paper Fig. 7)".into(),
+            x_label: "l0 [m]".into(),
+            y_label: "R/h".into(),
+            x_log: true,
+            y_log: false,
+            curves: per_eps_tables
+                .iter()
+                .map(|t| Curve {
+                    label: t.name.replace("convergence_eps_", "H/h = "),
+                    table: t.name.clone(),
+                    x: "l0 [m]".into(),
+                    y: "R/h".into(),
+                    style: CurveStyle::LineAndPoints,
+                })
+                .collect(),
+        });
+    }
+    let metrics = json!({"case": NAME, "tier": tier.name(), "runs": runs_json, "convergence": conv,
+        "model": "refined_2019 with moving-particle walls (no-slip), Goring piston (Boussinesq)"});
+    let mut tables = vec![table, theory, cost];
+    tables.extend(by_size);
+    tables.extend(per_eps_tables);
+    tables.extend(histories);
+    Ok(CaseReport {
+        case: NAME.into(),
+        metrics,
+        checks,
+        tables,
+        figures,
+        snapshot,
+        summary,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::convergence;
+
+    #[test]
+    fn observed_order_of_a_second_order_sequence_is_two() {
+        // f = 1 + h^2 at h = 4, 2, 1.
+        let (p, gci) = convergence(17.0, 5.0, 2.0);
+        assert!((p - 2.0).abs() < 1e-12);
+        assert!((gci - 1.25 * 1.5 / 3.0).abs() < 1e-12);
+        assert!(convergence(1.0, 2.0, 1.5).0.is_nan());
+    }
+}
