@@ -125,6 +125,8 @@ pub struct StepReport {
     pub gradient_fallbacks: usize,
     /// Largest fluid speed at the end of the step, m/s.
     pub max_speed: f64,
+    /// Fluid particles put back off a moving-particle wall by the last-resort guard.
+    pub wall_corrections: usize,
 }
 
 /// Wall-clock time spent in each stage, summed over steps.
@@ -316,8 +318,11 @@ impl Solver {
         let pressure = self.solve_pressure(w, n)?;
         self.clip_pressure(w);
         self.update_ghost_pressure(w, n);
-        let max_speed = self.correct(w, n, dt)?;
+        self.correct(w, dt);
+        let wall_corrections = self.keep_off_walls(w, walls);
+        let max_speed = self.check(w, n)?;
         Ok(StepReport {
+            wall_corrections,
             dt,
             pressure,
             free_surface,
@@ -637,9 +642,8 @@ impl Solver {
         }
     }
 
-    /// Stage 7: `u' = -(dt / rho) grad p`, `u += u'`, `r += dt u'`; then the blow-up checks.
-    /// Returns the largest fluid speed.
-    fn correct(&mut self, p: &mut Particles, n_real: usize, dt: f64) -> Result<f64, StepError> {
+    /// Stage 7: `u' = -(dt / rho) grad p`, `u += u'`, `r += dt u'`.
+    fn correct(&mut self, p: &mut Particles, dt: f64) {
         let t = Instant::now();
         let n = p.len();
         let d = self.density;
@@ -669,9 +673,24 @@ impl Solver {
             }
         }
         self.scratch.vectors = grad;
-        let r = self.check(p, n_real);
         self.times.correction += t.elapsed();
-        r
+    }
+
+    /// The last-resort guard of moving-particle walls: fluid closer than `l0 / 4` to a
+    /// wall is put back there (see [`crate::walls::keep_off_walls`]).
+    fn keep_off_walls(&mut self, w: &mut Particles, walls: &[MirrorWall]) -> usize {
+        if walls.is_empty() {
+            return 0;
+        }
+        let l0 = self.params.particle_size;
+        crate::walls::keep_off_walls(
+            walls,
+            &self.fluid,
+            &mut w.position,
+            &mut w.velocity,
+            0.25 * l0,
+            self.laplacian.radius,
+        )
     }
 
     /// Blow-up checks on the new state: non-finite values, displacement beyond the

@@ -266,6 +266,61 @@ pub fn make_ghosts(
     }
 }
 
+/// The last-resort guard against wall penetration in thin run-up sheets (METHOD.md
+/// section 10): a fluid particle closer to a moving-particle wall than `min_distance`
+/// (or behind it, within `reach`) is put back at `min_distance` along the wall normal,
+/// and its velocity towards the wall, relative to the wall, is removed. Mirror ghosts
+/// push back only through pressure, which a particle at the tip of a sheet, with p = 0
+/// on both sides, does not feel. Returns the number of particles moved.
+pub fn keep_off_walls(
+    walls: &[MirrorWall],
+    fluid: &[u32],
+    position: &mut [Vec2],
+    velocity: &mut [Vec2],
+    min_distance: f64,
+    reach: f64,
+) -> usize {
+    let mut moved = 0;
+    for wall in walls {
+        let line = &wall.polyline;
+        for &j in fluid {
+            let j = j as usize;
+            let Some((feature, d)) = nearest(line, position[j]) else {
+                continue;
+            };
+            if d >= min_distance || d <= -reach {
+                continue;
+            }
+            let (normal, v_wall) = match feature {
+                Feature::Segment(k) => {
+                    let ab = line[k + 1] - line[k];
+                    (Vec2::new(-ab.y, ab.x).normalize(), wall.velocity[k])
+                }
+                Feature::Vertex(v) => {
+                    let segments = line.len() - 1;
+                    let (a, b) = if v == 0 {
+                        (segments - 1, 0)
+                    } else {
+                        (v - 1, v.min(segments - 1))
+                    };
+                    let n = |k: usize| {
+                        let ab = line[k + 1] - line[k];
+                        Vec2::new(-ab.y, ab.x).normalize()
+                    };
+                    ((n(a) + n(b)).normalize(), wall.corner_motion(a, b).0)
+                }
+            };
+            position[j] += normal * (min_distance - d);
+            let approach = (velocity[j] - v_wall).dot(&normal);
+            if approach < 0.0 {
+                velocity[j] -= normal * approach;
+            }
+            moved += 1;
+        }
+    }
+    moved
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -390,6 +445,36 @@ mod tests {
         assert!((g.velocity[c] - Vec2::new(0.7, 0.0)).norm() < 1e-12);
         wall.velocity.pop();
         assert!(wall.validate().unwrap_err().contains("velocities"));
+    }
+
+    #[test]
+    fn particles_at_or_behind_a_wall_are_put_back_and_stopped() {
+        // Going up x = 1, the fluid (on the left) is at x < 1.
+        let wall = MirrorWall::fixed(vec![Vec2::new(1.0, 0.0), Vec2::new(1.0, 1.0)]);
+        let mut pos = vec![
+            Vec2::new(1.001, 0.5),
+            Vec2::new(0.999, 0.5),
+            Vec2::new(0.9, 0.5),
+        ];
+        let mut vel = vec![
+            Vec2::new(0.3, 0.1),
+            Vec2::new(-0.2, 0.1),
+            Vec2::new(0.5, 0.0),
+        ];
+        let n = keep_off_walls(&[wall], &[0, 1, 2], &mut pos, &mut vel, 0.0025, 0.031);
+        assert_eq!(n, 2);
+        assert!(
+            (pos[0] - Vec2::new(0.9975, 0.5)).norm() < 1e-12
+                && (pos[1] - Vec2::new(0.9975, 0.5)).norm() < 1e-12
+        );
+        assert!(
+            (vel[0] - Vec2::new(0.0, 0.1)).norm() < 1e-12,
+            "{:?}",
+            vel[0]
+        );
+        // Moving away from the wall already: left alone.
+        assert!((vel[1] - Vec2::new(-0.2, 0.1)).norm() < 1e-12);
+        assert_eq!(pos[2], Vec2::new(0.9, 0.5));
     }
 
     #[test]
