@@ -86,20 +86,31 @@ pub fn fixed_particle_wall(polyline: &[Vec2], l0: f64, layers: usize) -> FixedWa
 /// `None` when the nearest point is an end of the polyline and `p` lies beyond that end.
 /// A polyline whose last point equals its first is closed: its joint is an interior vertex.
 pub fn signed_distance(polyline: &[Vec2], p: Vec2) -> Option<f64> {
+    nearest_feature(polyline, p).map(|(_, d)| d)
+}
+
+/// The nearest feature of a polyline to a point.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) enum Feature {
+    /// Inside segment `k`.
+    Segment(usize),
+    /// Vertex `k`.
+    Vertex(usize),
+}
+
+/// Nearest feature and signed distance (positive on the fluid side, the left of the
+/// direction of travel); `None` beyond an open end. At an interior vertex the side comes
+/// from the sum of the two adjacent left normals (the pseudo-normal, exact in 2D); a
+/// polyline whose last point equals its first is closed and has no ends.
+pub(crate) fn nearest_feature(polyline: &[Vec2], p: Vec2) -> Option<(Feature, f64)> {
     let last = polyline.len() - 2;
     let closed = polyline.len() > 3 && polyline[0] == polyline[last + 1];
     let mut best = (f64::INFINITY, 0usize, 0.0f64);
     for k in 0..=last {
         let (a, b) = (polyline[k], polyline[k + 1]);
         let ab = b - a;
-        let len2 = ab.norm_squared();
-        let t = if len2 > 0.0 {
-            (p - a).dot(&ab) / len2
-        } else {
-            0.0
-        };
-        let tc = t.clamp(0.0, 1.0);
-        let d2 = (p - (a + ab * tc)).norm_squared();
+        let t = (p - a).dot(&ab) / ab.norm_squared();
+        let d2 = (p - (a + ab * t.clamp(0.0, 1.0))).norm_squared();
         if d2 < best.0 - 1e-24 {
             best = (d2, k, t);
         }
@@ -109,23 +120,26 @@ pub fn signed_distance(polyline: &[Vec2], p: Vec2) -> Option<f64> {
         let ab = polyline[k + 1] - polyline[k];
         Vec2::new(-ab.y, ab.x).normalize()
     };
-    let (foot, normal) = if t < 0.0 {
-        match (k, closed) {
-            (0, false) => return None,
-            (0, true) => (polyline[0], left(last) + left(0)),
-            _ => (polyline[k], left(k - 1) + left(k)),
-        }
-    } else if t > 1.0 {
-        match (k == last, closed) {
-            (true, false) => return None,
-            (true, true) => (polyline[k + 1], left(k) + left(0)),
-            _ => (polyline[k + 1], left(k) + left(k + 1)),
-        }
+    let wrap = |v: usize| if closed && v == last + 1 { 0 } else { v };
+    let (feature, foot, normal) = if (0.0..=1.0).contains(&t) {
+        (
+            Feature::Segment(k),
+            polyline[k] + (polyline[k + 1] - polyline[k]) * t,
+            left(k),
+        )
     } else {
-        (polyline[k] + (polyline[k + 1] - polyline[k]) * t, left(k))
+        let v = if t < 0.0 { k } else { k + 1 };
+        let v = wrap(v);
+        let (before, after) = match (v, closed) {
+            (0, false) => return None,
+            (0, true) => (last, 0),
+            (v, _) if v == last + 1 => return None,
+            (v, _) => (v - 1, v),
+        };
+        (Feature::Vertex(v), polyline[v], left(before) + left(after))
     };
     let side = (p - foot).dot(&normal);
-    Some(if side < 0.0 { -d2.sqrt() } else { d2.sqrt() })
+    Some((feature, if side < 0.0 { -d2.sqrt() } else { d2.sqrt() }))
 }
 
 /// Whether `p` is inside the closed polygon (crossing-number test).

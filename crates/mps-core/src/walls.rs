@@ -16,6 +16,7 @@
 //! `p_g = p_j + rho (g - a_w) . (r_g - r_j)`, the hydrostatic adjustment. Reflections
 //! and point reflections are isometries, which keeps the pressure matrix symmetric.
 
+use crate::geometry::{nearest_feature as nearest, Feature};
 use crate::Vec2;
 
 /// A moving-particle wall: a polyline (fluid on the left of the direction of travel)
@@ -124,57 +125,6 @@ impl Ghosts {
         self.source.clear();
         self.pressure_offset.clear();
     }
-}
-
-/// The nearest feature of a polyline to a point.
-#[derive(Clone, Copy, Debug, PartialEq)]
-enum Feature {
-    /// Inside segment `k`.
-    Segment(usize),
-    /// Vertex `k`.
-    Vertex(usize),
-}
-
-/// Nearest feature and signed distance (positive on the fluid side); `None` beyond an
-/// open end.
-fn nearest(polyline: &[Vec2], p: Vec2) -> Option<(Feature, f64)> {
-    let last = polyline.len() - 2;
-    let closed = polyline.len() > 3 && polyline[0] == polyline[last + 1];
-    let mut best = (f64::INFINITY, 0usize, 0.0f64);
-    for k in 0..=last {
-        let (a, b) = (polyline[k], polyline[k + 1]);
-        let ab = b - a;
-        let t = (p - a).dot(&ab) / ab.norm_squared();
-        let d2 = (p - (a + ab * t.clamp(0.0, 1.0))).norm_squared();
-        if d2 < best.0 - 1e-24 {
-            best = (d2, k, t);
-        }
-    }
-    let (d2, k, t) = best;
-    let left = |k: usize| {
-        let ab = polyline[k + 1] - polyline[k];
-        Vec2::new(-ab.y, ab.x).normalize()
-    };
-    let wrap = |v: usize| if closed && v == last + 1 { 0 } else { v };
-    let (feature, foot, normal) = if (0.0..=1.0).contains(&t) {
-        (
-            Feature::Segment(k),
-            polyline[k] + (polyline[k + 1] - polyline[k]) * t,
-            left(k),
-        )
-    } else {
-        let v = if t < 0.0 { k } else { k + 1 };
-        let v = wrap(v);
-        let (before, after) = match (v, closed) {
-            (0, false) => return None,
-            (0, true) => (last, 0),
-            (v, _) if v == last + 1 => return None,
-            (v, _) => (v - 1, v),
-        };
-        (Feature::Vertex(v), polyline[v], left(before) + left(after))
-    };
-    let side = (p - foot).dot(&normal);
-    Some((feature, if side < 0.0 { -d2.sqrt() } else { d2.sqrt() }))
 }
 
 /// Whether the polyline turns left at interior vertex `v` (a concave corner seen from
