@@ -31,6 +31,23 @@ pub struct RunStats {
     pub stage_share: [f64; 6],
 }
 
+impl RunStats {
+    /// A line of the suite summary for this run.
+    pub fn summary_row(
+        &self,
+        variant: impl Into<String>,
+        errors: Vec<(String, f64)>,
+    ) -> crate::report::SummaryRow {
+        crate::report::SummaryRow {
+            variant: variant.into(),
+            errors,
+            wall_time_s: self.wall_time_s,
+            particle_steps_per_s: self.particle_steps_per_s,
+            mean_ppe_iterations: self.mean_ppe_iterations,
+        }
+    }
+}
+
 /// Why a run stopped early.
 #[derive(Clone, Debug, PartialEq)]
 pub struct RunError {

@@ -23,7 +23,7 @@ use serde_json::{json, Value};
 
 use crate::cases::CaseError;
 use crate::probes::kernel_average;
-use crate::report::{CaseReport, Check, Curve, CurveStyle, Figure, Limit, SummaryRow, Table};
+use crate::report::{CaseReport, Check, Curve, CurveStyle, Figure, Limit, Table};
 use crate::runner::{run as run_solver, RunStats};
 use crate::scenes::{Tank, WallKind};
 use crate::tier::Tier;
@@ -406,16 +406,15 @@ pub fn run(tier: Tier) -> Result<CaseReport, CaseError> {
     let summary = variants
         .iter()
         .zip(&results)
-        .map(|(v, r)| SummaryRow {
-            variant: v.key().into(),
-            errors: vec![
-                ("p1_mean_rel_error".into(), r.p1_mean_rel_error),
-                ("p1_osc_rel_std".into(), r.p1_osc_rel_std),
-                ("field_rms_rel_error".into(), r.field_rms_rel_error),
-            ],
-            wall_time_s: r.stats.wall_time_s,
-            particle_steps_per_s: r.stats.particle_steps_per_s,
-            mean_ppe_iterations: r.stats.mean_ppe_iterations,
+        .map(|(v, r)| {
+            r.stats.summary_row(
+                v.key(),
+                vec![
+                    ("p1_mean_rel_error".into(), r.p1_mean_rel_error),
+                    ("p1_osc_rel_std".into(), r.p1_osc_rel_std),
+                    ("field_rms_rel_error".into(), r.field_rms_rel_error),
+                ],
+            )
         })
         .collect();
     Ok(CaseReport {

@@ -25,7 +25,7 @@ use serde_json::{json, Value};
 use crate::analytic::su_mirie_runup;
 use crate::cases::CaseError;
 use crate::probes::{runup_tip, surface_elevation};
-use crate::report::{CaseReport, Check, Curve, CurveStyle, Figure, Limit, SummaryRow, Table};
+use crate::report::{CaseReport, Check, Curve, CurveStyle, Figure, Limit, Table};
 use crate::runner::{run_prepared, RunStats};
 use crate::scenes::WaveTank;
 use crate::tier::Tier;
@@ -237,13 +237,10 @@ pub fn run(tier: Tier) -> Result<CaseReport, CaseError> {
             Limit::AtMost(0.0),
             "issue #3 stability: no particle through a wall",
         ));
-        summary.push(SummaryRow {
-            variant: format!("H/h={} l0={}", r.eps, r.l0),
-            errors: vec![("rel_error".into(), rel)],
-            wall_time_s: r.stats.wall_time_s,
-            particle_steps_per_s: r.stats.particle_steps_per_s,
-            mean_ppe_iterations: r.stats.mean_ppe_iterations,
-        });
+        summary.push(r.stats.summary_row(
+            format!("H/h={} l0={}", r.eps, r.l0),
+            vec![("rel_error".into(), rel)],
+        ));
         let mut h = Table::new(format!("history_{key}"), &["t [s]", "R/h"]);
         h.rows = r.history.iter().map(|&(t, v)| vec![t, v]).collect();
         histories.push(h);

@@ -23,7 +23,7 @@ use serde_json::json;
 use crate::analytic::{SolitaryFirstOrder, SolitaryThirdOrder};
 use crate::cases::CaseError;
 use crate::probes::surface_elevation;
-use crate::report::{CaseReport, Check, Curve, CurveStyle, Figure, Limit, SummaryRow, Table};
+use crate::report::{CaseReport, Check, Curve, CurveStyle, Figure, Limit, Table};
 use crate::runner::run_prepared;
 use crate::scenes::WaveTank;
 use crate::tier::Tier;
@@ -328,17 +328,14 @@ pub fn run(tier: Tier) -> Result<CaseReport, CaseError> {
             )],
         },
     ];
-    let summary = vec![SummaryRow {
-        variant: format!("refined_mirror l0={l0}"),
-        errors: vec![
+    let summary = vec![stats.summary_row(
+        format!("refined_mirror l0={l0}"),
+        vec![
             ("crest_height_rel_error".into(), crest_height_rel_error),
             ("crest_speed_rel_error".into(), crest_speed_rel_error),
             ("shape_l2_rel_error".into(), shape3),
         ],
-        wall_time_s: stats.wall_time_s,
-        particle_steps_per_s: stats.particle_steps_per_s,
-        mean_ppe_iterations: stats.mean_ppe_iterations,
-    }];
+    )];
     Ok(CaseReport {
         case: NAME.into(),
         metrics,
