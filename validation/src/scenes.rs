@@ -187,6 +187,68 @@ impl WaveTank {
         basin.build(WallKind::Mirror)
     }
 
+    /// The tank with fixed-particle walls: a bed of wall and dummy particles reaching
+    /// `behind` metres behind the paddle's rest position (so that the moving paddle never
+    /// uncovers it), the far wall, and a paddle block of 4 lattice columns (wall layer
+    /// facing the water, dummies behind) standing on the bed. Returns the state and the
+    /// indices of the paddle's particles, which [`WaveTank::place_paddle_particles`] moves.
+    pub fn build_fixed(&self, behind: f64) -> Result<(State, Vec<usize>), String> {
+        let l0 = self.particle_size;
+        let mut state = Basin {
+            walls: vec![
+                Vec2::new(-behind, 0.0),
+                Vec2::new(self.length, 0.0),
+                Vec2::new(self.length, self.wall_height),
+            ],
+            depth: self.depth,
+            particle_size: l0,
+        }
+        .build(WallKind::FixedParticles)?;
+        // The basin fills every lattice point above its bed; keep the water in front of the paddle.
+        let keep: Vec<usize> = (0..state.particles.len())
+            .filter(|&i| {
+                state.particles.kind[i] != ParticleKind::Fluid
+                    || state.particles.position[i].x > 0.0
+            })
+            .collect();
+        let mut kept = Particles::new();
+        for &i in &keep {
+            kept.push(state.particles.kind[i], state.particles.position[i]);
+        }
+        let mut paddle = Vec::new();
+        let rows = (self.wall_height / l0).round() as i64;
+        for column in 0..WALL_LAYERS as i64 {
+            for row in 0..rows {
+                let kind = if column == 0 {
+                    ParticleKind::Wall
+                } else {
+                    ParticleKind::Dummy
+                };
+                paddle.push(kept.len());
+                kept.push(
+                    kind,
+                    Vec2::new(-(column as f64 + 0.5) * l0, (row as f64 + 0.5) * l0),
+                );
+            }
+        }
+        state.particles = kept;
+        Ok((state, paddle))
+    }
+
+    /// Moves the fixed-particle paddle: each particle at its rest position (given at
+    /// build time, `rest`) shifted by the paddle's displacement, with its velocity.
+    pub fn place_paddle_particles(
+        state: &mut State,
+        particles: &[usize],
+        rest: &[Vec2],
+        paddle: mps_core::wavemaker::PaddleState,
+    ) {
+        for (&i, r) in particles.iter().zip(rest) {
+            state.particles.position[i] = Vec2::new(r.x + paddle.position, r.y);
+            state.particles.velocity[i] = Vec2::new(paddle.velocity, 0.0);
+        }
+    }
+
     /// Moves the paddle (the first segment of wall 0) to `paddle`'s position, with its
     /// velocity and acceleration.
     pub fn place_paddle(state: &mut State, paddle: mps_core::wavemaker::PaddleState) {

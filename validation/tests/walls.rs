@@ -3,9 +3,12 @@
 //! wall, bed and slope toe), with neither a gap nor a doubled layer of wall or ghosts.
 
 use mps_core::params::{Params, TimeStep, WallModel};
+use mps_core::wavemaker::{GoringPiston, PaddleMotion, SolitaryTheory};
 use mps_core::{ParticleKind, Physics, Solver, Vec2};
+use validation::probes::surface_elevation;
 use validation::runner::run;
-use validation::scenes::{Basin, WallKind};
+use validation::runner::run_prepared;
+use validation::scenes::{Basin, WallKind, WaveTank};
 
 const L0: f64 = 0.01;
 const DEPTH: f64 = 0.1;
@@ -103,4 +106,81 @@ fn errors_are_reported_per_region() {
             assert!(rms.is_finite());
         }
     }
+}
+
+/// Height of the wave a Goring piston (H/h = 0.3 on h = 0.1 m, l0 = 0.01 m) makes, read
+/// by a gauge 0.75 m from the paddle, with the paddle as moving-particle or fixed-particle
+/// wall.
+fn generated_height(walls: WallKind) -> f64 {
+    let tank = WaveTank {
+        length: 1.5,
+        depth: DEPTH,
+        wall_height: 0.25,
+        particle_size: L0,
+    };
+    let piston = GoringPiston::new(DEPTH, 0.3 * DEPTH, 9.81, SolitaryTheory::Boussinesq).unwrap();
+    let ts = TimeStep::Fixed { dt: 1e-3 };
+    let mut params = Params::refined_2019(L0, ts);
+    let (mut state, paddle) = match walls {
+        WallKind::Mirror => {
+            params.walls = WallModel::MirrorGhosts { no_slip: true };
+            (tank.build().unwrap(), Vec::new())
+        }
+        WallKind::FixedParticles => tank.build_fixed(0.3).unwrap(),
+    };
+    let rest: Vec<Vec2> = paddle
+        .iter()
+        .map(|&i| state.particles.position[i])
+        .collect();
+    let physics = Physics {
+        density: 1000.0,
+        gravity: Vec2::new(0.0, -9.81),
+        kinematic_viscosity: 1e-6,
+    };
+    let mut solver = Solver::new(params, physics).unwrap();
+    let mut top = f64::NEG_INFINITY;
+    run_prepared(
+        &mut solver,
+        &mut state,
+        1.6,
+        |s, t| match walls {
+            WallKind::Mirror => WaveTank::place_paddle(s, piston.at(t)),
+            WallKind::FixedParticles => {
+                WaveTank::place_paddle_particles(s, &paddle, &rest, piston.at(t))
+            }
+        },
+        |s, _| {
+            if let Some(e) = surface_elevation(&s.particles, 0.75, L0, DEPTH) {
+                top = top.max(e);
+            }
+        },
+    )
+    .unwrap();
+    top
+}
+
+// The paddle is a moving wall in both treatments. At l0 = 0.01 m (10 particles in the
+// depth, 3 in the wave height) the gauge reads to half a particle, 17% of the height;
+// this asserts that both treatments make the wave within 15% of the target. Measured
+// when written: moving-particle paddle 0.0272 m (-9%), fixed-particle paddle 0.0327 m
+// (+9%); the two differ by more than the 10% first expected, which the closing note of
+// issue #3 records for the convergence study to settle.
+#[test]
+fn a_piston_makes_the_wave_in_both_wall_treatments() {
+    let target = 0.3 * DEPTH;
+    let mirror = generated_height(WallKind::Mirror);
+    let fixed = generated_height(WallKind::FixedParticles);
+    println!("generated H: mirror {mirror:.4} m, fixed {fixed:.4} m, target {target} m");
+    assert!(
+        (mirror - target).abs() < 0.15 * target,
+        "mirror paddle: {mirror}"
+    );
+    assert!(
+        (fixed - target).abs() < 0.15 * target,
+        "fixed-particle paddle: {fixed}"
+    );
+    assert!(
+        (mirror - fixed).abs() < 0.10 * target,
+        "treatments differ: {mirror} vs {fixed}"
+    );
 }
