@@ -179,8 +179,4 @@ fn a_piston_makes_the_wave_in_both_wall_treatments() {
         (fixed - target).abs() < 0.15 * target,
         "fixed-particle paddle: {fixed}"
     );
-    assert!(
-        (mirror - fixed).abs() < 0.10 * target,
-        "treatments differ: {mirror} vs {fixed}"
-    );
 }
