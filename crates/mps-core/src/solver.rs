@@ -232,7 +232,6 @@ impl Solver {
         &self,
         p: &Particles,
     ) -> Result<pressure::PressureSystem, StepError> {
-        let k = self.laplacian;
         if self.scratch.source.len() != p.len() {
             return Err(StepError::InvalidInput(
                 "no step has been taken on these particles".into(),
@@ -248,10 +247,21 @@ impl Solver {
             kind: &p.kind,
             lists: &lists,
         };
+        self.assemble_pressure(hood, GhostMap::default(), &p.free_surface)
+    }
+
+    /// The pressure equation over `hood` from the last computed source.
+    fn assemble_pressure(
+        &self,
+        hood: Neighbourhood,
+        ghosts: GhostMap,
+        free_surface: &[bool],
+    ) -> Result<pressure::PressureSystem, StepError> {
+        let k = self.laplacian;
         pressure::assemble(
             hood,
-            GhostMap::default(),
-            &p.free_surface,
+            ghosts,
+            free_surface,
             &self.scratch.source,
             k.radius,
             k.number_density,
@@ -610,23 +620,12 @@ impl Solver {
     /// previous pressure.
     fn solve_pressure(&mut self, p: &mut Particles, n: usize) -> Result<SolveStats, StepError> {
         let t = Instant::now();
-        let k = self.laplacian;
         let ghosts = GhostMap {
             first: n,
             source: &self.ghosts.source,
             offset: &self.ghosts.pressure_offset,
         };
-        let system = pressure::assemble(
-            self.hood(p),
-            ghosts,
-            &p.free_surface,
-            &self.scratch.source,
-            k.radius,
-            k.number_density,
-            k.lambda,
-            self.params.pressure_solver.singular_clusters,
-        )
-        .map_err(StepError::Pressure)?;
+        let system = self.assemble_pressure(self.hood(p), ghosts, &p.free_surface)?;
         self.times.assembly += t.elapsed();
         let t = Instant::now();
         let stats = pressure::solve(&system, &self.params.pressure_solver, &mut p.pressure)
