@@ -10,17 +10,16 @@
 //! - [`report`]: what a case returns: metrics, checks, tables, figures.
 //! - [`analytic`]: solitary waves, run-up laws.
 //! - [`scenes`]: tanks and walls built from the paper's geometry.
-//! - [`probes`]: pressure probes and other measurements on particle sets.
-//! - [`runner`]: runs a solver over a time span, recording timing and solver statistics.
+//! - [`probes`], [`runner`]: re-exported from `mps-scene` (measurements on particle sets;
+//!   the time loop with timing and solver statistics).
 //! - [`cases`]: one module per paper test, and the registry of cases.
 
 pub mod analytic;
 pub mod cases;
-pub mod probes;
 pub mod report;
-pub mod runner;
 pub mod scenes;
 pub mod tier;
 
+pub use mps_scene::{probes, runner};
 pub use report::CaseReport;
 pub use tier::Tier;

@@ -204,6 +204,23 @@ pub struct CaseReport {
     pub summary: Vec<SummaryRow>,
 }
 
+impl SummaryRow {
+    /// A line of the suite summary for a run with these statistics.
+    pub fn of_run(
+        stats: &crate::runner::RunStats,
+        variant: impl Into<String>,
+        errors: Vec<(String, f64)>,
+    ) -> SummaryRow {
+        SummaryRow {
+            variant: variant.into(),
+            errors,
+            wall_time_s: stats.wall_time_s,
+            particle_steps_per_s: stats.particle_steps_per_s,
+            mean_ppe_iterations: stats.mean_ppe_iterations,
+        }
+    }
+}
+
 impl CaseReport {
     /// The snapshot values rounded to their decimals, as a JSON object (what insta
     /// records). Rounding happens here, at serialisation, so that changes below the

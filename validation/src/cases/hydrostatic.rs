@@ -407,7 +407,7 @@ pub fn run(tier: Tier) -> Result<CaseReport, CaseError> {
         .iter()
         .zip(&results)
         .map(|(v, r)| {
-            r.stats.summary_row(
+            crate::report::SummaryRow::of_run(&r.stats, 
                 v.key(),
                 vec![
                     ("p1_mean_rel_error".into(), r.p1_mean_rel_error),

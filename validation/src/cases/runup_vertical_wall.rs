@@ -237,7 +237,7 @@ pub fn run(tier: Tier) -> Result<CaseReport, CaseError> {
             Limit::AtMost(0.0),
             "issue #3 stability: no particle through a wall",
         ));
-        summary.push(r.stats.summary_row(
+        summary.push(crate::report::SummaryRow::of_run(&r.stats, 
             format!("H/h={} l0={}", r.eps, r.l0),
             vec![("rel_error".into(), rel)],
         ));

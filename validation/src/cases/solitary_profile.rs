@@ -328,7 +328,7 @@ pub fn run(tier: Tier) -> Result<CaseReport, CaseError> {
             )],
         },
     ];
-    let summary = vec![stats.summary_row(
+    let summary = vec![crate::report::SummaryRow::of_run(&stats, 
         format!("refined_mirror l0={l0}"),
         vec![
             ("crest_height_rel_error".into(), crest_height_rel_error),

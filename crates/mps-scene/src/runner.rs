@@ -1,6 +1,7 @@
 //! Runs a solver over a time span and records what a validation report needs: wall
 //! time, particle-steps per second, pressure-solver iterations.
 
+use std::ops::ControlFlow;
 use std::time::Instant;
 
 use mps_core::solver::{StageTimes, State};
@@ -29,23 +30,6 @@ pub struct RunStats {
     /// Share of wall time per stage: neighbours, predictor, operators, assembly, solve,
     /// correction.
     pub stage_share: [f64; 6],
-}
-
-impl RunStats {
-    /// A line of the suite summary for this run.
-    pub fn summary_row(
-        &self,
-        variant: impl Into<String>,
-        errors: Vec<(String, f64)>,
-    ) -> crate::report::SummaryRow {
-        crate::report::SummaryRow {
-            variant: variant.into(),
-            errors,
-            wall_time_s: self.wall_time_s,
-            particle_steps_per_s: self.particle_steps_per_s,
-            mean_ppe_iterations: self.mean_ppe_iterations,
-        }
-    }
 }
 
 /// Why a run stopped early.
@@ -100,11 +84,7 @@ pub fn run_with_threads(
     end_time: f64,
     observe: impl FnMut(&State, &StepReport) + Send,
 ) -> Result<RunStats, RunError> {
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()
-        .expect("a thread pool can be built");
-    pool.install(|| run_in_pool(solver, state, end_time, |_, _| {}, observe))
+    pool(threads).install(|| run_in_pool(solver, state, end_time, |_, _| {}, observe))
 }
 
 /// [`run`] with `prepare(state, t_end_of_step)` called before every step, which positions
@@ -116,19 +96,19 @@ pub fn run_prepared(
     prepare: impl FnMut(&mut State, f64) + Send,
     observe: impl FnMut(&State, &StepReport) + Send,
 ) -> Result<RunStats, RunError> {
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads())
-        .build()
-        .expect("a thread pool can be built");
-    pool.install(|| run_in_pool(solver, state, end_time, prepare, observe))
+    pool(threads()).install(|| run_in_pool(solver, state, end_time, prepare, observe))
 }
 
-fn run_in_pool(
+/// The loop under every runner: before each step `prepare(state, t_end_of_step)` positions
+/// moving walls, after each `observe(state, report)` records probes and may stop the run
+/// early by returning [`ControlFlow::Break`] (a user's Ctrl-C, a checkpoint-and-quit).
+/// Runs on the calling thread's rayon pool.
+pub fn run_controlled(
     solver: &mut Solver,
     state: &mut State,
     end_time: f64,
     mut prepare: impl FnMut(&mut State, f64),
-    mut observe: impl FnMut(&State, &StepReport),
+    mut observe: impl FnMut(&State, &StepReport) -> ControlFlow<()>,
 ) -> Result<RunStats, RunError> {
     let fluid = state.particles.count(ParticleKind::Fluid);
     let start_steps = state.steps;
@@ -147,7 +127,9 @@ fn run_in_pool(
         iters += report.pressure.iterations;
         max_iters = max_iters.max(report.pressure.iterations);
         dt = report.dt;
-        observe(state, &report);
+        if observe(state, &report).is_break() {
+            break;
+        }
     }
     let wall = t0.elapsed().as_secs_f64();
     let steps = state.steps - start_steps;
@@ -171,6 +153,28 @@ fn run_in_pool(
         max_ppe_iterations: max_iters,
         stage_share: shares(before, after),
     })
+}
+
+fn run_in_pool(
+    solver: &mut Solver,
+    state: &mut State,
+    end_time: f64,
+    prepare: impl FnMut(&mut State, f64),
+    mut observe: impl FnMut(&State, &StepReport),
+) -> Result<RunStats, RunError> {
+    run_controlled(solver, state, end_time, prepare, |s, r| {
+        observe(s, r);
+        ControlFlow::Continue(())
+    })
+}
+
+/// A rayon pool of `threads` workers (0: every core).
+pub fn pool(threads: usize) -> rayon::ThreadPool {
+    let mut builder = rayon::ThreadPoolBuilder::new();
+    if threads > 0 {
+        builder = builder.num_threads(threads);
+    }
+    builder.build().expect("a thread pool can be built")
 }
 
 fn last_dt(solver: &Solver, dt: f64) -> f64 {

@@ -1,0 +1,1054 @@
+//! From a checked scene to a runnable simulation: particles, walls, solver parameters,
+//! wave-maker drivers and probes.
+
+use mps_core::geometry::{fill_polygon, fill_rectangle, fixed_particle_wall, signed_distance};
+use mps_core::params::{
+    DivergenceModel, GradientModel, GradientReference, Params, Preconditioner, TimeStep,
+    WallModel,
+};
+use mps_core::solver::State;
+use mps_core::walls::MirrorWall;
+use mps_core::wavemaker::{
+    GoringPiston, PaddleMotion, PaddleState, SolitaryTheory, TanhPaddle, TrajectoryPaddle,
+};
+use mps_core::{ParticleKind, Particles, Physics, Solver, Vec2};
+
+use crate::error::SceneError;
+use crate::format::*;
+use crate::probes::{kernel_average, runup_tip, surface_elevation};
+
+/// Layers of a fixed-particle wall (wall layer plus dummies): `ceil(re_lap / l0) = 4` for
+/// the Laplacian radius 3.1 l0 (METHOD.md section 5).
+pub const WALL_LAYERS: usize = 4;
+
+/// A wave-maker displacement history, built from a [`PaddleSpec`].
+#[derive(Clone, Debug, PartialEq)]
+pub enum Motion {
+    /// Goring's piston.
+    Goring(GoringPiston),
+    /// The fitted tanh paddle.
+    Tanh(TanhPaddle),
+    /// A replayed trajectory.
+    Trajectory(TrajectoryPaddle),
+}
+
+impl PaddleMotion for Motion {
+    fn at(&self, t: f64) -> PaddleState {
+        match self {
+            Motion::Goring(m) => m.at(t),
+            Motion::Tanh(m) => m.at(t),
+            Motion::Trajectory(m) => m.at(t),
+        }
+    }
+}
+
+/// What a driver moves.
+#[derive(Clone, Debug, PartialEq)]
+enum Target {
+    /// Vertices of a mirror wall, and the segments whose both ends move.
+    Mirror {
+        wall: usize,
+        vertices: Vec<usize>,
+        segments: Vec<usize>,
+    },
+    /// Fixed wall and dummy particles.
+    Particles { indices: Vec<usize> },
+}
+
+/// Moves part of a wall rigidly along `direction` by a paddle displacement.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Driver {
+    /// The displacement history.
+    pub motion: Motion,
+    /// Unit direction of the displacement.
+    pub direction: Vec2,
+    target: Target,
+    /// Rest positions of what moves.
+    rest: Vec<Vec2>,
+}
+
+/// A measurement on the particles.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Probe {
+    /// Surface elevation above the still level at `x`, metres.
+    WaveGauge {
+        /// Position.
+        x: f64,
+        /// Still level.
+        still_level: f64,
+    },
+    /// Kernel-averaged pressure at a point, Pa.
+    Pressure {
+        /// Point.
+        point: Vec2,
+        /// Averaging radius, metres.
+        radius: f64,
+    },
+    /// Run-up above the still level along a wall line, metres.
+    Runup {
+        /// The line.
+        line: Vec<Vec2>,
+        /// Still level.
+        still_level: f64,
+        /// Height below which fluid is the water body.
+        body_below: f64,
+    },
+}
+
+/// A scene ready to run: the initial state, the solver's parameters and what moves and
+/// measures during the run.
+#[derive(Clone, Debug)]
+pub struct Simulation {
+    /// The scene it was built from.
+    pub scene: Scene,
+    /// The initial state.
+    pub state: State,
+    /// Solver parameters.
+    pub params: Params,
+    /// Physical constants.
+    pub physics: Physics,
+    /// Simulated time to reach.
+    pub end_time: f64,
+    /// The still-water level, if the scene has still water.
+    pub still_level: Option<f64>,
+    /// Wave-maker drivers.
+    pub drivers: Vec<Driver>,
+    /// Probes, in the scene's order, with their names.
+    pub probes: Vec<(String, Probe)>,
+}
+
+impl Simulation {
+    /// A solver for the simulation's parameters.
+    pub fn solver(&self) -> Result<Solver, SceneError> {
+        Solver::new(self.params, self.physics).map_err(|e| SceneError::at("model", e.to_string()))
+    }
+
+    /// Positions every moving wall for time `t` (call before the step that ends at `t`).
+    pub fn prepare(&self, state: &mut State, t: f64) {
+        for d in &self.drivers {
+            let m = d.motion.at(t);
+            let (shift, velocity, acceleration) = (
+                d.direction * m.position,
+                d.direction * m.velocity,
+                d.direction * m.acceleration,
+            );
+            match &d.target {
+                Target::Mirror {
+                    wall,
+                    vertices,
+                    segments,
+                } => {
+                    let w = &mut state.walls[*wall];
+                    for (&v, r) in vertices.iter().zip(&d.rest) {
+                        w.polyline[v] = r + shift;
+                    }
+                    for &s in segments {
+                        w.velocity[s] = velocity;
+                        w.acceleration[s] = acceleration;
+                    }
+                }
+                Target::Particles { indices } => {
+                    for (&i, r) in indices.iter().zip(&d.rest) {
+                        state.particles.position[i] = r + shift;
+                        state.particles.velocity[i] = velocity;
+                    }
+                }
+            }
+        }
+    }
+
+    /// Reads every probe; `NaN` where a probe sees no fluid.
+    pub fn measure(&self, particles: &Particles) -> Vec<f64> {
+        let l0 = self.params.particle_size;
+        self.probes
+            .iter()
+            .map(|(_, probe)| match probe {
+                Probe::WaveGauge { x, still_level } => {
+                    surface_elevation(particles, *x, l0, *still_level)
+                }
+                Probe::Pressure { point, radius } => {
+                    kernel_average(particles, *point, *radius, |i| particles.pressure[i])
+                }
+                Probe::Runup {
+                    line,
+                    still_level,
+                    body_below,
+                } => runup_tip(particles, line, 1.5 * l0, 1.5 * l0, *body_below)
+                    .map(|tip| tip + 0.5 * l0 - still_level),
+            })
+            .map(|v| v.unwrap_or(f64::NAN))
+            .collect()
+    }
+}
+
+fn vec2(p: [f64; 2]) -> Vec2 {
+    Vec2::new(p[0], p[1])
+}
+
+fn positive(key: &str, v: f64) -> Result<(), SceneError> {
+    if v.is_finite() && v > 0.0 {
+        Ok(())
+    } else {
+        Err(SceneError::at(
+            key,
+            format!("must be a positive finite number, got {v}"),
+        ))
+    }
+}
+
+fn finite_point(key: &str, p: [f64; 2]) -> Result<Vec2, SceneError> {
+    if p[0].is_finite() && p[1].is_finite() {
+        Ok(vec2(p))
+    } else {
+        Err(SceneError::at(
+            key,
+            format!("coordinates must be finite, got [{}, {}]", p[0], p[1]),
+        ))
+    }
+}
+
+/// Whether segments `ab` and `cd` share a point (touching counts).
+fn segments_meet(a: Vec2, b: Vec2, c: Vec2, d: Vec2) -> bool {
+    let cross = |o: Vec2, p: Vec2, q: Vec2| (p - o).perp(&(q - o));
+    let (d1, d2, d3, d4) = (cross(c, d, a), cross(c, d, b), cross(a, b, c), cross(a, b, d));
+    let on = |o: Vec2, p: Vec2, q: Vec2| {
+        q.x >= o.x.min(p.x) && q.x <= o.x.max(p.x) && q.y >= o.y.min(p.y) && q.y <= o.y.max(p.y)
+    };
+    if ((d1 > 0.0 && d2 < 0.0) || (d1 < 0.0 && d2 > 0.0))
+        && ((d3 > 0.0 && d4 < 0.0) || (d3 < 0.0 && d4 > 0.0))
+    {
+        return true;
+    }
+    (d1 == 0.0 && on(c, d, a))
+        || (d2 == 0.0 && on(c, d, b))
+        || (d3 == 0.0 && on(a, b, c))
+        || (d4 == 0.0 && on(a, b, d))
+}
+
+/// A checked wall: its vertices and motion.
+struct Wall {
+    name: String,
+    points: Vec<Vec2>,
+    motion: Option<(Motion, Vec2, Vec<bool>, (f64, f64))>,
+}
+
+fn wall_label(k: usize, w: &WallSpec) -> String {
+    if w.name.is_empty() {
+        format!("wall[{k}]")
+    } else {
+        format!("wall[{k}] `{}`", w.name)
+    }
+}
+
+fn check_walls(scene: &Scene, gravity: f64, end: f64) -> Result<Vec<Wall>, SceneError> {
+    let mut walls: Vec<Wall> = Vec::new();
+    for (k, spec) in scene.walls.iter().enumerate() {
+        let key = format!("wall[{k}]");
+        if spec.points.len() < 2 {
+            return Err(SceneError::at(
+                format!("{key}.points"),
+                format!("a wall needs at least 2 points, got {}", spec.points.len()),
+            ));
+        }
+        let mut points = Vec::with_capacity(spec.points.len());
+        for (i, p) in spec.points.iter().enumerate() {
+            points.push(finite_point(&format!("{key}.points[{i}]"), *p)?);
+        }
+        let n = points.len();
+        let closed = n > 3 && points[0] == points[n - 1];
+        for s in 0..n - 1 {
+            if points[s] == points[s + 1] {
+                return Err(SceneError::at(
+                    format!("{key}.points[{}]", s + 1),
+                    format!("repeats the point before it: segment {s} has zero length"),
+                ));
+            }
+        }
+        // Non-adjacent segments must not meet (a closed polyline's first and last segments
+        // are adjacent).
+        for s in 0..n - 1 {
+            for t in s + 2..n - 1 {
+                if closed && s == 0 && t == n - 2 {
+                    continue;
+                }
+                if segments_meet(points[s], points[s + 1], points[t], points[t + 1]) {
+                    return Err(SceneError::at(
+                        format!("{key}.points"),
+                        format!(
+                            "the polyline overlaps itself: segment {s} ({:?} to {:?}) meets segment {t} ({:?} to {:?})",
+                            [points[s].x, points[s].y], [points[s + 1].x, points[s + 1].y],
+                            [points[t].x, points[t].y], [points[t + 1].x, points[t + 1].y]
+                        ),
+                    ));
+                }
+            }
+        }
+        for (j, other) in walls.iter().enumerate() {
+            for s in 0..n - 1 {
+                for t in 0..other.points.len() - 1 {
+                    let (a, b, c, d) = (
+                        points[s],
+                        points[s + 1],
+                        other.points[t],
+                        other.points[t + 1],
+                    );
+                    if segments_meet(a, b, c, d) {
+                        return Err(SceneError::at(
+                            format!("{key}.points"),
+                            format!(
+                                "{} overlaps {}: its segment {s} meets that wall's segment {t}; walls that meet must be one polyline",
+                                wall_label(k, spec),
+                                wall_label(j, &scene.walls[j])
+                            ),
+                        ));
+                    }
+                }
+            }
+        }
+        let motion = match &spec.motion {
+            None => None,
+            Some(m) => Some(check_motion(&format!("{key}.motion"), m, n, gravity, end)?),
+        };
+        walls.push(Wall {
+            name: wall_label(k, spec),
+            points,
+            motion,
+        });
+    }
+    Ok(walls)
+}
+
+type CheckedMotion = (Motion, Vec2, Vec<bool>, (f64, f64));
+
+fn check_motion(
+    key: &str,
+    m: &MotionSpec,
+    vertices: usize,
+    gravity: f64,
+    end: f64,
+) -> Result<CheckedMotion, SceneError> {
+    let direction = finite_point(&format!("{key}.direction"), m.direction)?;
+    if direction.norm() == 0.0 {
+        return Err(SceneError::at(
+            format!("{key}.direction"),
+            "must not be zero",
+        ));
+    }
+    let direction = direction.normalize();
+    let mut moving = vec![m.vertices.is_none(); vertices];
+    if let Some(list) = &m.vertices {
+        if list.is_empty() {
+            return Err(SceneError::at(
+                format!("{key}.vertices"),
+                "lists no vertex: leave it out to move the whole wall",
+            ));
+        }
+        for (i, &v) in list.iter().enumerate() {
+            if v >= vertices {
+                return Err(SceneError::at(
+                    format!("{key}.vertices[{i}]"),
+                    format!("vertex {v} does not exist: the wall has {vertices} points"),
+                ));
+            }
+            moving[v] = true;
+        }
+        if !(0..vertices - 1).any(|s| moving[s] && moving[s + 1]) {
+            return Err(SceneError::at(
+                format!("{key}.vertices"),
+                "no segment has both ends moving, so nothing would move",
+            ));
+        }
+    }
+    let paddle_key = format!("{key}.paddle");
+    let motion = match &m.paddle {
+        PaddleSpec::GoringPiston {
+            height,
+            depth,
+            theory,
+        } => {
+            positive(&format!("{paddle_key}.height"), *height)?;
+            positive(&format!("{paddle_key}.depth"), *depth)?;
+            let theory = match theory {
+                Theory::Boussinesq => SolitaryTheory::Boussinesq,
+                Theory::Rayleigh => SolitaryTheory::Rayleigh,
+            };
+            Motion::Goring(
+                GoringPiston::new(*depth, *height, gravity, theory)
+                    .map_err(|e| SceneError::at(&paddle_key, e))?,
+            )
+        }
+        PaddleSpec::Tanh { a1, a2, a3, a4 } => {
+            for (name, v) in [("a1", a1), ("a2", a2), ("a3", a3), ("a4", a4)] {
+                if !v.is_finite() {
+                    return Err(SceneError::at(
+                        format!("{paddle_key}.{name}"),
+                        format!("must be finite, got {v}"),
+                    ));
+                }
+            }
+            Motion::Tanh(TanhPaddle {
+                a1: *a1,
+                a2: *a2,
+                a3: *a3,
+                a4: *a4,
+            })
+        }
+        PaddleSpec::Trajectory { times, positions } => Motion::Trajectory(
+            TrajectoryPaddle::new(times.clone(), positions.clone())
+                .map_err(|e| SceneError::at(&paddle_key, e))?,
+        ),
+    };
+    // Displacement range over the run, sampled finely.
+    let (mut lo, mut hi) = (0.0f64, 0.0f64);
+    for k in 0..=2000 {
+        let s = motion.at(end * k as f64 / 2000.0).position;
+        if !s.is_finite() {
+            return Err(SceneError::at(
+                paddle_key,
+                format!("the displacement is not finite at t = {}", end * k as f64 / 2000.0),
+            ));
+        }
+        lo = lo.min(s);
+        hi = hi.max(s);
+    }
+    Ok((motion, direction, moving, (lo, hi)))
+}
+
+/// Nearest wall (by |distance|) that sees `p` and the signed distance to it.
+fn nearest_wall(walls: &[Wall], p: Vec2) -> Option<(usize, f64)> {
+    let mut best: Option<(usize, f64)> = None;
+    for (k, w) in walls.iter().enumerate() {
+        if let Some(d) = signed_distance(&w.points, p) {
+            if best.is_none_or(|(_, b)| d.abs() < b.abs()) {
+                best = Some((k, d));
+            }
+        }
+    }
+    best
+}
+
+/// Builds a scene: checks every value (errors name the key), then lays out particles and
+/// walls and sets up the solver, drivers and probes.
+pub fn build(scene: &Scene) -> Result<Simulation, SceneError> {
+    if scene.name.trim().is_empty() {
+        return Err(SceneError::at("name", "must not be empty"));
+    }
+    if scene
+        .name
+        .chars()
+        .any(|c| !(c.is_ascii_alphanumeric() || c == '_' || c == '-'))
+    {
+        return Err(SceneError::at(
+            "name",
+            format!(
+                "`{}` must use only letters, digits, `_` and `-` (it names output folders)",
+                scene.name
+            ),
+        ));
+    }
+    let l0 = scene.particles.size;
+    positive("particles.size", l0)?;
+    let ph = &scene.physics;
+    positive("physics.density", ph.density)?;
+    let gravity = finite_point("physics.gravity", ph.gravity)?;
+    if !(ph.kinematic_viscosity.is_finite() && ph.kinematic_viscosity >= 0.0) {
+        return Err(SceneError::at(
+            "physics.kinematic_viscosity",
+            format!(
+                "must be zero or positive, got {}",
+                ph.kinematic_viscosity
+            ),
+        ));
+    }
+    let t = &scene.time;
+    positive("time.end", t.end)?;
+    let time_step = match (t.dt, t.courant) {
+        (Some(dt), None) => {
+            positive("time.dt", dt)?;
+            if t.max_dt.is_some() {
+                return Err(SceneError::at(
+                    "time.max_dt",
+                    "goes with `courant`, not with a fixed `dt`",
+                ));
+            }
+            if dt > t.end {
+                return Err(SceneError::at(
+                    "time.dt",
+                    format!("{dt} s is longer than the run ({} s)", t.end),
+                ));
+            }
+            TimeStep::Fixed { dt }
+        }
+        (None, Some(courant)) => {
+            positive("time.courant", courant)?;
+            let Some(max_dt) = t.max_dt else {
+                return Err(SceneError::at(
+                    "time.max_dt",
+                    "is required with `courant` (the largest step, seconds)",
+                ));
+            };
+            positive("time.max_dt", max_dt)?;
+            TimeStep::Courant { courant, max_dt }
+        }
+        (Some(_), Some(_)) => {
+            return Err(SceneError::at(
+                "time",
+                "give either `dt` (fixed step) or `courant` (adaptive step), not both",
+            ))
+        }
+        (None, None) => {
+            return Err(SceneError::at(
+                "time",
+                "needs `dt` (fixed step, seconds) or `courant` with `max_dt`",
+            ))
+        }
+    };
+    let g = gravity.norm();
+    let walls = check_walls(scene, if g > 0.0 { g } else { 9.81 }, t.end)?;
+    if scene.fluid.is_empty() {
+        return Err(SceneError::at(
+            "fluid",
+            "the scene has no fluid: add a [[fluid]] table",
+        ));
+    }
+
+    // The lattice is scanned over each region's and each wall's bounding box: refuse a
+    // particle size that would make the scan (and the run) absurdly large before any of it
+    // is allocated.
+    for (k, region) in scene.fluid.iter().enumerate() {
+        let pts: Vec<Vec2> = match region {
+            FluidSpec::Rectangle { min, max } => vec![vec2(*min), vec2(*max)],
+            FluidSpec::Polygon { points } => points.iter().map(|p| vec2(*p)).collect(),
+            FluidSpec::StillWater { level } => walls
+                .iter()
+                .flat_map(|w| w.points.iter().map(|p| Vec2::new(p.x, p.y.min(*level))))
+                .collect(),
+        };
+        lattice_budget(&format!("fluid[{k}]"), &pts, l0, 0.0)?;
+    }
+    if scene.model.walls == WallTreatment::FixedParticles {
+        for (k, w) in walls.iter().enumerate() {
+            let reach = w.motion.as_ref().map_or(0.0, |(_, _, _, (lo, hi))| lo.abs().max(hi.abs()));
+            lattice_budget(
+                &format!("wall[{k}]"),
+                &w.points,
+                l0,
+                reach + 2.0 * WALL_LAYERS as f64 * l0,
+            )?;
+        }
+    }
+
+    // Fluid.
+    let mut particles = Particles::new();
+    let mut still_level = None;
+    let mut taken = std::collections::HashMap::new();
+    for (k, region) in scene.fluid.iter().enumerate() {
+        let key = format!("fluid[{k}]");
+        let points = fluid_points(&key, region, &walls, l0, &mut still_level)?;
+        if points.is_empty() {
+            return Err(SceneError::at(
+                &key,
+                format!("holds no lattice point: the particle size {l0} m is too coarse for it"),
+            ));
+        }
+        let (lo, hi) = bounds(&points);
+        if hi.x - lo.x < 3.0 * l0 || hi.y - lo.y < 3.0 * l0 {
+            return Err(SceneError::at(
+                &key,
+                format!(
+                    "is {:.3} m x {:.3} m: the particle size {l0} m is too coarse for it (at least 4 particles across and deep are needed)",
+                    hi.x - lo.x + l0,
+                    hi.y - lo.y + l0
+                ),
+            ));
+        }
+        for p in &points {
+            let cell = ((p.x / l0).floor() as i64, (p.y / l0).floor() as i64);
+            if let Some(other) = taken.insert(cell, k) {
+                return Err(SceneError::at(
+                    &key,
+                    format!("overlaps fluid[{other}] (both hold the point ({:.4}, {:.4}))", p.x, p.y),
+                ));
+            }
+        }
+        particles.extend(ParticleKind::Fluid, points);
+    }
+
+    // Walls.
+    let mut state = State::default();
+    let mut drivers = Vec::new();
+    let wall_model = match scene.model.walls {
+        WallTreatment::FixedParticles => WallModel::FixedParticles,
+        WallTreatment::Mirror => WallModel::MirrorGhosts {
+            no_slip: scene.model.no_slip,
+        },
+    };
+    for w in &walls {
+        match scene.model.walls {
+            WallTreatment::Mirror => {
+                let index = state.walls.len();
+                state.walls.push(MirrorWall::fixed(w.points.clone()));
+                if let Some((motion, direction, moving, _)) = &w.motion {
+                    let vertices: Vec<usize> = (0..w.points.len()).filter(|&v| moving[v]).collect();
+                    let segments = (0..w.points.len() - 1)
+                        .filter(|&s| moving[s] && moving[s + 1])
+                        .collect();
+                    drivers.push(Driver {
+                        motion: motion.clone(),
+                        direction: *direction,
+                        rest: vertices.iter().map(|&v| w.points[v]).collect(),
+                        target: Target::Mirror {
+                            wall: index,
+                            vertices,
+                            segments,
+                        },
+                    });
+                }
+            }
+            WallTreatment::FixedParticles => {
+                fixed_wall_particles(w, l0, &mut particles, &mut drivers);
+            }
+        }
+    }
+
+    // Solver parameters.
+    let mut params = match scene.model.preset {
+        Preset::PnuMps2011 => Params::pnu_mps_2011(l0, time_step),
+        Preset::Refined2019 => Params::refined_2019(l0, time_step),
+    };
+    params.walls = wall_model;
+    let m = &scene.model;
+    if let Some(d) = m.divergence {
+        params.divergence = match d {
+            DivergenceSpec::Original => DivergenceModel::Original,
+            DivergenceSpec::Staggered => DivergenceModel::Staggered {
+                offset_over_l0: 1.0,
+            },
+        };
+    }
+    if let Some(g) = m.gradient {
+        params.gradient = match g {
+            GradientSpec::Original => GradientModel::Original {
+                reference: GradientReference::MinimumPressure,
+            },
+            GradientSpec::Corrected => GradientModel::Corrected {
+                reference: GradientReference::MinimumPressure,
+                min_determinant: 0.15,
+                min_neighbours: 4,
+            },
+        };
+    }
+    if let Some(gamma) = m.gamma {
+        if !(gamma.is_finite() && (0.0..=1.0).contains(&gamma)) {
+            return Err(SceneError::at(
+                "model.gamma",
+                format!("must lie in [0, 1], got {gamma}"),
+            ));
+        }
+        params.source.gamma = gamma;
+    }
+    if let Some(tol) = m.pressure_tolerance {
+        if !(tol.is_finite() && tol > 0.0 && tol < 1.0) {
+            return Err(SceneError::at(
+                "model.pressure_tolerance",
+                format!("must lie in (0, 1), got {tol}"),
+            ));
+        }
+        params.pressure_solver.relative_tolerance = tol;
+    }
+    if let Some(n) = m.max_pressure_iterations {
+        if n == 0 {
+            return Err(SceneError::at(
+                "model.max_pressure_iterations",
+                "must be at least 1",
+            ));
+        }
+        params.pressure_solver.max_iterations = n;
+    }
+    if let Some(p) = m.preconditioner {
+        params.pressure_solver.preconditioner = match p {
+            PreconditionerSpec::Jacobi => Preconditioner::Jacobi,
+            PreconditionerSpec::IncompleteCholesky => Preconditioner::IncompleteCholesky,
+        };
+    }
+    params.blow_up.domain = Some(match &scene.domain {
+        Some(d) => {
+            let (lo, hi) = (
+                finite_point("domain.min", d.min)?,
+                finite_point("domain.max", d.max)?,
+            );
+            if !(hi.x > lo.x && hi.y > lo.y) {
+                return Err(SceneError::at(
+                    "domain",
+                    format!("`max` {:?} must lie above and right of `min` {:?}", d.max, d.min),
+                ));
+            }
+            (lo, hi)
+        }
+        None => default_domain(&walls, &particles, l0),
+    });
+    if let Some((lo, hi)) = params.blow_up.domain {
+        for i in particles.indices_of(ParticleKind::Fluid) {
+            let x = particles.position[i];
+            if x.x < lo.x || x.y < lo.y || x.x > hi.x || x.y > hi.y {
+                return Err(SceneError::at(
+                    "domain",
+                    format!("fluid particle at ({:.4}, {:.4}) starts outside the domain", x.x, x.y),
+                ));
+            }
+        }
+    }
+    params
+        .validate()
+        .map_err(|e| SceneError::at("model", e))?;
+    let physics = Physics {
+        density: ph.density,
+        gravity,
+        kinematic_viscosity: ph.kinematic_viscosity,
+    };
+    physics
+        .validate()
+        .map_err(|e| SceneError::at("physics", e))?;
+
+    // Probes.
+    let bed = walls
+        .iter()
+        .flat_map(|w| w.points.iter().map(|p| p.y))
+        .fold(f64::INFINITY, f64::min);
+    let mut probes = Vec::new();
+    let mut names = std::collections::HashSet::new();
+    for (k, spec) in scene.probes.iter().enumerate() {
+        let key = format!("probe[{k}]");
+        let name = spec.name();
+        if name.is_empty() || name.contains(',') || name.contains('"') {
+            return Err(SceneError::at(
+                format!("{key}.name"),
+                format!("`{name}` must be non-empty, without commas or quotes (it heads a CSV column)"),
+            ));
+        }
+        if !names.insert(name.to_string()) {
+            return Err(SceneError::at(
+                format!("{key}.name"),
+                format!("`{name}` is used by an earlier probe"),
+            ));
+        }
+        let still = |given: Option<f64>| -> Result<f64, SceneError> {
+            match given.or(still_level) {
+                Some(s) if s.is_finite() => Ok(s),
+                Some(s) => Err(SceneError::at(
+                    format!("{key}.still_level"),
+                    format!("must be finite, got {s}"),
+                )),
+                None => Err(SceneError::at(
+                    format!("{key}.still_level"),
+                    "is required: the scene has no still water to take it from",
+                )),
+            }
+        };
+        let probe = match spec {
+            ProbeSpec::WaveGauge { x, still_level, .. } => {
+                if !x.is_finite() {
+                    return Err(SceneError::at(format!("{key}.x"), format!("must be finite, got {x}")));
+                }
+                Probe::WaveGauge {
+                    x: *x,
+                    still_level: still(*still_level)?,
+                }
+            }
+            ProbeSpec::Pressure {
+                point,
+                radius_over_l0,
+                ..
+            } => {
+                let r = radius_over_l0.unwrap_or(params.density_radius_over_l0);
+                positive(&format!("{key}.radius_over_l0"), r)?;
+                Probe::Pressure {
+                    point: finite_point(&format!("{key}.point"), *point)?,
+                    radius: r * l0,
+                }
+            }
+            ProbeSpec::Runup {
+                line,
+                still_level,
+                ..
+            } => {
+                if line.len() < 2 {
+                    return Err(SceneError::at(
+                        format!("{key}.line"),
+                        format!("a run-up line needs at least 2 points, got {}", line.len()),
+                    ));
+                }
+                let mut points = Vec::new();
+                for (i, p) in line.iter().enumerate() {
+                    points.push(finite_point(&format!("{key}.line[{i}]"), *p)?);
+                }
+                let s = still(*still_level)?;
+                let floor = if bed.is_finite() { bed.min(s) } else { s };
+                Probe::Runup {
+                    line: points,
+                    still_level: s,
+                    body_below: s - 0.5 * (s - floor),
+                }
+            }
+        };
+        probes.push((name.to_string(), probe));
+    }
+    let output = &scene.output;
+    for (key, v) in [
+        ("output.snapshot_every", output.snapshot_every),
+        ("output.probe_every", output.probe_every),
+    ] {
+        if !(v.is_finite() && v >= 0.0) {
+            return Err(SceneError::at(key, format!("must be zero or positive, got {v}")));
+        }
+    }
+
+    state.particles = particles;
+    Ok(Simulation {
+        scene: scene.clone(),
+        state,
+        params,
+        physics,
+        end_time: t.end,
+        still_level,
+        drivers,
+        probes,
+    })
+}
+
+/// Most lattice points a region or wall may make the builder visit.
+pub const MAX_LATTICE_POINTS: f64 = 2e7;
+
+fn lattice_budget(key: &str, points: &[Vec2], l0: f64, margin: f64) -> Result<(), SceneError> {
+    if points.is_empty() {
+        return Ok(());
+    }
+    let (lo, hi) = bounds(points);
+    let n = ((hi.x - lo.x + 2.0 * margin) / l0 + 2.0) * ((hi.y - lo.y + 2.0 * margin) / l0 + 2.0);
+    if n.is_finite() && n <= MAX_LATTICE_POINTS {
+        Ok(())
+    } else {
+        Err(SceneError::at(
+            key,
+            format!(
+                "at particle size {l0} m its bounding box holds about {n:.3e} lattice points, beyond the limit of {MAX_LATTICE_POINTS:.0e}: use larger particles or a smaller region"
+            ),
+        ))
+    }
+}
+
+fn bounds(points: &[Vec2]) -> (Vec2, Vec2) {
+    let mut lo = Vec2::repeat(f64::INFINITY);
+    let mut hi = Vec2::repeat(f64::NEG_INFINITY);
+    for p in points {
+        lo = lo.inf(p);
+        hi = hi.sup(p);
+    }
+    (lo, hi)
+}
+
+fn default_domain(walls: &[Wall], particles: &Particles, l0: f64) -> (Vec2, Vec2) {
+    let mut all: Vec<Vec2> = walls.iter().flat_map(|w| w.points.clone()).collect();
+    for w in walls {
+        if let Some((_, d, _, (lo, hi))) = &w.motion {
+            for p in &w.points {
+                all.push(p + d * *lo);
+                all.push(p + d * *hi);
+            }
+        }
+    }
+    all.extend(particles.position.iter().copied());
+    let (lo, hi) = bounds(&all);
+    let margin = WALL_LAYERS as f64 * l0;
+    (
+        Vec2::new(lo.x - margin, lo.y - margin),
+        Vec2::new(hi.x + margin, hi.y + (hi.y - lo.y).max(margin)),
+    )
+}
+
+fn fluid_points(
+    key: &str,
+    region: &FluidSpec,
+    walls: &[Wall],
+    l0: f64,
+    still_level: &mut Option<f64>,
+) -> Result<Vec<Vec2>, SceneError> {
+    let points = match region {
+        FluidSpec::Rectangle { min, max } => {
+            let (lo, hi) = (
+                finite_point(&format!("{key}.min"), *min)?,
+                finite_point(&format!("{key}.max"), *max)?,
+            );
+            if !(hi.x > lo.x && hi.y > lo.y) {
+                return Err(SceneError::at(
+                    key,
+                    format!("`max` {max:?} must lie above and right of `min` {min:?}"),
+                ));
+            }
+            fill_rectangle(lo, hi, l0)
+        }
+        FluidSpec::Polygon { points } => {
+            if points.len() < 3 {
+                return Err(SceneError::at(
+                    format!("{key}.points"),
+                    format!("a polygon needs at least 3 points, got {}", points.len()),
+                ));
+            }
+            let mut poly = Vec::new();
+            for (i, p) in points.iter().enumerate() {
+                poly.push(finite_point(&format!("{key}.points[{i}]"), *p)?);
+            }
+            fill_polygon(&poly, l0)
+        }
+        FluidSpec::StillWater { level } => {
+            if !level.is_finite() {
+                return Err(SceneError::at(
+                    format!("{key}.level"),
+                    format!("must be finite, got {level}"),
+                ));
+            }
+            if walls.is_empty() {
+                return Err(SceneError::at(
+                    key,
+                    "still water needs walls to hold it: add a [[wall]]",
+                ));
+            }
+            if let Some(previous) = *still_level {
+                if previous != *level {
+                    return Err(SceneError::at(
+                        format!("{key}.level"),
+                        format!("{level} differs from the earlier still-water level {previous}"),
+                    ));
+                }
+            }
+            *still_level = Some(*level);
+            for w in walls {
+                let n = w.points.len();
+                let closed = n > 3 && w.points[0] == w.points[n - 1];
+                let lowest_end = w.points[0].y.min(w.points[n - 1].y);
+                if !closed && lowest_end < *level {
+                    return Err(SceneError::at(
+                        key,
+                        format!(
+                            "{} is open and an end lies at y = {lowest_end} m, below the still level {level} m: the water would run out; raise its ends or close it",
+                            w.name
+                        ),
+                    ));
+                }
+            }
+            let (lo, hi) = bounds(&walls.iter().flat_map(|w| w.points.clone()).collect::<Vec<_>>());
+            if *level <= lo.y {
+                return Err(SceneError::at(
+                    format!("{key}.level"),
+                    format!("{level} m lies below every wall (lowest point {} m)", lo.y),
+                ));
+            }
+            if *level - lo.y < 4.0 * l0 {
+                return Err(SceneError::at(
+                    format!("{key}.level"),
+                    format!(
+                        "the water is {:.4} m deep at most: the particle size {l0} m is too coarse (at least 4 particles deep are needed)",
+                        *level - lo.y
+                    ),
+                ));
+            }
+            let candidates = fill_rectangle(lo, Vec2::new(hi.x, *level), l0);
+            return Ok(candidates
+                .into_iter()
+                .filter(|p| matches!(nearest_wall(walls, *p), Some((_, d)) if d >= 0.5 * l0 - 1e-9 * l0))
+                .collect());
+        }
+    };
+    if !walls.is_empty() {
+        for p in &points {
+            match nearest_wall(walls, *p) {
+                None => {
+                    return Err(SceneError::at(
+                        key,
+                        format!(
+                            "lies outside every wall (its particle at ({:.4}, {:.4}) is beyond the ends of all walls)",
+                            p.x, p.y
+                        ),
+                    ))
+                }
+                Some((w, d)) if d < 0.25 * l0 => {
+                    return Err(SceneError::at(
+                        key,
+                        format!(
+                            "has a particle at ({:.4}, {:.4}) {} {}: fluid must lie on the left of each wall's direction of travel, at least l0/2 from it",
+                            p.x,
+                            p.y,
+                            if d < 0.0 { "behind" } else { "on" },
+                            walls[w].name
+                        ),
+                    ))
+                }
+                Some(_) => {}
+            }
+        }
+    }
+    Ok(points)
+}
+
+/// Fixed wall and dummy particles of one wall. The parts of a moving wall whose both ends
+/// move become a rigid block of particles driven by the motion; a part at rest that
+/// starts or ends at a moving vertex is extended past it by the motion's backward reach
+/// plus the wall thickness, so that the moving block always stands on (or against) it.
+fn fixed_wall_particles(w: &Wall, l0: f64, particles: &mut Particles, drivers: &mut Vec<Driver>) {
+    let n = w.points.len();
+    let Some((motion, direction, moving, (lo, hi))) = &w.motion else {
+        let wall = fixed_particle_wall(&w.points, l0, WALL_LAYERS);
+        particles.extend(ParticleKind::Wall, wall.wall);
+        particles.extend(ParticleKind::Dummy, wall.dummy);
+        return;
+    };
+    let thickness = WALL_LAYERS as f64 * l0;
+    // Runs of consecutive segments that are moving or at rest.
+    let mut runs: Vec<(bool, usize, usize)> = Vec::new();
+    for s in 0..n - 1 {
+        let m = moving[s] && moving[s + 1];
+        match runs.last_mut() {
+            Some((rm, _, end)) if *rm == m => *end = s + 1,
+            _ => runs.push((m, s, s + 1)),
+        }
+    }
+    let mut block = Vec::new();
+    let mut block_kinds = Vec::new();
+    for (is_moving, first, last) in runs {
+        let mut line: Vec<Vec2> = w.points[first..=last].to_vec();
+        if is_moving {
+            let wall = fixed_particle_wall(&line, l0, WALL_LAYERS);
+            block_kinds.extend(std::iter::repeat_n(ParticleKind::Wall, wall.wall.len()));
+            block_kinds.extend(std::iter::repeat_n(ParticleKind::Dummy, wall.dummy.len()));
+            block.extend(wall.wall);
+            block.extend(wall.dummy);
+            continue;
+        }
+        let reach = lo.abs().max(hi.abs()) + thickness;
+        if moving[first] {
+            let d = (line[1] - line[0]).normalize();
+            line[0] -= d * reach;
+        }
+        if moving[last] {
+            let k = line.len() - 1;
+            let d = (line[k] - line[k - 1]).normalize();
+            line[k] += d * reach;
+        }
+        let _ = direction;
+        let wall = fixed_particle_wall(&line, l0, WALL_LAYERS);
+        particles.extend(ParticleKind::Wall, wall.wall);
+        particles.extend(ParticleKind::Dummy, wall.dummy);
+    }
+    let start = particles.len();
+    for (p, k) in block.iter().zip(&block_kinds) {
+        particles.push(*k, *p);
+    }
+    drivers.push(Driver {
+        motion: motion.clone(),
+        direction: *direction,
+        target: Target::Particles {
+            indices: (start..particles.len()).collect(),
+        },
+        rest: block,
+    });
+}

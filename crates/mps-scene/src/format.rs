@@ -1,0 +1,417 @@
+//! The scene file format: what a TOML scene may say, with its defaults.
+//!
+//! Every table refuses unknown keys, so a misspelt key is an error, not a silent default.
+//! Lengths are metres, times seconds, SI throughout. See `docs/scene-format.md` for the
+//! format with examples; the structs here are its single source of truth.
+
+use serde::{Deserialize, Serialize};
+
+/// A scene: the geometry, the model, the clock, the probes and the output of one run.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scene {
+    /// Short name, used for output folders.
+    pub name: String,
+    /// What the scene is, for people.
+    #[serde(default)]
+    pub description: String,
+    /// Particle size.
+    pub particles: ParticleSpec,
+    /// Fluid and gravity.
+    #[serde(default)]
+    pub physics: PhysicsSpec,
+    /// Model switches.
+    #[serde(default)]
+    pub model: ModelSpec,
+    /// Time control.
+    pub time: TimeSpec,
+    /// Box a fluid particle must stay in (blow-up check); default: the walls' bounding
+    /// box grown by 4 l0 sideways and downwards and by its own height upwards.
+    #[serde(default)]
+    pub domain: Option<DomainSpec>,
+    /// Walls, `[[wall]]` tables.
+    #[serde(default, rename = "wall")]
+    pub walls: Vec<WallSpec>,
+    /// Fluid regions, `[[fluid]]` tables.
+    #[serde(default)]
+    pub fluid: Vec<FluidSpec>,
+    /// Probes, `[[probe]]` tables.
+    #[serde(default, rename = "probe")]
+    pub probes: Vec<ProbeSpec>,
+    /// What to write and how often.
+    #[serde(default)]
+    pub output: OutputSpec,
+}
+
+/// `[particles]`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ParticleSpec {
+    /// Initial particle spacing `l0`, metres.
+    pub size: f64,
+}
+
+/// `[physics]`: water at 20 C under standard gravity unless said otherwise.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PhysicsSpec {
+    /// Density, kg/m^3.
+    pub density: f64,
+    /// Gravity vector, m/s^2.
+    pub gravity: [f64; 2],
+    /// Kinematic viscosity, m^2/s.
+    pub kinematic_viscosity: f64,
+}
+
+impl Default for PhysicsSpec {
+    fn default() -> PhysicsSpec {
+        PhysicsSpec {
+            density: 1000.0,
+            gravity: [0.0, -9.81],
+            kinematic_viscosity: 1e-6,
+        }
+    }
+}
+
+/// A named parameter set of the solver.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Preset {
+    /// PNU-MPS (Lee et al. 2011): original divergence and gradient.
+    #[serde(rename = "pnu_mps_2011")]
+    PnuMps2011,
+    /// Refined PNU-MPS (Jeong et al. 2019): staggered divergence, corrected gradient.
+    #[serde(rename = "refined_2019")]
+    Refined2019,
+}
+
+/// Wall treatment of every wall of the scene.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum WallTreatment {
+    /// Wall and dummy particles on the lattice (Fig. 2a).
+    FixedParticles,
+    /// Moving-particle walls: mirror ghosts behind the polylines (Fig. 2b).
+    Mirror,
+}
+
+/// Divergence model override.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum DivergenceSpec {
+    /// Eq. 6.
+    Original,
+    /// Eq. 10-11, face offset l0.
+    Staggered,
+}
+
+/// Gradient model override.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum GradientSpec {
+    /// Eq. 4 with `p_hat`.
+    Original,
+    /// Eq. 12-14, corrective matrix.
+    Corrected,
+}
+
+/// Preconditioner override.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PreconditionerSpec {
+    /// Diagonal scaling.
+    Jacobi,
+    /// IC(0).
+    IncompleteCholesky,
+}
+
+/// `[model]`: a preset, the wall treatment, and optional overrides of the preset.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ModelSpec {
+    /// The preset (default `refined_2019`).
+    #[serde(default = "default_preset")]
+    pub preset: Preset,
+    /// Wall treatment (default `mirror`, the paper's moving-particle walls).
+    #[serde(default = "default_walls")]
+    pub walls: WallTreatment,
+    /// No-slip (default) or free-slip mirror walls.
+    #[serde(default = "default_true")]
+    pub no_slip: bool,
+    /// Divergence model, overriding the preset's.
+    #[serde(default)]
+    pub divergence: Option<DivergenceSpec>,
+    /// Gradient model, overriding the preset's.
+    #[serde(default)]
+    pub gradient: Option<GradientSpec>,
+    /// Mixed-source blend `gamma` (preset: 0.01).
+    #[serde(default)]
+    pub gamma: Option<f64>,
+    /// CG relative tolerance (preset: 1e-5).
+    #[serde(default)]
+    pub pressure_tolerance: Option<f64>,
+    /// Most CG iterations per step (preset: 5000).
+    #[serde(default)]
+    pub max_pressure_iterations: Option<usize>,
+    /// CG preconditioner (preset: IC(0)).
+    #[serde(default)]
+    pub preconditioner: Option<PreconditionerSpec>,
+}
+
+fn default_preset() -> Preset {
+    Preset::Refined2019
+}
+fn default_walls() -> WallTreatment {
+    WallTreatment::Mirror
+}
+fn default_true() -> bool {
+    true
+}
+
+impl Default for ModelSpec {
+    fn default() -> ModelSpec {
+        ModelSpec {
+            preset: default_preset(),
+            walls: default_walls(),
+            no_slip: true,
+            divergence: None,
+            gradient: None,
+            gamma: None,
+            pressure_tolerance: None,
+            max_pressure_iterations: None,
+            preconditioner: None,
+        }
+    }
+}
+
+/// `[time]`: the end time and either a fixed `dt` or a Courant number.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TimeSpec {
+    /// Simulated time to reach, seconds.
+    pub end: f64,
+    /// Fixed time step, seconds.
+    #[serde(default)]
+    pub dt: Option<f64>,
+    /// Courant number for an adaptive step (with `max_dt`).
+    #[serde(default)]
+    pub courant: Option<f64>,
+    /// Largest adaptive step, seconds.
+    #[serde(default)]
+    pub max_dt: Option<f64>,
+}
+
+/// `[domain]`: the box fluid must stay in.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DomainSpec {
+    /// Lower corner.
+    pub min: [f64; 2],
+    /// Upper corner.
+    pub max: [f64; 2],
+}
+
+/// `[[wall]]`: a polyline with the fluid on the left of its direction of travel (a tank
+/// runs down its left wall, along the bed, up its right wall). A polyline whose last
+/// point equals its first is closed. Walls that meet must be one polyline, so that the
+/// corner is treated as a corner.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WallSpec {
+    /// Name in messages and probes.
+    #[serde(default)]
+    pub name: String,
+    /// Vertices `[[x, y], ...]`.
+    pub points: Vec<[f64; 2]>,
+    /// A prescribed motion (a wave paddle), if the wall moves.
+    #[serde(default)]
+    pub motion: Option<MotionSpec>,
+}
+
+/// `[wall.motion]`: a rigid translation of some of the wall's vertices along
+/// `direction`, by a wave-maker displacement.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MotionSpec {
+    /// Indices of the vertices that move (default: all). Segments with both ends moving
+    /// move; a segment with one moving end (the bed under a piston) stretches and stays
+    /// at rest.
+    #[serde(default)]
+    pub vertices: Option<Vec<usize>>,
+    /// Unit direction of the displacement (default `[1, 0]`).
+    #[serde(default = "default_direction")]
+    pub direction: [f64; 2],
+    /// The displacement history.
+    pub paddle: PaddleSpec,
+}
+
+fn default_direction() -> [f64; 2] {
+    [1.0, 0.0]
+}
+
+/// A wave-maker displacement history.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum PaddleSpec {
+    /// Goring's piston for a solitary wave of `height` on `depth` (eq. 19-21).
+    GoringPiston {
+        /// Target wave height H, metres.
+        height: f64,
+        /// Still-water depth h at the paddle, metres.
+        depth: f64,
+        /// `boussinesq` (default, eq. 19) or `rayleigh`.
+        #[serde(default)]
+        theory: Theory,
+    },
+    /// The fitted tanh paddle (eq. 23-24), coefficients in cm and s.
+    Tanh {
+        /// A1, cm.
+        a1: f64,
+        /// A2, 1/s.
+        a2: f64,
+        /// A3.
+        a3: f64,
+        /// A4, cm.
+        a4: f64,
+    },
+    /// Replay of a measured trajectory: displacement (m) at increasing times (s).
+    Trajectory {
+        /// Sample times, seconds.
+        times: Vec<f64>,
+        /// Displacements, metres.
+        positions: Vec<f64>,
+    },
+}
+
+/// Long-wave theory of the Goring piston.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Theory {
+    /// Boussinesq wave number (eq. 19).
+    #[default]
+    Boussinesq,
+    /// Rayleigh wave number.
+    Rayleigh,
+}
+
+/// `[[fluid]]`: a region filled with particles on the lattice `((i + 1/2) l0, (j + 1/2) l0)`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum FluidSpec {
+    /// An axis-aligned rectangle.
+    Rectangle {
+        /// Lower corner.
+        min: [f64; 2],
+        /// Upper corner.
+        max: [f64; 2],
+    },
+    /// A closed polygon (the last vertex joins the first).
+    Polygon {
+        /// Vertices.
+        points: Vec<[f64; 2]>,
+    },
+    /// Still water up to `level`: every lattice point below it, inside the walls and at
+    /// least l0/2 from each (a tank, a beach, the composite bathymetry).
+    StillWater {
+        /// Still-water level, metres.
+        level: f64,
+    },
+}
+
+/// `[[probe]]`: a measurement recorded every `output.probe_every` seconds.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum ProbeSpec {
+    /// Surface elevation above `still_level` at `x` (METHOD.md section 9).
+    WaveGauge {
+        /// Column name.
+        name: String,
+        /// Position, metres.
+        x: f64,
+        /// Still level, metres (default: the still-water level of the scene).
+        #[serde(default)]
+        still_level: Option<f64>,
+    },
+    /// Kernel-averaged fluid pressure at a point, Pa.
+    Pressure {
+        /// Column name.
+        name: String,
+        /// Point, metres.
+        point: [f64; 2],
+        /// Averaging radius over l0 (default 2.1).
+        #[serde(default)]
+        radius_over_l0: Option<f64>,
+    },
+    /// Run-up height above `still_level` along a wall line (METHOD.md section 9):
+    /// splash cut off from the water does not count.
+    Runup {
+        /// Column name.
+        name: String,
+        /// The wall line, fluid on its left.
+        line: Vec<[f64; 2]>,
+        /// Still level, metres (default: the still-water level of the scene).
+        #[serde(default)]
+        still_level: Option<f64>,
+    },
+}
+
+impl ProbeSpec {
+    /// The probe's column name.
+    pub fn name(&self) -> &str {
+        match self {
+            ProbeSpec::WaveGauge { name, .. }
+            | ProbeSpec::Pressure { name, .. }
+            | ProbeSpec::Runup { name, .. } => name,
+        }
+    }
+}
+
+/// A particle field written to snapshots.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Field {
+    /// Pressure, Pa.
+    Pressure,
+    /// Velocity, m/s (3 components, z = 0, as ParaView expects).
+    Velocity,
+    /// Particle kind: 0 fluid, 1 wall, 2 dummy.
+    Kind,
+    /// 1 on the free surface at the last pressure solve.
+    FreeSurface,
+    /// Particle number density.
+    NumberDensity,
+}
+
+/// All fields, in the order they are written.
+pub const ALL_FIELDS: [Field; 5] = [
+    Field::Pressure,
+    Field::Velocity,
+    Field::Kind,
+    Field::FreeSurface,
+    Field::NumberDensity,
+];
+
+/// `[output]`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct OutputSpec {
+    /// Output folder (default `out/<name>`); `mps run --out` overrides.
+    pub dir: Option<String>,
+    /// Seconds between particle snapshots (0: only the first and last).
+    pub snapshot_every: f64,
+    /// Fields in the snapshots.
+    pub fields: Vec<Field>,
+    /// Seconds between probe readings (0: every step).
+    pub probe_every: f64,
+}
+
+impl Default for OutputSpec {
+    fn default() -> OutputSpec {
+        OutputSpec {
+            dir: None,
+            snapshot_every: 0.0,
+            fields: ALL_FIELDS.to_vec(),
+            probe_every: 0.0,
+        }
+    }
+}

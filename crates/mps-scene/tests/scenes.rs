@@ -1,0 +1,291 @@
+//! Scene files: the validation scenes build, and every kind of bad input is an error that
+//! names the key, the value and where in the file.
+
+use mps_core::{ParticleKind, Vec2};
+use mps_scene::{load, Scene, SceneError};
+use proptest::prelude::*;
+
+const HYDROSTATIC: &str = include_str!("../../../validation/scenes/hydrostatic.toml");
+const SOLITARY: &str = include_str!("../../../validation/scenes/solitary_profile.toml");
+const RUNUP: &str = include_str!("../../../validation/scenes/runup_vertical_wall.toml");
+
+fn error(text: &str) -> SceneError {
+    match load(text) {
+        Ok(_) => panic!("scene was accepted:\n{text}"),
+        Err(e) => e,
+    }
+}
+
+/// The hydrostatic scene with one line replaced.
+fn hydrostatic_with(old: &str, new: &str) -> String {
+    assert!(HYDROSTATIC.contains(old), "`{old}` is not in the scene");
+    HYDROSTATIC.replacen(old, new, 1)
+}
+
+#[test]
+fn validation_scenes_build() {
+    let h = load(HYDROSTATIC).unwrap();
+    assert_eq!(h.state.particles.count(ParticleKind::Fluid), 1600);
+    assert_eq!(h.state.walls.len(), 1);
+    assert_eq!(h.probes.len(), 1);
+    assert_eq!(h.end_time, 3.0);
+    let s = load(SOLITARY).unwrap();
+    // 2 m x 0.1 m at l0 = 0.005 m.
+    assert_eq!(s.state.particles.count(ParticleKind::Fluid), 400 * 20);
+    assert_eq!(s.drivers.len(), 1);
+    let r = load(RUNUP).unwrap();
+    assert_eq!(r.state.particles.count(ParticleKind::Fluid), 300 * 20);
+    assert_eq!(r.still_level, Some(0.1));
+}
+
+#[test]
+fn scenes_round_trip_through_toml() {
+    for text in [HYDROSTATIC, SOLITARY, RUNUP] {
+        let scene = Scene::from_toml(text).unwrap();
+        assert_eq!(Scene::from_toml(&scene.to_toml()).unwrap(), scene);
+    }
+}
+
+#[test]
+fn fixed_particle_treatment_is_a_switch_of_the_same_scene() {
+    let text = RUNUP.replace("walls = \"mirror\"", "walls = \"fixed_particles\"");
+    let sim = load(&text).unwrap();
+    let p = &sim.state.particles;
+    assert!(sim.state.walls.is_empty());
+    assert_eq!(p.count(ParticleKind::Fluid), 300 * 20);
+    assert!(p.count(ParticleKind::Wall) > 0 && p.count(ParticleKind::Dummy) > 0);
+    // The paddle is a block of 4 columns x 60 rows that the driver moves.
+    let mut state = sim.state.clone();
+    sim.prepare(&mut state, 1.0);
+    let moved: Vec<usize> = (0..p.len())
+        .filter(|&i| state.particles.position[i] != p.position[i])
+        .collect();
+    assert_eq!(moved.len(), 4 * 60);
+    for &i in &moved {
+        assert_ne!(p.kind[i], ParticleKind::Fluid);
+        assert!(state.particles.velocity[i].x > 0.0);
+    }
+    // The bed reaches behind the paddle block.
+    let behind = (0..p.len())
+        .filter(|&i| p.kind[i] == ParticleKind::Wall && p.position[i].y < 0.0)
+        .map(|i| p.position[i].x)
+        .fold(f64::INFINITY, f64::min);
+    assert!(behind < -4.0 * 0.005, "bed starts at {behind}");
+}
+
+#[test]
+fn the_mirror_paddle_moves_its_segment_only() {
+    let sim = load(RUNUP).unwrap();
+    let mut state = sim.state.clone();
+    sim.prepare(&mut state, 1.0);
+    let w = &state.walls[0];
+    assert!(w.polyline[0].x > 0.0 && w.polyline[0].x == w.polyline[1].x);
+    assert_eq!(w.polyline[2], Vec2::new(1.5, 0.0));
+    assert!(w.velocity[0].x > 0.0);
+    assert_eq!(w.velocity[1], Vec2::zeros());
+}
+
+#[test]
+fn probes_read_the_initial_state() {
+    let h = load(HYDROSTATIC).unwrap();
+    let p1 = h.measure(&h.state.particles)[0];
+    // No pressure yet.
+    assert_eq!(p1, 0.0);
+    let r = load(RUNUP).unwrap();
+    let values = r.measure(&r.state.particles);
+    // Gauge: top particle at 0.0975 + l0/2 = still level; run-up likewise.
+    assert!(values[0].abs() < 1e-12, "{values:?}");
+    assert!(values[1].abs() < 1e-12, "{values:?}");
+}
+
+#[test]
+fn syntax_errors_give_line_and_column() {
+    let e = error(&hydrostatic_with("size = 0.01", "size = 0.01 0.02"));
+    assert_eq!(e.location.map(|l| l.0), Some(9), "{e}");
+    assert!(e.to_string().starts_with("line 9, column"), "{e}");
+}
+
+#[test]
+fn unknown_keys_are_refused_with_their_line() {
+    let e = error(&hydrostatic_with("dt = 1.0e-3", "dt = 1.0e-3\nd_t = 2.0"));
+    let text = e.to_string();
+    assert!(text.contains("d_t"), "{text}");
+    assert!(text.contains("line 18"), "{text}");
+    let e = error(&hydrostatic_with("kind = \"pressure\"", "kind = \"presure\""));
+    assert!(e.to_string().contains("presure"), "{e}");
+}
+
+#[test]
+fn missing_values_are_named() {
+    let e = error(&hydrostatic_with("size = 0.01", ""));
+    assert!(e.to_string().contains("size"), "{e}");
+    let e = error(&hydrostatic_with("dt = 1.0e-3", ""));
+    assert_eq!(e.key, "time");
+    assert!(e.message.contains("dt"), "{e}");
+}
+
+#[test]
+fn zero_and_negative_sizes_are_refused() {
+    for bad in ["0.0", "-0.01", "nan"] {
+        let e = error(&hydrostatic_with("size = 0.01", &format!("size = {bad}")));
+        assert_eq!(e.key, "particles.size", "{e}");
+        assert_eq!(e.location, Some((9, 1)), "{e}");
+        assert!(e.message.contains("must be a positive finite number, got"), "{e}");
+    }
+    let e = error(&hydrostatic_with("end = 3.0", "end = -3.0"));
+    assert_eq!(e.key, "time.end");
+    let e = error(&hydrostatic_with("dt = 1.0e-3", "dt = 0.0"));
+    assert_eq!(e.key, "time.dt");
+    let e = error(&hydrostatic_with("[time]", "[physics]\ndensity = -1000.0\n\n[time]"));
+    assert_eq!(e.key, "physics.density");
+}
+
+#[test]
+fn overlapping_walls_are_refused() {
+    // A polyline that crosses itself.
+    let e = error(&hydrostatic_with(
+        "points = [[0.0, 0.44], [0.0, 0.0], [0.4, 0.0], [0.4, 0.44]]",
+        "points = [[0.0, 0.44], [0.0, 0.0], [0.4, 0.0], [-0.1, 0.2]]",
+    ));
+    assert_eq!(e.key, "wall[0].points");
+    assert!(e.message.contains("overlaps itself"), "{e}");
+    assert!(e.location.is_some());
+    // Two walls that cross.
+    let e = error(&hydrostatic_with(
+        "[[fluid]]",
+        "[[wall]]\nname = \"baffle\"\npoints = [[0.2, 0.5], [0.2, -0.1]]\n\n[[fluid]]",
+    ));
+    assert_eq!(e.key, "wall[1].points");
+    assert!(e.message.contains("`baffle` overlaps wall[0] `tank`"), "{e}");
+}
+
+#[test]
+fn open_walls_cannot_hold_still_water() {
+    let text = RUNUP.replace(
+        "points = [[0.0, 0.3], [0.0, 0.0], [1.5, 0.0], [1.5, 0.3]]",
+        "points = [[0.0, 0.3], [0.0, 0.0], [1.5, 0.0], [1.5, 0.05]]",
+    );
+    let e = error(&text);
+    assert_eq!(e.key, "fluid[0]");
+    assert!(e.message.contains("open"), "{e}");
+    assert!(e.message.contains("0.05"), "{e}");
+}
+
+#[test]
+fn fluid_outside_the_walls_is_refused() {
+    // Entirely outside.
+    let e = error(&hydrostatic_with("min = [0.0, 0.0]\nmax = [0.4, 0.4]", "min = [1.0, 0.0]\nmax = [1.4, 0.4]"));
+    assert_eq!(e.key, "fluid[0]");
+    assert!(e.message.contains("outside every wall") || e.message.contains("behind"), "{e}");
+    // Reaching through the bed.
+    let e = error(&hydrostatic_with("min = [0.0, 0.0]", "min = [0.0, -0.1]"));
+    assert!(e.message.contains("behind wall[0] `tank`"), "{e}");
+}
+
+#[test]
+fn too_coarse_particles_are_refused() {
+    let e = error(&hydrostatic_with("size = 0.01", "size = 0.2"));
+    assert!(e.message.contains("too coarse"), "{e}");
+    let text = RUNUP.replace("size = 0.005", "size = 0.05");
+    let e = error(&text);
+    assert_eq!(e.key, "fluid[0].level");
+    assert!(e.message.contains("too coarse"), "{e}");
+    // Absurdly fine particles are refused before anything is allocated.
+    let e = error(&hydrostatic_with("size = 0.01", "size = 1e-7"));
+    assert!(e.message.contains("lattice points"), "{e}");
+}
+
+#[test]
+fn motion_errors_name_the_key() {
+    let e = error(&RUNUP.replace("vertices = [0, 1]", "vertices = [0, 7]"));
+    assert_eq!(e.key, "wall[0].motion.vertices[1]");
+    let e = error(&RUNUP.replace("height = 0.03", "height = -0.03"));
+    assert_eq!(e.key, "wall[0].motion.paddle.height");
+    let e = error(&RUNUP.replace(
+        "paddle = { kind = \"goring_piston\", height = 0.03, depth = 0.1 }",
+        "paddle = { kind = \"trajectory\", times = [0.0, 1.0, 0.5], positions = [0.0, 0.1, 0.2] }",
+    ));
+    assert!(e.message.contains("does not increase"), "{e}");
+}
+
+#[test]
+fn probe_errors_name_the_key() {
+    let e = error(&hydrostatic_with("name = \"p1\"", "name = \"p,1\""));
+    assert_eq!(e.key, "probe[0].name");
+    let e = error(&hydrostatic_with(
+        "[output]",
+        "[[probe]]\nkind = \"wave_gauge\"\nname = \"g\"\nx = 0.2\n\n[output]",
+    ));
+    assert_eq!(e.key, "probe[1].still_level");
+}
+
+#[test]
+fn time_control_must_be_one_of_dt_or_courant() {
+    let e = error(&hydrostatic_with("dt = 1.0e-3", "dt = 1.0e-3\ncourant = 0.2"));
+    assert_eq!(e.key, "time");
+    let e = error(&hydrostatic_with("dt = 1.0e-3", "courant = 0.2"));
+    assert_eq!(e.key, "time.max_dt");
+    assert!(load(&hydrostatic_with("dt = 1.0e-3", "courant = 0.2\nmax_dt = 1e-3")).is_ok());
+}
+
+/// Random edits of a valid scene: a number replaced by an extreme or random value, a line
+/// dropped or duplicated, a character changed. Parsing and building must never panic.
+fn mutate(text: &str, choice: u8, at: usize, value: f64) -> String {
+    let lines: Vec<&str> = text.lines().collect();
+    if lines.is_empty() {
+        return format!("{value}");
+    }
+    let k = at % lines.len();
+    let mut out: Vec<String> = lines.iter().map(|s| s.to_string()).collect();
+    match choice % 5 {
+        0 => {
+            out.remove(k);
+        }
+        1 => out.insert(k, lines[k].to_string()),
+        2 => {
+            // Replace the first number on the line.
+            let line = &lines[k];
+            if let Some(start) = line.find(|c: char| c.is_ascii_digit()) {
+                let end = line[start..]
+                    .find(|c: char| !(c.is_ascii_digit() || c == '.' || c == 'e' || c == '-'))
+                    .map_or(line.len(), |e| start + e);
+                out[k] = format!("{}{value:e}{}", &line[..start], &line[end..]);
+            }
+        }
+        3 => {
+            let bytes: Vec<char> = lines[k].chars().collect();
+            if !bytes.is_empty() {
+                let mut b = bytes.clone();
+                let j = (value.abs() as usize) % b.len();
+                b[j] = ['[', ']', '=', '"', '0', '-', ',', 'x'][at % 8];
+                out[k] = b.into_iter().collect();
+            }
+        }
+        _ => out.truncate(k),
+    }
+    out.join("\n")
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(300))]
+
+    #[test]
+    fn mutated_scenes_never_panic(
+        which in 0usize..3,
+        edits in proptest::collection::vec((any::<u8>(), any::<usize>(), prop_oneof![
+            Just(0.0), Just(-1.0), Just(1e-12), Just(1e300), Just(f64::NAN), -10.0f64..10.0,
+            0.001f64..0.05,
+        ]), 1..4),
+    ) {
+        let mut text = [HYDROSTATIC, SOLITARY, RUNUP][which].to_string();
+        for (choice, at, value) in edits {
+            text = mutate(&text, choice, at, value);
+        }
+        let _ = load(&text);
+    }
+
+    #[test]
+    fn random_text_never_panics(text in "\\PC{0,200}") {
+        let _ = load(&text);
+    }
+}
