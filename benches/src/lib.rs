@@ -2,10 +2,12 @@
 //! a given number of fluid particles, settled for a few steps so that the pressure solve
 //! starts warm, as it does in a run.
 
-use mps_core::params::{Params, Preconditioner, TimeStep};
+use mps_core::params::Preconditioner;
 use mps_core::solver::State;
-use mps_core::{Physics, Solver, Vec2};
-use validation::scenes::Tank;
+use mps_core::Solver;
+use mps_scene::format::{FluidSpec, Preset, WallTreatment};
+use mps_scene::Scene;
+use validation::cases::hydrostatic;
 
 /// Particle size of the benchmark tanks, metres.
 pub const L0: f64 = 0.01;
@@ -30,25 +32,27 @@ pub fn settled_tank(
     settle: usize,
 ) -> (Solver, State) {
     let width = side as f64 * L0;
-    let tank = Tank {
-        width,
-        depth: width,
-        wall_height: width + 4.0 * L0,
-        particle_size: L0,
+    let mut scene = Scene::from_toml(hydrostatic::SCENE).expect("the hydrostatic scene parses");
+    scene.particles.size = L0;
+    scene.time.dt = Some(DT);
+    scene.model.walls = WallTreatment::FixedParticles;
+    scene.model.preset = match variant {
+        Variant::PnuMps => Preset::PnuMps2011,
+        Variant::Refined => Preset::Refined2019,
     };
-    let mut state = tank.build().expect("benchmark tank is valid");
-    let ts = TimeStep::Fixed { dt: DT };
-    let mut params = match variant {
-        Variant::PnuMps => Params::pnu_mps_2011(L0, ts),
-        Variant::Refined => Params::refined_2019(L0, ts),
-    };
+    let h = width + 4.0 * L0;
+    scene.walls[0].points = vec![[0.0, h], [0.0, 0.0], [width, 0.0], [width, h]];
+    scene.fluid = vec![FluidSpec::Rectangle {
+        min: [0.0, 0.0],
+        max: [width, width],
+    }];
+    scene.domain = None;
+    scene.probes.clear();
+    let sim = scene.build().expect("benchmark tank is valid");
+    let mut state = sim.state.clone();
+    let mut params = sim.params;
     params.pressure_solver.preconditioner = preconditioner;
-    let physics = Physics {
-        density: 1000.0,
-        gravity: Vec2::new(0.0, -9.81),
-        kinematic_viscosity: 1e-6,
-    };
-    let mut solver = Solver::new(params, physics).expect("benchmark parameters are valid");
+    let mut solver = Solver::new(params, sim.physics).expect("benchmark parameters are valid");
     for _ in 0..settle {
         solver.step(&mut state).expect("benchmark tank steps");
     }

@@ -1,6 +1,6 @@
 //! # validation: every test of the paper as a case
 //!
-//! A case turns a scene into runs and runs into metrics, checks against stated
+//! A case turns a scene file (`validation/scenes/*.toml`, read by `mps-scene`) into runs and runs into metrics, checks against stated
 //! tolerances, tables and figure specifications ([`report::CaseReport`]). It never draws
 //! and never writes files: `xtask` runs the cases, writes their outputs, draws the
 //! figures and snapshot-asserts the metrics.
@@ -9,7 +9,6 @@
 //! - [`tier`]: the smoke, standard and paper tiers.
 //! - [`report`]: what a case returns: metrics, checks, tables, figures.
 //! - [`analytic`]: solitary waves, run-up laws.
-//! - [`scenes`]: tanks and walls built from the paper's geometry.
 //! - [`probes`], [`runner`]: re-exported from `mps-scene` (measurements on particle sets;
 //!   the time loop with timing and solver statistics).
 //! - [`cases`]: one module per paper test, and the registry of cases.
@@ -17,7 +16,6 @@
 pub mod analytic;
 pub mod cases;
 pub mod report;
-pub mod scenes;
 pub mod tier;
 
 pub use mps_scene::{probes, runner};

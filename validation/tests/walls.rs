@@ -1,31 +1,56 @@
 //! Still water over a sloped bed, in both wall treatments: the pressure must be
 //! hydrostatic, `p = rho g (eta - y)`, along the slope and in the corners (bed and side
 //! wall, bed and slope toe), with neither a gap nor a doubled layer of wall or ghosts.
+//! Scenes are built from TOML, and the wall treatment is a switch of the same scene.
 
-use mps_core::params::{Params, TimeStep, WallModel};
-use mps_core::wavemaker::{GoringPiston, PaddleMotion, SolitaryTheory};
-use mps_core::{ParticleKind, Physics, Solver, Vec2};
-use validation::probes::surface_elevation;
-use validation::runner::run;
-use validation::runner::run_prepared;
-use validation::scenes::{Basin, WallKind, WaveTank};
+use mps_core::{ParticleKind, Vec2};
+use mps_scene::format::WallTreatment;
+use mps_scene::{Scene, Simulation};
+use validation::runner::{run, run_prepared};
 
 const L0: f64 = 0.01;
 const DEPTH: f64 = 0.1;
 const RHO_G: f64 = 1000.0 * 9.81;
 
 /// Left wall, flat bed to x = 0.2, a 45 degree slope to (0.4, 0.2).
-fn basin() -> Basin {
-    Basin {
-        walls: vec![
-            Vec2::new(0.0, 0.2),
-            Vec2::zeros(),
-            Vec2::new(0.2, 0.0),
-            Vec2::new(0.4, 0.2),
-        ],
-        depth: DEPTH,
-        particle_size: L0,
-    }
+const BASIN: &str = r#"
+name = "sloped_basin"
+[particles]
+size = 0.01
+[time]
+end = 0.5
+dt = 1e-3
+[[wall]]
+points = [[0.0, 0.2], [0.0, 0.0], [0.2, 0.0], [0.4, 0.2]]
+[[fluid]]
+kind = "still_water"
+level = 0.1
+"#;
+
+/// A Goring piston, H/h = 0.3 on h = 0.1 m, in a 1.5 m tank, with a gauge at 0.75 m.
+const PISTON: &str = r#"
+name = "piston"
+[particles]
+size = 0.01
+[time]
+end = 1.6
+dt = 1e-3
+[[wall]]
+points = [[0.0, 0.25], [0.0, 0.0], [1.5, 0.0], [1.5, 0.25]]
+motion = { vertices = [0, 1], paddle = { kind = "goring_piston", height = 0.03, depth = 0.1 } }
+[[fluid]]
+kind = "still_water"
+level = 0.1
+[[probe]]
+kind = "wave_gauge"
+name = "gauge"
+x = 0.75
+"#;
+
+fn simulation(text: &str, walls: WallTreatment) -> Simulation {
+    let mut scene = Scene::from_toml(text).unwrap();
+    scene.model.walls = walls;
+    scene.build().unwrap()
 }
 
 /// A named part of the basin and the test of whether a point is in it.
@@ -33,21 +58,16 @@ type Region = (&'static str, fn(Vec2) -> bool);
 
 /// Runs 0.5 s of still water and returns, per region, the RMS of (p - exact) / (rho g h)
 /// over the fluid particles within 2 l0 of the walls (not on the free surface).
-fn near_wall_errors(walls: WallKind) -> Vec<(&'static str, f64, usize)> {
-    let mut state = basin().build(walls).unwrap();
-    let ts = TimeStep::Fixed { dt: 1e-3 };
-    let mut params = Params::refined_2019(L0, ts);
-    if walls == WallKind::Mirror {
-        params.walls = WallModel::MirrorGhosts { no_slip: true };
-    }
-    let physics = Physics {
-        density: 1000.0,
-        gravity: Vec2::new(0.0, -9.81),
-        kinematic_viscosity: 1e-6,
-    };
-    let mut solver = Solver::new(params, physics).unwrap();
-    run(&mut solver, &mut state, 0.5, |_, _| {}).unwrap();
-    let line = basin().walls;
+fn near_wall_errors(walls: WallTreatment) -> Vec<(&'static str, f64, usize)> {
+    let sim = simulation(BASIN, walls);
+    let mut state = sim.state.clone();
+    let mut solver = sim.solver().unwrap();
+    run(&mut solver, &mut state, sim.end_time, |_, _| {}).unwrap();
+    let line: Vec<Vec2> = sim.scene.walls[0]
+        .points
+        .iter()
+        .map(|p| Vec2::new(p[0], p[1]))
+        .collect();
     let p = &state.particles;
     let regions: [Region; 4] = [
         ("left corner", |x: Vec2| x.x < 0.03 && x.y < 0.03),
@@ -74,7 +94,7 @@ fn near_wall_errors(walls: WallKind) -> Vec<(&'static str, f64, usize)> {
         .collect()
 }
 
-fn check(walls: WallKind, tolerance: f64) {
+fn check(walls: WallTreatment, tolerance: f64) {
     for (region, rms, n) in near_wall_errors(walls) {
         assert!(n >= 3, "{walls:?} {region}: only {n} particles measured");
         assert!(
@@ -89,18 +109,18 @@ fn check(walls: WallKind, tolerance: f64) {
 // (the hydrostatic case measures that offset), so this bounds what walls and corners add.
 #[test]
 fn still_water_on_a_slope_is_hydrostatic_with_moving_particle_walls() {
-    check(WallKind::Mirror, 0.10);
+    check(WallTreatment::Mirror, 0.10);
 }
 
 #[test]
 fn still_water_on_a_slope_is_hydrostatic_with_fixed_particle_walls() {
-    check(WallKind::FixedParticles, 0.10);
+    check(WallTreatment::FixedParticles, 0.10);
 }
 
 #[test]
 fn errors_are_reported_per_region() {
     // Prints the figures so that a failing run shows them all; asserts they are finite.
-    for walls in [WallKind::Mirror, WallKind::FixedParticles] {
+    for walls in [WallTreatment::Mirror, WallTreatment::FixedParticles] {
         for (region, rms, n) in near_wall_errors(walls) {
             println!("{walls:?} {region}: rms {rms:.4} over {n}");
             assert!(rms.is_finite());
@@ -111,46 +131,19 @@ fn errors_are_reported_per_region() {
 /// Height of the wave a Goring piston (H/h = 0.3 on h = 0.1 m, l0 = 0.01 m) makes, read
 /// by a gauge 0.75 m from the paddle, with the paddle as moving-particle or fixed-particle
 /// wall.
-fn generated_height(walls: WallKind) -> f64 {
-    let tank = WaveTank {
-        length: 1.5,
-        depth: DEPTH,
-        wall_height: 0.25,
-        particle_size: L0,
-    };
-    let piston = GoringPiston::new(DEPTH, 0.3 * DEPTH, 9.81, SolitaryTheory::Boussinesq).unwrap();
-    let ts = TimeStep::Fixed { dt: 1e-3 };
-    let mut params = Params::refined_2019(L0, ts);
-    let (mut state, paddle) = match walls {
-        WallKind::Mirror => {
-            params.walls = WallModel::MirrorGhosts { no_slip: true };
-            (tank.build().unwrap(), Vec::new())
-        }
-        WallKind::FixedParticles => tank.build_fixed(0.3).unwrap(),
-    };
-    let rest: Vec<Vec2> = paddle
-        .iter()
-        .map(|&i| state.particles.position[i])
-        .collect();
-    let physics = Physics {
-        density: 1000.0,
-        gravity: Vec2::new(0.0, -9.81),
-        kinematic_viscosity: 1e-6,
-    };
-    let mut solver = Solver::new(params, physics).unwrap();
+fn generated_height(walls: WallTreatment) -> f64 {
+    let sim = simulation(PISTON, walls);
+    let mut state = sim.state.clone();
+    let mut solver = sim.solver().unwrap();
     let mut top = f64::NEG_INFINITY;
     run_prepared(
         &mut solver,
         &mut state,
-        1.6,
-        |s, t| match walls {
-            WallKind::Mirror => WaveTank::place_paddle(s, piston.at(t)),
-            WallKind::FixedParticles => {
-                WaveTank::place_paddle_particles(s, &paddle, &rest, piston.at(t))
-            }
-        },
+        sim.end_time,
+        |s, t| sim.prepare(s, t),
         |s, _| {
-            if let Some(e) = surface_elevation(&s.particles, 0.75, L0, DEPTH) {
+            let e = sim.measure(&s.particles)[0];
+            if e.is_finite() {
                 top = top.max(e);
             }
         },
@@ -168,8 +161,8 @@ fn generated_height(walls: WallKind) -> f64 {
 #[test]
 fn a_piston_makes_the_wave_in_both_wall_treatments() {
     let target = 0.3 * DEPTH;
-    let mirror = generated_height(WallKind::Mirror);
-    let fixed = generated_height(WallKind::FixedParticles);
+    let mirror = generated_height(WallTreatment::Mirror);
+    let fixed = generated_height(WallTreatment::FixedParticles);
     println!("generated H: mirror {mirror:.4} m, fixed {fixed:.4} m, target {target} m");
     assert!(
         (mirror - target).abs() < 0.15 * target,

@@ -3,8 +3,7 @@
 
 use mps_core::geometry::{fill_polygon, fill_rectangle, fixed_particle_wall, signed_distance};
 use mps_core::params::{
-    DivergenceModel, GradientModel, GradientReference, Params, Preconditioner, TimeStep,
-    WallModel,
+    DivergenceModel, GradientModel, GradientReference, Params, Preconditioner, TimeStep, WallModel,
 };
 use mps_core::solver::State;
 use mps_core::walls::MirrorWall;
@@ -210,7 +209,12 @@ fn finite_point(key: &str, p: [f64; 2]) -> Result<Vec2, SceneError> {
 /// Whether segments `ab` and `cd` share a point (touching counts).
 fn segments_meet(a: Vec2, b: Vec2, c: Vec2, d: Vec2) -> bool {
     let cross = |o: Vec2, p: Vec2, q: Vec2| (p - o).perp(&(q - o));
-    let (d1, d2, d3, d4) = (cross(c, d, a), cross(c, d, b), cross(a, b, c), cross(a, b, d));
+    let (d1, d2, d3, d4) = (
+        cross(c, d, a),
+        cross(c, d, b),
+        cross(a, b, c),
+        cross(a, b, d),
+    );
     let on = |o: Vec2, p: Vec2, q: Vec2| {
         q.x >= o.x.min(p.x) && q.x <= o.x.max(p.x) && q.y >= o.y.min(p.y) && q.y <= o.y.max(p.y)
     };
@@ -229,7 +233,7 @@ fn segments_meet(a: Vec2, b: Vec2, c: Vec2, d: Vec2) -> bool {
 struct Wall {
     name: String,
     points: Vec<Vec2>,
-    motion: Option<(Motion, Vec2, Vec<bool>, (f64, f64))>,
+    motion: Option<CheckedMotion>,
 }
 
 fn wall_label(k: usize, w: &WallSpec) -> String {
@@ -318,7 +322,14 @@ fn check_walls(scene: &Scene, gravity: f64, end: f64) -> Result<Vec<Wall>, Scene
     Ok(walls)
 }
 
-type CheckedMotion = (Motion, Vec2, Vec<bool>, (f64, f64));
+/// A checked motion: the displacement history, its unit direction, which vertices move,
+/// and the displacement range over the run.
+struct CheckedMotion {
+    motion: Motion,
+    direction: Vec2,
+    moving: Vec<bool>,
+    range: (f64, f64),
+}
 
 fn check_motion(
     key: &str,
@@ -405,13 +416,21 @@ fn check_motion(
         if !s.is_finite() {
             return Err(SceneError::at(
                 paddle_key,
-                format!("the displacement is not finite at t = {}", end * k as f64 / 2000.0),
+                format!(
+                    "the displacement is not finite at t = {}",
+                    end * k as f64 / 2000.0
+                ),
             ));
         }
         lo = lo.min(s);
         hi = hi.max(s);
     }
-    Ok((motion, direction, moving, (lo, hi)))
+    Ok(CheckedMotion {
+        motion,
+        direction,
+        moving,
+        range: (lo, hi),
+    })
 }
 
 /// Nearest wall (by |distance|) that sees `p` and the signed distance to it.
@@ -454,10 +473,7 @@ pub fn build(scene: &Scene) -> Result<Simulation, SceneError> {
     if !(ph.kinematic_viscosity.is_finite() && ph.kinematic_viscosity >= 0.0) {
         return Err(SceneError::at(
             "physics.kinematic_viscosity",
-            format!(
-                "must be zero or positive, got {}",
-                ph.kinematic_viscosity
-            ),
+            format!("must be zero or positive, got {}", ph.kinematic_viscosity),
         ));
     }
     let t = &scene.time;
@@ -528,7 +544,10 @@ pub fn build(scene: &Scene) -> Result<Simulation, SceneError> {
     }
     if scene.model.walls == WallTreatment::FixedParticles {
         for (k, w) in walls.iter().enumerate() {
-            let reach = w.motion.as_ref().map_or(0.0, |(_, _, _, (lo, hi))| lo.abs().max(hi.abs()));
+            let reach = w
+                .motion
+                .as_ref()
+                .map_or(0.0, |m| m.range.0.abs().max(m.range.1.abs()));
             lattice_budget(
                 &format!("wall[{k}]"),
                 &w.points,
@@ -567,7 +586,10 @@ pub fn build(scene: &Scene) -> Result<Simulation, SceneError> {
             if let Some(other) = taken.insert(cell, k) {
                 return Err(SceneError::at(
                     &key,
-                    format!("overlaps fluid[{other}] (both hold the point ({:.4}, {:.4}))", p.x, p.y),
+                    format!(
+                        "overlaps fluid[{other}] (both hold the point ({:.4}, {:.4}))",
+                        p.x, p.y
+                    ),
                 ));
             }
         }
@@ -588,7 +610,13 @@ pub fn build(scene: &Scene) -> Result<Simulation, SceneError> {
             WallTreatment::Mirror => {
                 let index = state.walls.len();
                 state.walls.push(MirrorWall::fixed(w.points.clone()));
-                if let Some((motion, direction, moving, _)) = &w.motion {
+                if let Some(CheckedMotion {
+                    motion,
+                    direction,
+                    moving,
+                    ..
+                }) = &w.motion
+                {
                     let vertices: Vec<usize> = (0..w.points.len()).filter(|&v| moving[v]).collect();
                     let segments = (0..w.points.len() - 1)
                         .filter(|&s| moving[s] && moving[s + 1])
@@ -680,7 +708,10 @@ pub fn build(scene: &Scene) -> Result<Simulation, SceneError> {
             if !(hi.x > lo.x && hi.y > lo.y) {
                 return Err(SceneError::at(
                     "domain",
-                    format!("`max` {:?} must lie above and right of `min` {:?}", d.max, d.min),
+                    format!(
+                        "`max` {:?} must lie above and right of `min` {:?}",
+                        d.max, d.min
+                    ),
                 ));
             }
             (lo, hi)
@@ -693,14 +724,15 @@ pub fn build(scene: &Scene) -> Result<Simulation, SceneError> {
             if x.x < lo.x || x.y < lo.y || x.x > hi.x || x.y > hi.y {
                 return Err(SceneError::at(
                     "domain",
-                    format!("fluid particle at ({:.4}, {:.4}) starts outside the domain", x.x, x.y),
+                    format!(
+                        "fluid particle at ({:.4}, {:.4}) starts outside the domain",
+                        x.x, x.y
+                    ),
                 ));
             }
         }
     }
-    params
-        .validate()
-        .map_err(|e| SceneError::at("model", e))?;
+    params.validate().map_err(|e| SceneError::at("model", e))?;
     let physics = Physics {
         density: ph.density,
         gravity,
@@ -723,7 +755,9 @@ pub fn build(scene: &Scene) -> Result<Simulation, SceneError> {
         if name.is_empty() || name.contains(',') || name.contains('"') {
             return Err(SceneError::at(
                 format!("{key}.name"),
-                format!("`{name}` must be non-empty, without commas or quotes (it heads a CSV column)"),
+                format!(
+                    "`{name}` must be non-empty, without commas or quotes (it heads a CSV column)"
+                ),
             ));
         }
         if !names.insert(name.to_string()) {
@@ -748,7 +782,10 @@ pub fn build(scene: &Scene) -> Result<Simulation, SceneError> {
         let probe = match spec {
             ProbeSpec::WaveGauge { x, still_level, .. } => {
                 if !x.is_finite() {
-                    return Err(SceneError::at(format!("{key}.x"), format!("must be finite, got {x}")));
+                    return Err(SceneError::at(
+                        format!("{key}.x"),
+                        format!("must be finite, got {x}"),
+                    ));
                 }
                 Probe::WaveGauge {
                     x: *x,
@@ -768,9 +805,7 @@ pub fn build(scene: &Scene) -> Result<Simulation, SceneError> {
                 }
             }
             ProbeSpec::Runup {
-                line,
-                still_level,
-                ..
+                line, still_level, ..
             } => {
                 if line.len() < 2 {
                     return Err(SceneError::at(
@@ -799,7 +834,10 @@ pub fn build(scene: &Scene) -> Result<Simulation, SceneError> {
         ("output.probe_every", output.probe_every),
     ] {
         if !(v.is_finite() && v >= 0.0) {
-            return Err(SceneError::at(key, format!("must be zero or positive, got {v}")));
+            return Err(SceneError::at(
+                key,
+                format!("must be zero or positive, got {v}"),
+            ));
         }
     }
 
@@ -850,7 +888,12 @@ fn bounds(points: &[Vec2]) -> (Vec2, Vec2) {
 fn default_domain(walls: &[Wall], particles: &Particles, l0: f64) -> (Vec2, Vec2) {
     let mut all: Vec<Vec2> = walls.iter().flat_map(|w| w.points.clone()).collect();
     for w in walls {
-        if let Some((_, d, _, (lo, hi))) = &w.motion {
+        if let Some(CheckedMotion {
+            direction: d,
+            range: (lo, hi),
+            ..
+        }) = &w.motion
+        {
             for p in &w.points {
                 all.push(p + d * *lo);
                 all.push(p + d * *hi);
@@ -936,7 +979,12 @@ fn fluid_points(
                     ));
                 }
             }
-            let (lo, hi) = bounds(&walls.iter().flat_map(|w| w.points.clone()).collect::<Vec<_>>());
+            let (lo, hi) = bounds(
+                &walls
+                    .iter()
+                    .flat_map(|w| w.points.clone())
+                    .collect::<Vec<_>>(),
+            );
             if *level <= lo.y {
                 return Err(SceneError::at(
                     format!("{key}.level"),
@@ -996,7 +1044,13 @@ fn fluid_points(
 /// plus the wall thickness, so that the moving block always stands on (or against) it.
 fn fixed_wall_particles(w: &Wall, l0: f64, particles: &mut Particles, drivers: &mut Vec<Driver>) {
     let n = w.points.len();
-    let Some((motion, direction, moving, (lo, hi))) = &w.motion else {
+    let Some(CheckedMotion {
+        motion,
+        direction,
+        moving,
+        range: (lo, hi),
+    }) = &w.motion
+    else {
         let wall = fixed_particle_wall(&w.points, l0, WALL_LAYERS);
         particles.extend(ParticleKind::Wall, wall.wall);
         particles.extend(ParticleKind::Dummy, wall.dummy);
@@ -1034,7 +1088,6 @@ fn fixed_wall_particles(w: &Wall, l0: f64, particles: &mut Particles, drivers: &
             let d = (line[k] - line[k - 1]).normalize();
             line[k] += d * reach;
         }
-        let _ = direction;
         let wall = fixed_particle_wall(&line, l0, WALL_LAYERS);
         particles.extend(ParticleKind::Wall, wall.wall);
         particles.extend(ParticleKind::Dummy, wall.dummy);

@@ -85,7 +85,9 @@ pub fn locate(text: &str, path: &str) -> Option<(usize, usize)> {
         let value = match step {
             Step::Key(k) => {
                 let Some(t) = table else { break };
-                let Some((key, value)) = t.get_key_value(k) else { break };
+                let Some((key, value)) = t.get_key_value(k) else {
+                    break;
+                };
                 span = key.span();
                 value
             }

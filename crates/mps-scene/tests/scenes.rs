@@ -111,7 +111,10 @@ fn unknown_keys_are_refused_with_their_line() {
     let text = e.to_string();
     assert!(text.contains("d_t"), "{text}");
     assert!(text.contains("line 18"), "{text}");
-    let e = error(&hydrostatic_with("kind = \"pressure\"", "kind = \"presure\""));
+    let e = error(&hydrostatic_with(
+        "kind = \"pressure\"",
+        "kind = \"presure\"",
+    ));
     assert!(e.to_string().contains("presure"), "{e}");
 }
 
@@ -130,13 +133,19 @@ fn zero_and_negative_sizes_are_refused() {
         let e = error(&hydrostatic_with("size = 0.01", &format!("size = {bad}")));
         assert_eq!(e.key, "particles.size", "{e}");
         assert_eq!(e.location, Some((9, 1)), "{e}");
-        assert!(e.message.contains("must be a positive finite number, got"), "{e}");
+        assert!(
+            e.message.contains("must be a positive finite number, got"),
+            "{e}"
+        );
     }
     let e = error(&hydrostatic_with("end = 3.0", "end = -3.0"));
     assert_eq!(e.key, "time.end");
     let e = error(&hydrostatic_with("dt = 1.0e-3", "dt = 0.0"));
     assert_eq!(e.key, "time.dt");
-    let e = error(&hydrostatic_with("[time]", "[physics]\ndensity = -1000.0\n\n[time]"));
+    let e = error(&hydrostatic_with(
+        "[time]",
+        "[physics]\ndensity = -1000.0\n\n[time]",
+    ));
     assert_eq!(e.key, "physics.density");
 }
 
@@ -156,7 +165,10 @@ fn overlapping_walls_are_refused() {
         "[[wall]]\nname = \"baffle\"\npoints = [[0.2, 0.5], [0.2, -0.1]]\n\n[[fluid]]",
     ));
     assert_eq!(e.key, "wall[1].points");
-    assert!(e.message.contains("`baffle` overlaps wall[0] `tank`"), "{e}");
+    assert!(
+        e.message.contains("`baffle` overlaps wall[0] `tank`"),
+        "{e}"
+    );
 }
 
 #[test]
@@ -174,9 +186,15 @@ fn open_walls_cannot_hold_still_water() {
 #[test]
 fn fluid_outside_the_walls_is_refused() {
     // Entirely outside.
-    let e = error(&hydrostatic_with("min = [0.0, 0.0]\nmax = [0.4, 0.4]", "min = [1.0, 0.0]\nmax = [1.4, 0.4]"));
+    let e = error(&hydrostatic_with(
+        "min = [0.0, 0.0]\nmax = [0.4, 0.4]",
+        "min = [1.0, 0.0]\nmax = [1.4, 0.4]",
+    ));
     assert_eq!(e.key, "fluid[0]");
-    assert!(e.message.contains("outside every wall") || e.message.contains("behind"), "{e}");
+    assert!(
+        e.message.contains("outside every wall") || e.message.contains("behind"),
+        "{e}"
+    );
     // Reaching through the bed.
     let e = error(&hydrostatic_with("min = [0.0, 0.0]", "min = [0.0, -0.1]"));
     assert!(e.message.contains("behind wall[0] `tank`"), "{e}");
@@ -221,11 +239,18 @@ fn probe_errors_name_the_key() {
 
 #[test]
 fn time_control_must_be_one_of_dt_or_courant() {
-    let e = error(&hydrostatic_with("dt = 1.0e-3", "dt = 1.0e-3\ncourant = 0.2"));
+    let e = error(&hydrostatic_with(
+        "dt = 1.0e-3",
+        "dt = 1.0e-3\ncourant = 0.2",
+    ));
     assert_eq!(e.key, "time");
     let e = error(&hydrostatic_with("dt = 1.0e-3", "courant = 0.2"));
     assert_eq!(e.key, "time.max_dt");
-    assert!(load(&hydrostatic_with("dt = 1.0e-3", "courant = 0.2\nmax_dt = 1e-3")).is_ok());
+    assert!(load(&hydrostatic_with(
+        "dt = 1.0e-3",
+        "courant = 0.2\nmax_dt = 1e-3"
+    ))
+    .is_ok());
 }
 
 /// Random edits of a valid scene: a number replaced by an extreme or random value, a line

@@ -16,16 +16,16 @@
 //! (W/2, l0/2), compared with the same weighted average of the exact pressure at the same
 //! particles, so that the probe's own smoothing is not counted as error.
 
-use mps_core::params::{Params, TimeStep, WallModel};
 use mps_core::solver::State;
-use mps_core::{ParticleKind, Physics, Solver, Vec2};
+use mps_core::{ParticleKind, Vec2};
+use mps_scene::format::{DomainSpec, Preset, WallTreatment};
+use mps_scene::Scene;
 use serde_json::{json, Value};
 
 use crate::cases::CaseError;
 use crate::probes::kernel_average;
 use crate::report::{CaseReport, Check, Curve, CurveStyle, Figure, Limit, Table};
 use crate::runner::{run as run_solver, RunStats};
-use crate::scenes::{Tank, WallKind};
 use crate::tier::Tier;
 
 /// Case name.
@@ -35,7 +35,9 @@ const WIDTH: f64 = 0.4;
 const DEPTH: f64 = 0.4;
 const RHO: f64 = 1000.0;
 const G: f64 = 9.81;
-const NU: f64 = 1e-6;
+
+/// The scene file (the geometry and the standard-tier setup).
+pub const SCENE: &str = include_str!("../../scenes/hydrostatic.toml");
 
 /// Tolerances of the refined variant at the standard and paper tiers (issue #2, from the
 /// paper's claim of a smooth, accurate hydrostatic field, Figs. 4b and 5b).
@@ -75,23 +77,25 @@ impl Variant {
         }
     }
 
-    /// Solver parameters of the variant.
-    pub fn params(self, l0: f64, dt: f64) -> Params {
-        let ts = TimeStep::Fixed { dt };
-        let mut p = match self {
-            Variant::PnuMps => Params::pnu_mps_2011(l0, ts),
-            Variant::Refined => Params::refined_2019(l0, ts),
-            Variant::RefinedMirror => Params {
-                walls: WallModel::MirrorGhosts { no_slip: true },
-                ..Params::refined_2019(l0, ts)
-            },
+    /// The scene of the variant (`validation/scenes/hydrostatic.toml`, with the
+    /// variant's preset and wall treatment and the tier's resolution and duration).
+    pub fn scene(self, setup: Setup) -> Result<Scene, String> {
+        let mut scene = Scene::from_toml(SCENE).map_err(|e| format!("hydrostatic.toml: {e}"))?;
+        let l0 = setup.particle_size;
+        scene.particles.size = l0;
+        scene.time.dt = Some(setup.dt);
+        scene.time.end = setup.end_time;
+        (scene.model.preset, scene.model.walls) = match self {
+            Variant::PnuMps => (Preset::PnuMps2011, WallTreatment::FixedParticles),
+            Variant::Refined => (Preset::Refined2019, WallTreatment::FixedParticles),
+            Variant::RefinedMirror => (Preset::Refined2019, WallTreatment::Mirror),
         };
         // The tank's interior plus a margin: a particle outside has gone through a wall.
-        p.blow_up.domain = Some((
-            Vec2::new(-0.5 * l0, -0.5 * l0),
-            Vec2::new(WIDTH + 0.5 * l0, 2.0 * DEPTH),
-        ));
-        p
+        scene.domain = Some(DomainSpec {
+            min: [-0.5 * l0, -0.5 * l0],
+            max: [WIDTH + 0.5 * l0, 2.0 * DEPTH],
+        });
+        Ok(scene)
     }
 }
 
@@ -157,24 +161,9 @@ pub struct VariantResult {
 /// Runs one variant.
 pub fn run_variant(variant: Variant, setup: Setup) -> Result<VariantResult, String> {
     let l0 = setup.particle_size;
-    let tank = Tank {
-        width: WIDTH,
-        depth: DEPTH,
-        wall_height: DEPTH + 0.04,
-        particle_size: l0,
-    };
-    let walls = match variant {
-        Variant::RefinedMirror => WallKind::Mirror,
-        Variant::PnuMps | Variant::Refined => WallKind::FixedParticles,
-    };
-    let mut state: State = tank.build_with(walls)?;
-    let physics = Physics {
-        density: RHO,
-        gravity: Vec2::new(0.0, -G),
-        kinematic_viscosity: NU,
-    };
-    let params = variant.params(l0, setup.dt);
-    let mut solver = Solver::new(params, physics).map_err(|e| e.to_string())?;
+    let sim = variant.scene(setup)?.build().map_err(|e| e.to_string())?;
+    let (mut state, params) = (sim.state.clone(), sim.params);
+    let mut solver = sim.solver().map_err(|e| e.to_string())?;
     let start: Vec<Vec2> = state.particles.position.clone();
     let probe = Vec2::new(0.5 * WIDTH, 0.5 * l0);
     let radius = params.density_radius_over_l0 * l0;
@@ -407,7 +396,8 @@ pub fn run(tier: Tier) -> Result<CaseReport, CaseError> {
         .iter()
         .zip(&results)
         .map(|(v, r)| {
-            crate::report::SummaryRow::of_run(&r.stats, 
+            crate::report::SummaryRow::of_run(
+                &r.stats,
                 v.key(),
                 vec![
                     ("p1_mean_rel_error".into(), r.p1_mean_rel_error),

@@ -17,9 +17,10 @@
 //! `p = ln((f3 - f2) / (f2 - f1)) / ln 2` and Roache's GCI on the finest grid,
 //! `1.25 |(f2 - f1) / f1| / (2^p - 1)`; NaN when the sequence is not monotone.
 
-use mps_core::params::{Params, TimeStep, WallModel};
-use mps_core::wavemaker::{GoringPiston, PaddleMotion, SolitaryTheory};
-use mps_core::{ParticleKind, Physics, Solver, Vec2};
+use mps_core::wavemaker::{GoringPiston, SolitaryTheory};
+use mps_core::{ParticleKind, Vec2};
+use mps_scene::format::{DomainSpec, PaddleSpec, Theory};
+use mps_scene::Scene;
 use serde_json::{json, Value};
 
 use crate::analytic::su_mirie_runup;
@@ -27,7 +28,6 @@ use crate::cases::CaseError;
 use crate::probes::{runup_tip, surface_elevation};
 use crate::report::{CaseReport, Check, Curve, CurveStyle, Figure, Limit, Table};
 use crate::runner::{run_prepared, RunStats};
-use crate::scenes::WaveTank;
 use crate::tier::Tier;
 
 /// Case name.
@@ -37,7 +37,9 @@ const DEPTH: f64 = 0.1;
 const LENGTH: f64 = 1.5;
 const WALL: f64 = 0.3;
 const G: f64 = 9.81;
-const RHO: f64 = 1000.0;
+
+/// The scene file (the geometry and one run of the standard tier).
+pub const SCENE: &str = include_str!("../../scenes/runup_vertical_wall.toml");
 const HEIGHTS: [f64; 6] = [0.1, 0.2, 0.3, 0.4, 0.5, 0.6];
 const SIZES: [f64; 4] = [0.01, 0.005, 0.0025, 0.00125];
 
@@ -84,31 +86,31 @@ pub struct RunResult {
 /// Runs one (H/h, l0).
 pub fn run_one(eps: f64, l0: f64) -> Result<RunResult, String> {
     let dt = 0.1 * l0;
-    let tank = WaveTank {
-        length: LENGTH,
+    let mut scene =
+        Scene::from_toml(SCENE).map_err(|e| format!("runup_vertical_wall.toml: {e}"))?;
+    scene.particles.size = l0;
+    scene.time.dt = Some(dt);
+    scene.domain = Some(DomainSpec {
+        min: [-0.5, -0.5 * l0],
+        max: [LENGTH + 0.5 * l0, 2.0 * WALL],
+    });
+    let motion = scene.walls[0]
+        .motion
+        .as_mut()
+        .ok_or("the scene's tank has no paddle")?;
+    motion.paddle = PaddleSpec::GoringPiston {
+        height: eps * DEPTH,
         depth: DEPTH,
-        wall_height: WALL,
-        particle_size: l0,
+        theory: Theory::Boussinesq,
     };
-    let mut state = tank.build()?;
     let piston = GoringPiston::new(DEPTH, eps * DEPTH, G, SolitaryTheory::Boussinesq)?;
-    let mut params = Params {
-        walls: WallModel::MirrorGhosts { no_slip: true },
-        ..Params::refined_2019(l0, TimeStep::Fixed { dt })
-    };
-    params.blow_up.domain = Some((
-        Vec2::new(-0.5, -0.5 * l0),
-        Vec2::new(LENGTH + 0.5 * l0, 2.0 * WALL),
-    ));
-    let physics = Physics {
-        density: RHO,
-        gravity: Vec2::new(0.0, -G),
-        kinematic_viscosity: 1e-6,
-    };
-    let mut solver = Solver::new(params, physics).map_err(|e| e.to_string())?;
     // The crest reaches the wall about (L + L_half) / c after the start; the run-up peaks
     // and the water falls back within half a second.
     let end = (LENGTH + piston.half_length) / piston.celerity + 0.5;
+    scene.time.end = end;
+    let sim = scene.build().map_err(|e| e.to_string())?;
+    let mut state = sim.state.clone();
+    let mut solver = sim.solver().map_err(|e| e.to_string())?;
     let wall_line = [Vec2::new(LENGTH, WALL), Vec2::new(LENGTH, 0.0)];
     let gauge = 0.5 * LENGTH;
     // The reflection returns to the gauge no earlier than (L + L_half + L / 2) / c.
@@ -120,7 +122,7 @@ pub fn run_one(eps: f64, l0: f64) -> Result<RunResult, String> {
         &mut solver,
         &mut state,
         end,
-        |s, t| WaveTank::place_paddle(s, piston.at(t)),
+        |s, t| sim.prepare(s, t),
         |s, _| {
             let p = &s.particles;
             if s.time < incident_until {
@@ -237,7 +239,8 @@ pub fn run(tier: Tier) -> Result<CaseReport, CaseError> {
             Limit::AtMost(0.0),
             "issue #3 stability: no particle through a wall",
         ));
-        summary.push(crate::report::SummaryRow::of_run(&r.stats, 
+        summary.push(crate::report::SummaryRow::of_run(
+            &r.stats,
             format!("H/h={} l0={}", r.eps, r.l0),
             vec![("rel_error".into(), rel)],
         ));

@@ -15,9 +15,10 @@
 //!
 //! The crest is the parabola vertex through the highest gauge and its two neighbours.
 
-use mps_core::params::{Params, TimeStep, WallModel};
-use mps_core::wavemaker::{GoringPiston, PaddleMotion, SolitaryTheory};
-use mps_core::{ParticleKind, Physics, Solver, Vec2};
+use mps_core::ParticleKind;
+use mps_scene::build::Motion;
+use mps_scene::format::DomainSpec;
+use mps_scene::Scene;
 use serde_json::json;
 
 use crate::analytic::{SolitaryFirstOrder, SolitaryThirdOrder};
@@ -25,7 +26,6 @@ use crate::cases::CaseError;
 use crate::probes::surface_elevation;
 use crate::report::{CaseReport, Check, Curve, CurveStyle, Figure, Limit, Table};
 use crate::runner::run_prepared;
-use crate::scenes::WaveTank;
 use crate::tier::Tier;
 
 /// Case name.
@@ -36,6 +36,9 @@ const EPS: f64 = 0.3;
 const LENGTH: f64 = 2.0;
 const G: f64 = 9.81;
 const RHO: f64 = 1000.0;
+
+/// The scene file (the geometry, the wave and the standard-tier setup).
+pub const SCENE: &str = include_str!("../../scenes/solitary_profile.toml");
 
 /// Tolerances at the standard and paper tiers (issue #3): crest height within 5%, crest
 /// speed within 3%.
@@ -89,29 +92,27 @@ pub fn run(tier: Tier) -> Result<CaseReport, CaseError> {
     };
     let (l0, dt, end) = setup(tier);
     let height = EPS * DEPTH;
-    let tank = WaveTank {
-        length: LENGTH,
-        depth: DEPTH,
-        wall_height: 2.5 * DEPTH,
-        particle_size: l0,
+    let mut scene =
+        Scene::from_toml(SCENE).map_err(|e| err(format!("solitary_profile.toml: {e}")))?;
+    scene.particles.size = l0;
+    scene.time.dt = Some(dt);
+    scene.time.end = end;
+    scene.domain = Some(DomainSpec {
+        min: [-0.5, -0.5 * l0],
+        max: [LENGTH + 0.5 * l0, 1.0],
+    });
+    let sim = scene.build().map_err(|e| err(e.to_string()))?;
+    let mut state = sim.state.clone();
+    let mut solver = sim.solver().map_err(|e| err(e.to_string()))?;
+    let params = sim.params;
+    let piston = match sim.drivers.first().map(|d| &d.motion) {
+        Some(Motion::Goring(p)) if (p.height - height).abs() < 1e-12 => *p,
+        _ => {
+            return Err(err(format!(
+                "the scene's paddle must be a Goring piston of H = {height} m"
+            )))
+        }
     };
-    let mut state = tank.build().map_err(err)?;
-    let piston = GoringPiston::new(DEPTH, height, G, SolitaryTheory::Boussinesq).map_err(err)?;
-    let ts = TimeStep::Fixed { dt };
-    let mut params = Params {
-        walls: WallModel::MirrorGhosts { no_slip: true },
-        ..Params::refined_2019(l0, ts)
-    };
-    params.blow_up.domain = Some((
-        Vec2::new(-0.5, -0.5 * l0),
-        Vec2::new(LENGTH + 0.5 * l0, 1.0),
-    ));
-    let physics = Physics {
-        density: RHO,
-        gravity: Vec2::new(0.0, -G),
-        kinematic_viscosity: 1e-6,
-    };
-    let mut solver = Solver::new(params, physics).map_err(|e| err(e.to_string()))?;
 
     let third = SolitaryThirdOrder::new(DEPTH, height, G);
     let first = SolitaryFirstOrder::new(DEPTH, height, G);
@@ -127,7 +128,7 @@ pub fn run(tier: Tier) -> Result<CaseReport, CaseError> {
         &mut solver,
         &mut state,
         end,
-        |s, t| WaveTank::place_paddle(s, piston.at(t)),
+        |s, t| sim.prepare(s, t),
         |s, _| {
             if s.time + 0.5 * dt < window_start || s.steps % every != 0 {
                 return;
@@ -328,7 +329,8 @@ pub fn run(tier: Tier) -> Result<CaseReport, CaseError> {
             )],
         },
     ];
-    let summary = vec![crate::report::SummaryRow::of_run(&stats, 
+    let summary = vec![crate::report::SummaryRow::of_run(
+        &stats,
         format!("refined_mirror l0={l0}"),
         vec![
             ("crest_height_rel_error".into(), crest_height_rel_error),
