@@ -1,1 +1,128 @@
-fn main() {}
+//! The `mps` program: run and check refined PNU-MPS scene files.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::sync::atomic::Ordering;
+
+use clap::{Parser, Subcommand};
+use mps_cli::run::{run, Progress, RunOptions, Start, Status};
+use mps_cli::{read_scene, CliError};
+
+/// Refined PNU-MPS particle simulations of water waves (2D).
+///
+/// A scene file (TOML) describes the tank, the water, the walls and wave maker, the model,
+/// the clock, probes and output; see docs/scene-format.md and validation/scenes/.
+#[derive(Parser)]
+#[command(name = "mps", version, about, long_about)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Run a scene, or continue a run from a checkpoint.
+    ///
+    /// Writes ParaView files (particles.pvd and one .vtu per frame), probes.csv,
+    /// checkpoints and summary.json to the output folder. Ctrl-C stops after the
+    /// current step and writes interrupted.ckpt; a failed run writes last_good.ckpt and
+    /// exits with status 3.
+    Run {
+        /// The scene file (not needed with --restart).
+        #[arg(required_unless_present = "restart")]
+        scene: Option<PathBuf>,
+        /// Output folder (default: the scene's output.dir, else out/<name>).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Worker threads (default: every core). Results do not depend on it.
+        #[arg(long, default_value_t = 0)]
+        threads: usize,
+        /// Write checkpoint.ckpt every this many simulated seconds.
+        #[arg(long, value_name = "SECONDS")]
+        checkpoint_every: Option<f64>,
+        /// Continue from a checkpoint (its scene is inside it).
+        #[arg(long, value_name = "CHECKPOINT", conflicts_with = "scene")]
+        restart: Option<PathBuf>,
+        /// Stop at this simulated time instead of the scene's end time.
+        #[arg(long, value_name = "SECONDS")]
+        end: Option<f64>,
+        /// No progress bar or log lines.
+        #[arg(long)]
+        quiet: bool,
+    },
+    /// Check a scene and print particle counts, steps and memory, without running it.
+    Check {
+        /// The scene file.
+        scene: PathBuf,
+    },
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Check { scene } => read_scene(&scene)
+            .and_then(|text| mps_cli::check::check(&scene, &text))
+            .map(|report| {
+                print!("{report}");
+                0
+            }),
+        Command::Run {
+            scene,
+            out,
+            threads,
+            checkpoint_every,
+            restart,
+            end,
+            quiet,
+        } => {
+            let options = RunOptions {
+                out,
+                threads,
+                checkpoint_every,
+                end,
+                progress: if quiet {
+                    Progress::Quiet
+                } else {
+                    Progress::auto()
+                },
+                ..RunOptions::default()
+            };
+            let stop = options.stop.clone();
+            if let Err(e) = ctrlc::set_handler(move || stop.store(true, Ordering::SeqCst)) {
+                eprintln!("warning: Ctrl-C will not stop cleanly: {e}");
+            }
+            let start = match (scene, restart) {
+                (_, Some(checkpoint)) => Ok(Start::Restart(checkpoint)),
+                (Some(path), None) => read_scene(&path).map(|text| Start::Scene { text, path }),
+                (None, None) => Err(CliError::Usage("give a scene file or --restart".into())),
+            };
+            start.and_then(|s| run(s, &options)).map(|outcome| {
+                let s = &outcome.summary;
+                eprintln!(
+                    "{}: {} steps to t = {:.4} s in {:.1} s ({:.0} particle-steps/s, {:.1} CG iterations per step); output in {}",
+                    match outcome.status {
+                        Status::Completed => "completed",
+                        Status::Interrupted => "interrupted (continue with --restart interrupted.ckpt)",
+                    },
+                    s["steps"],
+                    s["simulated_time_s"].as_f64().unwrap_or(f64::NAN),
+                    s["wall_time_s"].as_f64().unwrap_or(f64::NAN),
+                    s["particle_steps_per_s"].as_f64().unwrap_or(f64::NAN),
+                    s["ppe_iterations"]["mean"].as_f64().unwrap_or(f64::NAN),
+                    outcome.out.display()
+                );
+                match outcome.status {
+                    Status::Completed => 0,
+                    Status::Interrupted => 130,
+                }
+            })
+        }
+    };
+    match result {
+        Ok(code) => ExitCode::from(code),
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::from(e.exit_code() as u8)
+        }
+    }
+}

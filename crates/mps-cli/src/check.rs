@@ -1,0 +1,75 @@
+//! `mps check`: validate a scene and report what a run would cost, without running it.
+
+use std::fmt::Write;
+use std::path::Path;
+
+use mps_core::params::TimeStep;
+use mps_core::ParticleKind;
+
+use crate::CliError;
+
+/// Bytes of particle state and solver working memory per particle, measured on the
+/// 40k-particle benchmark tank (docs/performance.md: about 1.7 kB).
+const BYTES_PER_PARTICLE: f64 = 1700.0;
+
+/// The report of `mps check`, as text.
+pub fn check(path: &Path, text: &str) -> Result<String, CliError> {
+    let sim = mps_scene::load(text).map_err(|e| CliError::Scene {
+        path: path.to_path_buf(),
+        error: e,
+    })?;
+    let p = &sim.state.particles;
+    let (fluid, wall, dummy) = (
+        p.count(ParticleKind::Fluid),
+        p.count(ParticleKind::Wall),
+        p.count(ParticleKind::Dummy),
+    );
+    let mut out = String::new();
+    let s = &sim.scene;
+    let _ = writeln!(out, "scene {}: {}", s.name, s.description);
+    let _ = writeln!(
+        out,
+        "particles: {fluid} fluid, {wall} wall, {dummy} dummy (l0 = {} m)",
+        sim.params.particle_size
+    );
+    let _ = writeln!(
+        out,
+        "model: {:?} divergence, {:?} gradient, {:?} walls",
+        sim.params.divergence, sim.params.gradient, sim.params.walls
+    );
+    match sim.params.time_step {
+        TimeStep::Fixed { dt } => {
+            let steps = (sim.end_time / dt).round();
+            let _ = writeln!(
+                out,
+                "time: {} s at dt = {dt} s: {steps} steps, {:.3e} particle-steps",
+                sim.end_time,
+                steps * fluid as f64
+            );
+        }
+        TimeStep::Courant { courant, max_dt } => {
+            let _ = writeln!(
+                out,
+                "time: {} s, Courant number {courant}, dt at most {max_dt} s: at least {} steps",
+                sim.end_time,
+                (sim.end_time / max_dt).ceil()
+            );
+        }
+    }
+    let _ = writeln!(
+        out,
+        "memory: about {:.0} MB",
+        (p.len() as f64 * BYTES_PER_PARTICLE) / 1e6
+    );
+    let _ = writeln!(
+        out,
+        "moving walls: {}, probes: {}",
+        sim.drivers.len(),
+        sim.probes
+            .iter()
+            .map(|(n, _)| n.as_str())
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
+    Ok(out)
+}

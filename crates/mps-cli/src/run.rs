@@ -1,0 +1,489 @@
+//! `mps run`: a scene from start (or from a checkpoint) to its end time, writing
+//! snapshots, probe series, checkpoints and a run summary as it goes.
+//!
+//! Output folder:
+//! - `scene.toml`: the scene as run;
+//! - `particles_NNNNNN.vtu` (and `walls_NNNNNN.vtu` with moving-particle walls) and
+//!   `particles.pvd`, the collection ParaView opens;
+//! - `probes.csv`: time and one column per probe;
+//! - `checkpoint.ckpt`: the latest checkpoint (with `--checkpoint-every`), and
+//!   `final.ckpt` at the end, `interrupted.ckpt` after Ctrl-C or `last_good.ckpt` after a
+//!   failure;
+//! - `summary.json`, written last: its `status` is `completed`, `interrupted` or `failed`.
+//!
+//! Every file is written to a temporary name and renamed, so none is ever seen half
+//! written.
+
+use std::io::IsTerminal;
+use std::ops::ControlFlow;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use mps_core::solver::State;
+use mps_core::ParticleKind;
+use mps_scene::runner::{pool, run_controlled, RunError};
+use mps_scene::Simulation;
+use serde_json::json;
+
+use crate::checkpoint::{fnv1a, Bookkeeping, Checkpoint};
+use crate::vtk::{self, Frame};
+use crate::{write_atomic, CliError};
+
+/// How progress is shown.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Progress {
+    /// A progress bar (on a terminal).
+    Bar,
+    /// A plain line every few seconds (logs, CI).
+    Log,
+    /// Nothing.
+    Quiet,
+}
+
+impl Progress {
+    /// A bar on a terminal, log lines otherwise.
+    pub fn auto() -> Progress {
+        if std::io::stderr().is_terminal() {
+            Progress::Bar
+        } else {
+            Progress::Log
+        }
+    }
+}
+
+/// Where a run starts.
+#[derive(Clone, Debug)]
+pub enum Start {
+    /// A scene file's text (and its path, for messages).
+    Scene {
+        /// The TOML text.
+        text: String,
+        /// Where it came from.
+        path: PathBuf,
+    },
+    /// A checkpoint file.
+    Restart(PathBuf),
+}
+
+/// Options of a run.
+#[derive(Clone, Debug)]
+pub struct RunOptions {
+    /// Output folder; default: the scene's `output.dir`, else `out/<name>`.
+    pub out: Option<PathBuf>,
+    /// Worker threads (0: every core).
+    pub threads: usize,
+    /// Simulated seconds between checkpoints.
+    pub checkpoint_every: Option<f64>,
+    /// Stop at this simulated time instead of the scene's end time.
+    pub end: Option<f64>,
+    /// Progress display.
+    pub progress: Progress,
+    /// Set to stop after the current step (Ctrl-C).
+    pub stop: Arc<AtomicBool>,
+}
+
+impl Default for RunOptions {
+    fn default() -> RunOptions {
+        RunOptions {
+            out: None,
+            threads: 0,
+            checkpoint_every: None,
+            end: None,
+            progress: Progress::Quiet,
+            stop: Arc::new(AtomicBool::new(false)),
+        }
+    }
+}
+
+/// How a run ended (failures are [`CliError::Failed`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Status {
+    /// Reached the end time.
+    Completed,
+    /// Stopped by Ctrl-C after a step; `interrupted.ckpt` continues it.
+    Interrupted,
+}
+
+/// What a finished (or interrupted) run reports.
+#[derive(Clone, Debug)]
+pub struct Outcome {
+    /// Completed or interrupted.
+    pub status: Status,
+    /// The output folder.
+    pub out: PathBuf,
+    /// The final state.
+    pub state: State,
+    /// The summary written to `summary.json`.
+    pub summary: serde_json::Value,
+}
+
+/// Loads the start of a run: the simulation, and the bookkeeping of a restarted run.
+fn load(start: &Start) -> Result<(Simulation, String, Checkpoint), CliError> {
+    match start {
+        Start::Scene { text, path } => {
+            let sim = mps_scene::load(text).map_err(|e| CliError::Scene {
+                path: path.clone(),
+                error: e,
+            })?;
+            let checkpoint = Checkpoint {
+                scene: text.clone(),
+                state: sim.state.clone(),
+                bookkeeping: Bookkeeping::default(),
+                probe_rows: Vec::new(),
+            };
+            Ok((sim, text.clone(), checkpoint))
+        }
+        Start::Restart(path) => {
+            let bytes = std::fs::read(path).map_err(|e| CliError::Io {
+                path: path.clone(),
+                error: e.to_string(),
+            })?;
+            let checkpoint = Checkpoint::decode(&bytes).map_err(|e| CliError::Checkpoint {
+                path: path.clone(),
+                message: e,
+            })?;
+            let sim = mps_scene::load(&checkpoint.scene).map_err(|e| CliError::Scene {
+                path: path.clone(),
+                error: e,
+            })?;
+            let (a, b) = (&sim.state.particles, &checkpoint.state.particles);
+            if a.len() != b.len()
+                || a.kind != b.kind
+                || sim.state.walls.len() != checkpoint.state.walls.len()
+            {
+                return Err(CliError::Checkpoint {
+                    path: path.clone(),
+                    message: "its particles or walls do not match its own scene".into(),
+                });
+            }
+            let text = checkpoint.scene.clone();
+            Ok((sim, text, checkpoint))
+        }
+    }
+}
+
+/// Writes what `state` looks like now: one frame of particles (and walls) and the
+/// collection.
+struct Writer<'a> {
+    out: &'a Path,
+    sim: &'a Simulation,
+    book: Bookkeeping,
+    rows: Vec<Vec<f64>>,
+    scene_text: String,
+}
+
+impl Writer<'_> {
+    fn snapshot(&mut self, state: &State) -> Result<(), CliError> {
+        let k = self.book.next_snapshot;
+        let file = format!("particles_{k:06}.vtu");
+        let fields = &self.sim.scene.output.fields;
+        write_atomic(
+            &self.out.join(&file),
+            vtk::particles_vtu(&state.particles, fields, state.time).as_bytes(),
+        )?;
+        self.book.frames.push(Frame {
+            time: state.time,
+            part: 0,
+            file,
+        });
+        if !state.walls.is_empty() {
+            let file = format!("walls_{k:06}.vtu");
+            write_atomic(
+                &self.out.join(&file),
+                vtk::walls_vtu(&state.walls).as_bytes(),
+            )?;
+            self.book.frames.push(Frame {
+                time: state.time,
+                part: 1,
+                file,
+            });
+        }
+        self.book.next_snapshot += 1;
+        write_atomic(
+            &self.out.join("particles.pvd"),
+            vtk::pvd(&self.book.frames).as_bytes(),
+        )?;
+        self.probes()
+    }
+
+    fn probes(&self) -> Result<(), CliError> {
+        if self.sim.probes.is_empty() {
+            return Ok(());
+        }
+        let mut text = String::from("t [s]");
+        for (name, _) in &self.sim.probes {
+            text.push(',');
+            text.push_str(name);
+        }
+        text.push('\n');
+        for row in &self.rows {
+            let line: Vec<String> = row.iter().map(|v| format!("{v:?}")).collect();
+            text.push_str(&line.join(","));
+            text.push('\n');
+        }
+        write_atomic(&self.out.join("probes.csv"), text.as_bytes())
+    }
+
+    fn checkpoint(&self, state: &State, name: &str) -> Result<PathBuf, CliError> {
+        let path = self.out.join(name);
+        let c = Checkpoint {
+            scene: self.scene_text.clone(),
+            state: state.clone(),
+            bookkeeping: self.book.clone(),
+            probe_rows: self.rows.clone(),
+        };
+        write_atomic(&path, &c.encode())?;
+        Ok(path)
+    }
+}
+
+/// Whether a schedule of period `every` has a point in `(t - dt, t]` (with a half-step
+/// tolerance, so rounding of the clock does not skip or double a point).
+fn due(t: f64, dt: f64, every: f64) -> bool {
+    if every <= 0.0 {
+        return true;
+    }
+    let k = ((t + 0.5 * dt) / every).floor();
+    k * every > t - 0.5 * dt
+}
+
+/// Runs a scene (or continues a checkpoint) to its end time.
+pub fn run(start: Start, options: &RunOptions) -> Result<Outcome, CliError> {
+    let (sim, scene_text, checkpoint) = load(&start)?;
+    let restarted = matches!(start, Start::Restart(_));
+    let out = match (&options.out, &sim.scene.output.dir) {
+        (Some(dir), _) => dir.clone(),
+        (None, Some(dir)) => PathBuf::from(dir),
+        (None, None) => PathBuf::from("out").join(&sim.scene.name),
+    };
+    std::fs::create_dir_all(&out).map_err(|e| CliError::Io {
+        path: out.clone(),
+        error: e.to_string(),
+    })?;
+    let end = options.end.unwrap_or(sim.end_time);
+    if !(end.is_finite() && end > 0.0) {
+        return Err(CliError::Usage(format!(
+            "--end must be a positive time, got {end}"
+        )));
+    }
+    if let Some(every) = options.checkpoint_every {
+        if !(every.is_finite() && every > 0.0) {
+            return Err(CliError::Usage(format!(
+                "--checkpoint-every must be a positive time, got {every}"
+            )));
+        }
+    }
+    let mut solver = sim.solver().map_err(|e| CliError::Scene {
+        path: out.join("scene.toml"),
+        error: e,
+    })?;
+    let mut state = checkpoint.state.clone();
+    let mut writer = Writer {
+        out: &out,
+        sim: &sim,
+        book: checkpoint.bookkeeping.clone(),
+        rows: checkpoint.probe_rows.clone(),
+        scene_text: scene_text.clone(),
+    };
+    if !restarted {
+        write_atomic(&out.join("scene.toml"), scene_text.as_bytes())?;
+        // A new run replaces an old one's summary only when it ends.
+        if !sim.probes.is_empty() {
+            let mut row = vec![state.time];
+            row.extend(sim.measure(&state.particles));
+            writer.rows.push(row);
+        }
+        writer.snapshot(&state)?;
+    }
+
+    let output = sim.scene.output.clone();
+    let start_time = state.time;
+    let started = Instant::now();
+    let mut last_log = Instant::now();
+    let bar = match options.progress {
+        Progress::Bar => {
+            let bar = indicatif::ProgressBar::new((end * 1000.0).round() as u64);
+            bar.set_style(
+                indicatif::ProgressStyle::with_template(
+                    "{elapsed_precise} [{wide_bar}] t = {msg} (ETA {eta})",
+                )
+                .expect("the template is valid"),
+            );
+            bar.set_position((state.time * 1000.0) as u64);
+            Some(bar)
+        }
+        _ => None,
+    };
+    let mut write_error: Option<CliError> = None;
+    let mut interrupted = false;
+    let (mut iterations, mut max_iterations) =
+        (writer.book.ppe_iterations, writer.book.max_ppe_iterations);
+    let steps_before = state.steps;
+    let fluid = state.particles.count(ParticleKind::Fluid);
+    let mut last_dt = 0.0;
+
+    let result = pool(options.threads).install(|| {
+        run_controlled(
+            &mut solver,
+            &mut state,
+            end,
+            |s, t| sim.prepare(s, t),
+            |s, report| {
+                let (t, dt) = (s.time, report.dt);
+                last_dt = dt;
+                iterations += report.pressure.iterations as u64;
+                max_iterations = max_iterations.max(report.pressure.iterations as u64);
+                if !sim.probes.is_empty() && due(t, dt, output.probe_every) {
+                    let mut row = vec![t];
+                    row.extend(sim.measure(&s.particles));
+                    writer.rows.push(row);
+                }
+                let at_end = t >= end - 0.5 * dt;
+                let mut result = Ok(());
+                if output.snapshot_every > 0.0 && due(t, dt, output.snapshot_every) && !at_end {
+                    result = writer.snapshot(s);
+                }
+                if let (Ok(()), Some(every)) = (&result, options.checkpoint_every) {
+                    if due(t, dt, every) && !at_end {
+                        writer.book.ppe_iterations = iterations;
+                        writer.book.max_ppe_iterations = max_iterations;
+                        writer.book.wall_time_s =
+                            checkpoint.bookkeeping.wall_time_s + started.elapsed().as_secs_f64();
+                        result = writer.checkpoint(s, "checkpoint.ckpt").map(|_| ());
+                    }
+                }
+                let rate = (s.steps - steps_before) as f64 / started.elapsed().as_secs_f64().max(1e-9);
+                match (&bar, options.progress) {
+                    (Some(bar), _) => {
+                        bar.set_position((t * 1000.0) as u64);
+                        bar.set_message(format!(
+                            "{t:.4} s of {end} s, {rate:.1} steps/s, CG {} its",
+                            report.pressure.iterations
+                        ));
+                    }
+                    (None, Progress::Log) if last_log.elapsed() >= Duration::from_secs(10) => {
+                        last_log = Instant::now();
+                        let eta = (end - t) / ((t - start_time) / started.elapsed().as_secs_f64()).max(1e-12);
+                        eprintln!(
+                            "t = {t:.4} s of {end} s, step {}, {rate:.1} steps/s, CG {} its, ETA {eta:.0} s",
+                            s.steps, report.pressure.iterations
+                        );
+                    }
+                    _ => {}
+                }
+                if let Err(e) = result {
+                    write_error = Some(e);
+                    return ControlFlow::Break(());
+                }
+                if options.stop.load(Ordering::SeqCst) {
+                    interrupted = true;
+                    return ControlFlow::Break(());
+                }
+                ControlFlow::Continue(())
+            },
+        )
+    });
+    if let Some(bar) = &bar {
+        bar.finish_and_clear();
+    }
+    if let Some(e) = write_error {
+        return Err(e);
+    }
+    let wall = checkpoint.bookkeeping.wall_time_s + started.elapsed().as_secs_f64();
+    writer.book.ppe_iterations = iterations;
+    writer.book.max_ppe_iterations = max_iterations;
+    writer.book.wall_time_s = wall;
+    let steps = state.steps;
+    let p = &state.particles;
+    let mut summary = json!({
+        "scene": sim.scene.name,
+        "scene_fnv1a": format!("{:016x}", fnv1a(scene_text.as_bytes())),
+        "mps_version": env!("CARGO_PKG_VERSION"),
+        "restarted_from": match &start { Start::Restart(p) => json!(p.display().to_string()), _ => json!(null) },
+        "particles": {
+            "fluid": p.count(ParticleKind::Fluid),
+            "wall": p.count(ParticleKind::Wall),
+            "dummy": p.count(ParticleKind::Dummy),
+        },
+        "dt_s": last_dt,
+        "steps": steps,
+        "simulated_time_s": state.time,
+        "end_time_s": end,
+        "wall_time_s": wall,
+        "threads": if options.threads == 0 { rayon::current_num_threads() } else { options.threads },
+        // Of this session (a restarted run counts only its own steps and time).
+        "particle_steps_per_s": fluid as f64 * (steps - steps_before) as f64 / started.elapsed().as_secs_f64().max(1e-12),
+        "ppe_iterations": {
+            "mean": if steps > 0 { iterations as f64 / steps as f64 } else { 0.0 },
+            "max": max_iterations,
+        },
+        "probes": sim.probes.iter().map(|(n, _)| n.clone()).collect::<Vec<_>>(),
+    });
+    let write_summary = |summary: &serde_json::Value| {
+        write_atomic(
+            &out.join("summary.json"),
+            serde_json::to_string_pretty(summary)
+                .expect("the summary serialises")
+                .as_bytes(),
+        )
+    };
+    match result {
+        Err(RunError { time, step, error }) => {
+            // The solver restored the last good state.
+            writer.snapshot(&state)?;
+            summary["snapshots"] = json!(writer.book.next_snapshot);
+            let ckpt = writer.checkpoint(&state, "last_good.ckpt")?;
+            summary["status"] = json!("failed");
+            summary["error"] = json!({"step": step, "time_s": time, "message": error.to_string()});
+            write_summary(&summary)?;
+            Err(CliError::Failed {
+                step,
+                time,
+                message: error.to_string(),
+                last_good: ckpt,
+            })
+        }
+        Ok(_) => {
+            writer.snapshot(&state)?;
+            summary["snapshots"] = json!(writer.book.next_snapshot);
+            let status = if interrupted {
+                writer.checkpoint(&state, "interrupted.ckpt")?;
+                summary["status"] = json!("interrupted");
+                Status::Interrupted
+            } else {
+                writer.checkpoint(&state, "final.ckpt")?;
+                summary["status"] = json!("completed");
+                Status::Completed
+            };
+            write_summary(&summary)?;
+            Ok(Outcome {
+                status,
+                out,
+                state,
+                summary,
+            })
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::due;
+
+    #[test]
+    fn schedules_hit_each_period_once() {
+        let dt = 1e-3;
+        let mut t = 0.0;
+        let mut hits = 0;
+        for _ in 0..1000 {
+            t += dt;
+            if due(t, dt, 0.1) {
+                hits += 1;
+            }
+        }
+        assert_eq!(hits, 10);
+        assert!(due(0.0123, dt, 0.0));
+    }
+}

@@ -1,0 +1,416 @@
+//! The `mps` program end to end: every validation scene runs; the ParaView files read back
+//! through an independent parser (vtkio); a run restarted from a checkpoint ends bitwise
+//! identical to the uninterrupted run (also across thread counts); Ctrl-C stops cleanly;
+//! every kind of failure stops with an error naming the step, time, what and where, and
+//! leaves the last good state; bad input exits non-zero with the file and key.
+
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+
+use mps_cli::checkpoint::Checkpoint;
+use mps_cli::run::{run, Outcome, Progress, RunOptions, Start, Status};
+use mps_cli::CliError;
+use mps_core::solver::State;
+use vtkio::model::{Attribute, DataSet, Piece, VertexNumbers, Vtk};
+
+fn scene_path(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("../../validation/scenes/{name}.toml"))
+}
+
+fn scene(name: &str) -> String {
+    std::fs::read_to_string(scene_path(name)).unwrap()
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("mps-cli-test-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    dir
+}
+
+fn options(out: &Path, end: f64, threads: usize) -> RunOptions {
+    RunOptions {
+        out: Some(out.to_path_buf()),
+        threads,
+        end: Some(end),
+        progress: Progress::Quiet,
+        ..RunOptions::default()
+    }
+}
+
+fn start(text: &str) -> Start {
+    Start::Scene {
+        text: text.to_string(),
+        path: PathBuf::from("test.toml"),
+    }
+}
+
+/// Bitwise equality of two states (`==` on f64 would call -0.0 and 0.0 equal).
+fn assert_bitwise(a: &State, b: &State) {
+    assert_eq!(a.steps, b.steps);
+    assert_eq!(a.time.to_bits(), b.time.to_bits());
+    let (p, q) = (&a.particles, &b.particles);
+    assert_eq!(p.len(), q.len());
+    let bits = |v: &[mps_core::Vec2]| -> Vec<(u64, u64)> {
+        v.iter().map(|x| (x.x.to_bits(), x.y.to_bits())).collect()
+    };
+    assert!(bits(&p.position) == bits(&q.position), "positions differ");
+    assert!(bits(&p.velocity) == bits(&q.velocity), "velocities differ");
+    let fb = |v: &[f64]| -> Vec<u64> { v.iter().map(|x| x.to_bits()).collect() };
+    assert!(fb(&p.pressure) == fb(&q.pressure), "pressures differ");
+    assert!(fb(&p.number_density) == fb(&q.number_density));
+    assert_eq!(p.free_surface, q.free_surface);
+    assert_eq!(a.walls, b.walls);
+}
+
+/// Reads a VTU with vtkio: (points as (x, y), named point arrays as f64).
+/// A named point array: name, components, values.
+type Array = (String, usize, Vec<f64>);
+
+fn read_vtu(path: &Path) -> (Vec<(f64, f64)>, Vec<Array>, usize) {
+    let vtk = Vtk::import(path).unwrap_or_else(|e| panic!("{}: {e:?}", path.display()));
+    let DataSet::UnstructuredGrid { pieces, .. } = vtk.data else {
+        panic!("{} is not an unstructured grid", path.display())
+    };
+    let Piece::Inline(piece) = &pieces[0] else {
+        panic!("piece not inline")
+    };
+    let coords: Vec<f64> = piece.points.cast_into::<f64>().unwrap();
+    let points = coords.chunks(3).map(|c| (c[0], c[1])).collect();
+    let cells = match &piece.cells.cell_verts {
+        VertexNumbers::XML { offsets, .. } => offsets.len(),
+        VertexNumbers::Legacy { num_cells, .. } => *num_cells as usize,
+    };
+    let arrays = piece
+        .data
+        .point
+        .iter()
+        .map(|a| match a {
+            Attribute::DataArray(d) => (
+                d.name.clone(),
+                d.elem.num_comp() as usize,
+                d.data.cast_into::<f64>().unwrap(),
+            ),
+            other => panic!("unexpected attribute {other:?}"),
+        })
+        .collect();
+    (points, arrays, cells)
+}
+
+#[test]
+fn every_validation_scene_runs_and_its_files_read_back() {
+    for name in ["hydrostatic", "solitary_profile", "runup_vertical_wall"] {
+        let out = tmp(name);
+        let text = scene(name);
+        let sim = mps_scene::load(&text).unwrap();
+        let dt = match sim.params.time_step {
+            mps_core::params::TimeStep::Fixed { dt } => dt,
+            _ => unreachable!(),
+        };
+        let outcome = run(start(&text), &options(&out, 20.0 * dt, 0)).unwrap();
+        assert_eq!(outcome.status, Status::Completed);
+        assert_eq!(outcome.state.steps, 20, "{name}");
+        let summary: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap())
+                .unwrap();
+        assert_eq!(summary["status"], "completed");
+        assert_eq!(summary["steps"], 20);
+        assert!(summary["ppe_iterations"]["mean"].as_f64().unwrap() > 0.0);
+        // The collection lists the first and last frames, and each file reads back with
+        // the state's values.
+        let pvd = std::fs::read_to_string(out.join("particles.pvd")).unwrap();
+        assert!(pvd.contains("particles_000000.vtu") && pvd.contains("particles_000001.vtu"));
+        assert!(pvd.contains("walls_000001.vtu"));
+        let (points, arrays, cells) = read_vtu(&out.join("particles_000001.vtu"));
+        let p = &outcome.state.particles;
+        assert_eq!(points.len(), p.len());
+        assert_eq!(cells, p.len());
+        for (k, (x, y)) in points.iter().enumerate().step_by(97) {
+            assert_eq!((*x, *y), (p.position[k].x, p.position[k].y));
+        }
+        let names: Vec<&str> = arrays.iter().map(|a| a.0.as_str()).collect();
+        assert_eq!(
+            names,
+            [
+                "pressure",
+                "velocity",
+                "kind",
+                "free_surface",
+                "number_density"
+            ]
+        );
+        for (name, comps, values) in &arrays {
+            assert_eq!(values.len(), comps * p.len(), "{name}");
+        }
+        assert_eq!(arrays[0].2, p.pressure);
+        assert_eq!(arrays[1].2[3 * 5 + 1], p.velocity[5].y);
+        assert_eq!(
+            arrays[3].2.iter().filter(|&&f| f == 1.0).count(),
+            p.free_surface.iter().filter(|&&f| f).count()
+        );
+        let (wall_points, _, wall_cells) = read_vtu(&out.join("walls_000001.vtu"));
+        assert_eq!(wall_cells, outcome.state.walls.len());
+        assert_eq!(wall_points.len(), 4);
+        // Probes: a header and one row per reading.
+        let csv = std::fs::read_to_string(out.join("probes.csv")).unwrap();
+        let header = csv.lines().next().unwrap();
+        assert_eq!(header.split(',').count(), 1 + sim.probes.len());
+        assert!(csv.lines().count() >= 2);
+        // No temporary file is left behind.
+        for entry in std::fs::read_dir(&out).unwrap() {
+            let name = entry.unwrap().file_name().into_string().unwrap();
+            assert!(!name.ends_with(".partial"), "{name} left behind");
+        }
+        std::fs::remove_dir_all(&out).unwrap();
+    }
+}
+
+/// The run-up scene at l0 = 0.01 m (a moving paddle), 200 steps.
+fn small_runup() -> String {
+    let text = scene("runup_vertical_wall")
+        .replace("size = 0.005", "size = 0.01")
+        .replace("dt = 5.0e-4", "dt = 1.0e-3")
+        .replace("min = [-0.5, -0.0025]", "min = [-0.5, -0.005]");
+    assert!(text.contains("size = 0.01\n"));
+    text
+}
+
+fn restart_matches(text: &str, end: f64, every: f64, name: &str) {
+    let whole = tmp(&format!("{name}-whole"));
+    let a = run(start(text), &options(&whole, end, 1)).unwrap();
+    let parts = tmp(&format!("{name}-parts"));
+    let mut o = options(&parts, end, 1);
+    o.checkpoint_every = Some(every);
+    o.end = Some(every);
+    // Stop at the checkpoint time, as if the run had been killed there.
+    let first = run(start(text), &o).unwrap();
+    assert!(first.state.time < end * 0.9);
+    let checkpoint = parts.join("final.ckpt");
+    // The continuation runs on 2 threads: results must not depend on the count.
+    let b = run(Start::Restart(checkpoint), &options(&parts, end, 2)).unwrap();
+    assert_bitwise(&a.state, &b.state);
+    let csv = |dir: &Path| std::fs::read_to_string(dir.join("probes.csv")).unwrap();
+    assert_eq!(csv(&whole), csv(&parts), "probe series differ");
+    assert!(b.summary["restarted_from"].as_str().is_some());
+    let _ = std::fs::remove_dir_all(&whole);
+    let _ = std::fs::remove_dir_all(&parts);
+}
+
+#[test]
+fn a_restarted_run_ends_bitwise_identical_to_the_uninterrupted_one() {
+    restart_matches(&scene("hydrostatic"), 0.2, 0.1, "hydrostatic");
+    restart_matches(&small_runup(), 0.2, 0.1, "runup");
+    let fixed = small_runup().replace("walls = \"mirror\"", "walls = \"fixed_particles\"");
+    restart_matches(&fixed, 0.2, 0.1, "runup-fixed");
+}
+
+#[test]
+fn periodic_checkpoints_restart_too() {
+    let text = scene("hydrostatic");
+    let out = tmp("periodic");
+    let mut o = options(&out, 0.1, 0);
+    o.checkpoint_every = Some(0.05);
+    let whole = run(start(&text), &o).unwrap();
+    let c = Checkpoint::decode(&std::fs::read(out.join("checkpoint.ckpt")).unwrap()).unwrap();
+    assert!((c.state.time - 0.05).abs() < 1e-9, "{}", c.state.time);
+    let again = run(
+        Start::Restart(out.join("checkpoint.ckpt")),
+        &options(&out, 0.1, 0),
+    )
+    .unwrap();
+    assert_bitwise(&whole.state, &again.state);
+    let _ = std::fs::remove_dir_all(&out);
+}
+
+#[test]
+fn ctrl_c_stops_after_the_step_and_the_run_continues_from_there() {
+    let text = scene("hydrostatic");
+    let out = tmp("interrupt");
+    let o = options(&out, 0.05, 0);
+    o.stop.store(true, Ordering::SeqCst);
+    let stopped: Outcome = run(start(&text), &o).unwrap();
+    assert_eq!(stopped.status, Status::Interrupted);
+    assert_eq!(stopped.state.steps, 1);
+    let summary = std::fs::read_to_string(out.join("summary.json")).unwrap();
+    assert!(summary.contains("\"interrupted\""));
+    let rest = run(
+        Start::Restart(out.join("interrupted.ckpt")),
+        &options(&out, 0.05, 0),
+    )
+    .unwrap();
+    let whole = run(start(&text), &options(&tmp("interrupt-whole"), 0.05, 0)).unwrap();
+    assert_bitwise(&whole.state, &rest.state);
+    let _ = std::fs::remove_dir_all(&out);
+    let _ = std::fs::remove_dir_all(tmp("interrupt-whole"));
+}
+
+/// A block of water with no walls (it falls freely), with extra TOML.
+fn falling_block(extra: &str, gravity: f64) -> String {
+    format!(
+        "name = \"drop\"\n[particles]\nsize = 0.01\n[physics]\ngravity = [0.0, {gravity}]\n[time]\nend = 1.0\ndt = 1e-3\n{extra}\n[[fluid]]\nkind = \"rectangle\"\nmin = [0.0, 0.0]\nmax = [0.1, 0.1]\n"
+    )
+}
+
+fn failure(text: &str, name: &str) -> (String, u64, PathBuf) {
+    let out = tmp(name);
+    let e = run(start(text), &options(&out, 1.0, 0)).unwrap_err();
+    assert_eq!(e.exit_code(), 3, "{e}");
+    let CliError::Failed {
+        step,
+        message,
+        last_good,
+        ..
+    } = &e
+    else {
+        panic!("not a run failure: {e}")
+    };
+    // The last good state is written and readable, and the summary says what failed.
+    let c = Checkpoint::decode(&std::fs::read(last_good).unwrap()).unwrap();
+    assert_eq!(c.state.steps, step - 1);
+    let summary = std::fs::read_to_string(out.join("summary.json")).unwrap();
+    assert!(summary.contains("\"failed\""), "{summary}");
+    let text = e.to_string();
+    assert!(
+        text.contains(&format!("step {step}")) && text.contains("t = "),
+        "{text}"
+    );
+    (message.clone(), *step, out)
+}
+
+#[test]
+fn a_particle_leaving_the_domain_stops_the_run() {
+    let (message, step, out) = failure(
+        &falling_block("[domain]\nmin = [-0.05, -0.01]\nmax = [0.15, 0.2]", -9.81),
+        "domain",
+    );
+    assert!(
+        message.contains("left the domain") && message.contains("particle"),
+        "{message}"
+    );
+    // It falls 1 cm (below y = -0.01 from y = 0.005) after about 0.055 s.
+    assert!((40..80).contains(&step), "step {step}");
+    let _ = std::fs::remove_dir_all(out);
+}
+
+#[test]
+fn a_courant_breach_stops_the_run() {
+    let (message, step, out) = failure(&falling_block("", -2e4), "courant");
+    assert!(
+        message.contains("in one step") && message.contains("l0"),
+        "{message}"
+    );
+    assert!(step <= 2, "step {step}");
+    let _ = std::fs::remove_dir_all(out);
+}
+
+#[test]
+fn a_pressure_solve_that_does_not_converge_stops_the_run() {
+    let text = scene("hydrostatic").replace(
+        "walls = \"mirror\"",
+        "walls = \"mirror\"\nmax_pressure_iterations = 2\npressure_tolerance = 1e-12",
+    );
+    let (message, step, out) = failure(&text, "cg");
+    assert!(message.contains("pressure solve failed"), "{message}");
+    assert_eq!(step, 1);
+    let _ = std::fs::remove_dir_all(out);
+}
+
+#[test]
+fn a_non_finite_value_stops_the_run_naming_the_particle() {
+    // A checkpoint whose particle 7 has a NaN velocity (a corrupt or hand-edited state).
+    let text = scene("hydrostatic");
+    let out = tmp("nan");
+    run(start(&text), &options(&out, 0.01, 0)).unwrap();
+    let path = out.join("final.ckpt");
+    let mut c = Checkpoint::decode(&std::fs::read(&path).unwrap()).unwrap();
+    c.state.particles.velocity[7].x = f64::NAN;
+    std::fs::write(&path, c.encode()).unwrap();
+    let e = run(Start::Restart(path), &options(&out, 0.02, 0)).unwrap_err();
+    let text = e.to_string();
+    assert!(
+        text.contains("particle 7") && text.contains("non-finite"),
+        "{text}"
+    );
+    assert_eq!(e.exit_code(), 3);
+    let _ = std::fs::remove_dir_all(out);
+}
+
+#[test]
+fn bad_files_are_named() {
+    let out = tmp("bad");
+    let e = run(
+        Start::Restart(out.join("missing.ckpt")),
+        &options(&out, 0.1, 0),
+    )
+    .unwrap_err();
+    assert!(e.to_string().contains("missing.ckpt"), "{e}");
+    std::fs::create_dir_all(&out).unwrap();
+    std::fs::write(out.join("junk.ckpt"), b"MPSCKPT1 but then junk").unwrap();
+    let e = run(
+        Start::Restart(out.join("junk.ckpt")),
+        &options(&out, 0.1, 0),
+    )
+    .unwrap_err();
+    assert_eq!(e.exit_code(), 2);
+    assert!(e.to_string().contains("checksum"), "{e}");
+    let e = run(
+        start(&scene("hydrostatic").replace("size = 0.01", "size = -0.01")),
+        &options(&out, 0.1, 0),
+    )
+    .unwrap_err();
+    assert_eq!(e.exit_code(), 2);
+    assert!(
+        e.to_string().contains("line 9") && e.to_string().contains("particles.size"),
+        "{e}"
+    );
+    let _ = std::fs::remove_dir_all(out);
+}
+
+#[test]
+fn check_reports_counts_without_running() {
+    let path = scene_path("runup_vertical_wall");
+    let report = mps_cli::check::check(&path, &scene("runup_vertical_wall")).unwrap();
+    assert!(report.contains("6000 fluid"), "{report}");
+    assert!(report.contains("6000 steps"), "{report}");
+    assert!(report.contains("gauge_0.75, runup"), "{report}");
+}
+
+#[test]
+fn the_program_exits_non_zero_on_bad_input() {
+    let exe = env!("CARGO_BIN_EXE_mps");
+    let dir = tmp("exe");
+    std::fs::create_dir_all(&dir).unwrap();
+    let bad = dir.join("bad.toml");
+    std::fs::write(
+        &bad,
+        scene("hydrostatic").replace("dt = 1.0e-3", "dt = 1.0e-3\nd_t = 1"),
+    )
+    .unwrap();
+    let o = std::process::Command::new(exe)
+        .arg("check")
+        .arg(&bad)
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("bad.toml") && err.contains("line 18") && err.contains("d_t"),
+        "{err}"
+    );
+    let o = std::process::Command::new(exe)
+        .args(["run", "--quiet", "--out"])
+        .arg(&dir)
+        .arg(dir.join("nope.toml"))
+        .output()
+        .unwrap();
+    assert_ne!(o.status.code(), Some(0));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("nope.toml"));
+    let o = std::process::Command::new(exe)
+        .arg("--version")
+        .output()
+        .unwrap();
+    assert!(String::from_utf8_lossy(&o.stdout).starts_with("mps "));
+    let _ = std::fs::remove_dir_all(dir);
+    // Keep the type in use for the flag the handler sets.
+    let _ = Arc::new(AtomicBool::new(false));
+}
