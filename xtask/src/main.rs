@@ -6,11 +6,14 @@
 //!   snapshot-asserts their rounded metrics, writes `target/validation/summary.md`, and
 //!   exits non-zero when a tolerance is missed, a snapshot changed or a case failed.
 //! - `cargo xtask list` lists the cases.
+//! - `cargo xtask render RUN_DIR --time T --out FILE.svg` draws one frame of an `mps run`
+//!   output folder.
 //!
 //! `run-case` is the internal command each case process runs.
 
 mod output;
 mod plot;
+mod render;
 mod validate;
 
 use std::process::ExitCode;
@@ -28,6 +31,9 @@ Commands:
       --resume                    skip cases whose complete output for this tier exists
       --accept-snapshots          record changed or new metric snapshots instead of failing
       --out DIR                   output folder (default: target/validation)
+  render RUN_DIR --time T --out FILE.svg [--field NAME] [--x-range A:B]
+                                  draw one frame of an `mps run` output folder (fluid
+                                  particles coloured by a field, default pressure)
   list                            list the cases
   help                            this text
 
@@ -42,6 +48,9 @@ fn main() -> ExitCode {
         Some("run-case") => {
             validate::parse_run_case(&args[1..]).and_then(|o| validate::run_case(&o))
         }
+        Some("render") => render::parse(&args[1..])
+            .and_then(|o| render::render(&o))
+            .map(|()| true),
         Some("list") => {
             for c in validation::cases::CASES {
                 println!("{:<24} {}", c.name, c.summary);
