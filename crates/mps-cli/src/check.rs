@@ -5,6 +5,7 @@ use std::path::Path;
 
 use mps_core::params::TimeStep;
 use mps_core::ParticleKind;
+use mps_scene::format::{Preset, WallTreatment};
 
 use crate::CliError;
 
@@ -34,8 +35,17 @@ pub fn check(path: &Path, text: &str) -> Result<String, CliError> {
     );
     let _ = writeln!(
         out,
-        "model: {:?} divergence, {:?} gradient, {:?} walls",
-        sim.params.divergence, sim.params.gradient, sim.params.walls
+        "model: {} preset, {} walls; divergence {:?}, gradient {:?}",
+        match s.model.preset {
+            Preset::PnuMps2011 => "pnu_mps_2011",
+            Preset::Refined2019 => "refined_2019",
+        },
+        match s.model.walls {
+            WallTreatment::Mirror => "moving-particle (mirror)",
+            WallTreatment::FixedParticles => "fixed-particle",
+        },
+        sim.params.divergence,
+        sim.params.gradient
     );
     match sim.params.time_step {
         TimeStep::Fixed { dt } => {

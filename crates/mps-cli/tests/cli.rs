@@ -414,3 +414,37 @@ fn the_program_exits_non_zero_on_bad_input() {
     // Keep the type in use for the flag the handler sets.
     let _ = Arc::new(AtomicBool::new(false));
 }
+
+#[test]
+fn sigint_stops_the_program_cleanly() {
+    let exe = env!("CARGO_BIN_EXE_mps");
+    let dir = tmp("sigint");
+    let mut child = std::process::Command::new(exe)
+        .args(["run", "--out"])
+        .arg(&dir)
+        .arg(scene_path("hydrostatic"))
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Wait until the run is under way (the first frame is written), then press Ctrl-C.
+    let started = std::time::Instant::now();
+    while !dir.join("particles_000000.vtu").exists() {
+        assert!(started.elapsed().as_secs() < 60, "the run did not start");
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    std::thread::sleep(std::time::Duration::from_millis(300));
+    let status = std::process::Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(130), "{err}");
+    assert!(err.contains("interrupted"), "{err}");
+    let c = Checkpoint::decode(&std::fs::read(dir.join("interrupted.ckpt")).unwrap()).unwrap();
+    assert!(c.state.steps > 0 && c.state.time < 3.0);
+    let summary = std::fs::read_to_string(dir.join("summary.json")).unwrap();
+    assert!(summary.contains("\"interrupted\""));
+    let _ = std::fs::remove_dir_all(dir);
+}
