@@ -419,7 +419,7 @@ fn the_program_exits_non_zero_on_bad_input() {
 fn sigint_stops_the_program_cleanly() {
     let exe = env!("CARGO_BIN_EXE_mps");
     let dir = tmp("sigint");
-    let mut child = std::process::Command::new(exe)
+    let child = std::process::Command::new(exe)
         .args(["run", "--out"])
         .arg(&dir)
         .arg(scene_path("hydrostatic"))
