@@ -160,7 +160,8 @@ pub fn contains(polygon: &[Vec2], p: Vec2) -> bool {
     inside
 }
 
-fn bounds(points: &[Vec2]) -> (Vec2, Vec2) {
+/// Lower and upper corners of the points' bounding box (infinite corners for no points).
+pub fn bounds(points: &[Vec2]) -> (Vec2, Vec2) {
     let mut lo = Vec2::repeat(f64::INFINITY);
     let mut hi = Vec2::repeat(f64::NEG_INFINITY);
     for p in points {

@@ -1,7 +1,9 @@
 //! From a checked scene to a runnable simulation: particles, walls, solver parameters,
 //! wave-maker drivers and probes.
 
-use mps_core::geometry::{fill_polygon, fill_rectangle, fixed_particle_wall, signed_distance};
+use mps_core::geometry::{
+    bounds, fill_polygon, fill_rectangle, fixed_particle_wall, signed_distance,
+};
 use mps_core::params::{
     DivergenceModel, GradientModel, GradientReference, Params, Preconditioner, TimeStep, WallModel,
 };
@@ -873,16 +875,6 @@ fn lattice_budget(key: &str, points: &[Vec2], l0: f64, margin: f64) -> Result<()
             ),
         ))
     }
-}
-
-fn bounds(points: &[Vec2]) -> (Vec2, Vec2) {
-    let mut lo = Vec2::repeat(f64::INFINITY);
-    let mut hi = Vec2::repeat(f64::NEG_INFINITY);
-    for p in points {
-        lo = lo.inf(p);
-        hi = hi.sup(p);
-    }
-    (lo, hi)
 }
 
 fn default_domain(walls: &[Wall], particles: &Particles, l0: f64) -> (Vec2, Vec2) {

@@ -96,7 +96,19 @@ pub fn run_prepared(
     prepare: impl FnMut(&mut State, f64) + Send,
     observe: impl FnMut(&State, &StepReport) + Send,
 ) -> Result<RunStats, RunError> {
-    pool(threads()).install(|| run_in_pool(solver, state, end_time, prepare, observe))
+    run_prepared_with_threads(threads(), solver, state, end_time, prepare, observe)
+}
+
+/// [`run_prepared`] on a pool of `threads` workers.
+pub fn run_prepared_with_threads(
+    threads: usize,
+    solver: &mut Solver,
+    state: &mut State,
+    end_time: f64,
+    prepare: impl FnMut(&mut State, f64) + Send,
+    observe: impl FnMut(&State, &StepReport) + Send,
+) -> Result<RunStats, RunError> {
+    pool(threads).install(|| run_in_pool(solver, state, end_time, prepare, observe))
 }
 
 /// The loop under every runner: before each step `prepare(state, t_end_of_step)` positions

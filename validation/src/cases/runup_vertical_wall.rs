@@ -27,7 +27,7 @@ use crate::analytic::su_mirie_runup;
 use crate::cases::CaseError;
 use crate::probes::{runup_tip, surface_elevation};
 use crate::report::{CaseReport, Check, Curve, CurveStyle, Figure, Limit, Table};
-use crate::runner::{run_prepared, RunStats};
+use crate::runner::{run_prepared_with_threads, threads, RunStats};
 use crate::tier::Tier;
 
 /// Case name.
@@ -51,10 +51,19 @@ const TOL_RUNUP: f64 = 0.10;
 pub fn runs(tier: Tier) -> Vec<(f64, f64)> {
     match tier {
         Tier::Smoke => vec![(0.3, 0.01)],
-        // Every height at l0 = 0.01 m, and three sizes at H/h = 0.3 (about 20 minutes).
+        // Every height at l0 = 0.01 m; three sizes at H/h = 0.3; H/h = 0.1 and 0.2 at
+        // 0.005 m, so that the tolerance (finest size run, H/h <= 0.3) is judged at a
+        // size with 20 particles in the depth; and H/h = 0.6 at the finest size, the
+        // stability test of issue #3.
         Tier::Standard => {
             let mut v: Vec<(f64, f64)> = HEIGHTS.iter().map(|&e| (e, 0.01)).collect();
-            v.extend([(0.3, 0.005), (0.3, 0.0025)]);
+            v.extend([
+                (0.1, 0.005),
+                (0.2, 0.005),
+                (0.3, 0.005),
+                (0.3, 0.0025),
+                (0.6, 0.0025),
+            ]);
             v
         }
         Tier::Paper => HEIGHTS
@@ -84,7 +93,7 @@ pub struct RunResult {
 }
 
 /// Runs one (H/h, l0).
-pub fn run_one(eps: f64, l0: f64) -> Result<RunResult, String> {
+pub fn run_one(eps: f64, l0: f64, threads: usize) -> Result<RunResult, String> {
     let dt = 0.1 * l0;
     let mut scene =
         Scene::from_toml(SCENE).map_err(|e| format!("runup_vertical_wall.toml: {e}"))?;
@@ -118,7 +127,8 @@ pub fn run_one(eps: f64, l0: f64) -> Result<RunResult, String> {
     let (mut generated, mut runup) = (f64::NEG_INFINITY, f64::NEG_INFINITY);
     let mut history = Vec::new();
     let every = ((0.01 / dt).round() as u64).max(1);
-    let stats = run_prepared(
+    let stats = run_prepared_with_threads(
+        threads,
         &mut solver,
         &mut state,
         end,
@@ -160,6 +170,56 @@ pub fn run_one(eps: f64, l0: f64) -> Result<RunResult, String> {
     })
 }
 
+/// Runs every (H/h, l0), several at a time: the case's thread budget ([`threads`]) is
+/// split into concurrent runs of one solver thread each (on 2 cores two single-thread runs
+/// make 1.5 times the progress of one run on two threads, whose CG is sequential). The
+/// finest runs start first, so the longest run sets the case's wall time. Results come
+/// back in the order of `list`; each run is deterministic whatever its thread count.
+/// Returns the results, the number of concurrent runs and the threads of each.
+pub fn run_all(list: &[(f64, f64)]) -> (Vec<Result<RunResult, String>>, usize, usize) {
+    let budget = threads();
+    let concurrent = budget.min(list.len()).max(1);
+    let per_run = (budget / concurrent).max(1);
+    let mut order: Vec<usize> = (0..list.len()).collect();
+    order.sort_by(|&a, &b| list[a].1.total_cmp(&list[b].1).then(a.cmp(&b)));
+    let next = std::sync::atomic::AtomicUsize::new(0);
+    let slots: Vec<std::sync::Mutex<Option<Result<RunResult, String>>>> =
+        list.iter().map(|_| std::sync::Mutex::new(None)).collect();
+    std::thread::scope(|scope| {
+        for _ in 0..concurrent {
+            scope.spawn(|| loop {
+                let k = next.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
+                let Some(&i) = order.get(k) else { break };
+                let (eps, l0) = list[i];
+                let r = run_one(eps, l0, per_run);
+                // Progress for long tiers (the harness passes a case's stderr through).
+                match &r {
+                    Ok(r) => eprintln!(
+                        "[{NAME}] H/h = {eps}, l0 = {l0}: R/h = {:.3} in {:.0} s ({} of {})",
+                        r.runup,
+                        r.stats.wall_time_s,
+                        k + 1,
+                        list.len()
+                    ),
+                    Err(e) => eprintln!("[{NAME}] H/h = {eps}, l0 = {l0} failed: {e}"),
+                }
+                *slots[i]
+                    .lock()
+                    .expect("no worker panics while holding a slot") = Some(r);
+            });
+        }
+    });
+    let results = slots
+        .into_iter()
+        .map(|m| {
+            m.into_inner()
+                .expect("no worker panicked")
+                .expect("every run was taken by a worker")
+        })
+        .collect();
+    (results, concurrent, per_run)
+}
+
 /// Observed order and GCI from three sizes (coarse to fine, ratio 2).
 pub fn convergence(f_coarse: f64, f_mid: f64, f_fine: f64) -> (f64, f64) {
     let (e32, e21) = (f_coarse - f_mid, f_mid - f_fine);
@@ -177,11 +237,12 @@ pub fn run(tier: Tier) -> Result<CaseReport, CaseError> {
         case: NAME,
         message,
     };
-    let mut results = Vec::new();
-    for (eps, l0) in runs(tier) {
-        let r = run_one(eps, l0).map_err(|e| err(format!("H/h = {eps}, l0 = {l0}: {e}")))?;
-        results.push(r);
-    }
+    let (results, concurrent, per_run) = run_all(&runs(tier));
+    let results = results
+        .into_iter()
+        .zip(runs(tier))
+        .map(|(r, (eps, l0))| r.map_err(|e| err(format!("H/h = {eps}, l0 = {l0}: {e}"))))
+        .collect::<Result<Vec<_>, _>>()?;
     let mut runs_json = Vec::new();
     let mut table = Table::new(
         "runs",
@@ -280,7 +341,7 @@ pub fn run(tier: Tier) -> Result<CaseReport, CaseError> {
         }
     }
     let mut theory = Table::new("theory", &["H/h", "R/h Su-Mirie", "R/h linear 2 eps"]);
-    for k in 0..=60 {
+    for k in 0..=70 {
         let e = 0.01 * k as f64;
         theory.rows.push(vec![e, su_mirie_runup(e), 2.0 * e]);
     }
@@ -387,6 +448,7 @@ pub fn run(tier: Tier) -> Result<CaseReport, CaseError> {
         });
     }
     let metrics = json!({"case": NAME, "tier": tier.name(), "runs": runs_json, "convergence": conv,
+        "concurrent_runs": concurrent, "threads_per_run": per_run,
         "model": "refined_2019 with moving-particle walls (no-slip), Goring piston (Boussinesq)"});
     let mut tables = vec![table, theory, cost];
     tables.extend(by_size);
