@@ -27,6 +27,22 @@ kind = "still_water"
 level = 0.1
 "#;
 
+/// Left wall, flat bed to x = 0.2, a 45 degree slope up to a shelf 0.05 m below the still
+/// level (a submerged convex break at (0.25, 0.05)), the shelf to x = 0.45, a right wall.
+const SHELF: &str = r#"
+name = "shelf_basin"
+[particles]
+size = 0.01
+[time]
+end = 0.5
+dt = 1e-3
+[[wall]]
+points = [[0.0, 0.2], [0.0, 0.0], [0.2, 0.0], [0.25, 0.05], [0.45, 0.05], [0.45, 0.2]]
+[[fluid]]
+kind = "still_water"
+level = 0.1
+"#;
+
 /// A Goring piston, H/h = 0.3 on h = 0.1 m, in a 1.5 m tank, with a gauge at 0.75 m.
 const PISTON: &str = r#"
 name = "piston"
@@ -58,8 +74,12 @@ type Region = (&'static str, fn(Vec2) -> bool);
 
 /// Runs 0.5 s of still water and returns, per region, the RMS of (p - exact) / (rho g h)
 /// over the fluid particles within 2 l0 of the walls (not on the free surface).
-fn near_wall_errors(walls: WallTreatment) -> Vec<(&'static str, f64, usize)> {
-    let sim = simulation(BASIN, walls);
+fn near_wall_errors(
+    text: &str,
+    regions: &[Region],
+    walls: WallTreatment,
+) -> Vec<(&'static str, f64, usize)> {
+    let sim = simulation(text, walls);
     let mut state = sim.state.clone();
     let mut solver = sim.solver().unwrap();
     run(&mut solver, &mut state, sim.end_time, |_, _| {}).unwrap();
@@ -69,14 +89,6 @@ fn near_wall_errors(walls: WallTreatment) -> Vec<(&'static str, f64, usize)> {
         .map(|p| Vec2::new(p[0], p[1]))
         .collect();
     let p = &state.particles;
-    let regions: [Region; 4] = [
-        ("left corner", |x: Vec2| x.x < 0.03 && x.y < 0.03),
-        ("toe corner", |x: Vec2| {
-            (x - Vec2::new(0.2, 0.0)).norm() < 0.04
-        }),
-        ("slope", |x: Vec2| x.x > 0.23 && x.y > 0.02),
-        ("bed", |x: Vec2| x.x > 0.05 && x.x < 0.17),
-    ];
     regions
         .iter()
         .map(|(name, inside)| {
@@ -94,8 +106,40 @@ fn near_wall_errors(walls: WallTreatment) -> Vec<(&'static str, f64, usize)> {
         .collect()
 }
 
+/// Regions of the sloped basin: both concave corners, the slope, the bed.
+const SLOPE_REGIONS: [Region; 4] = [
+    ("left corner", |x: Vec2| x.x < 0.03 && x.y < 0.03),
+    ("toe corner", |x: Vec2| {
+        (x - Vec2::new(0.2, 0.0)).norm() < 0.04
+    }),
+    ("slope", |x: Vec2| x.x > 0.23 && x.y > 0.02),
+    ("bed", |x: Vec2| x.x > 0.05 && x.x < 0.17),
+];
+
+/// Regions of the shelf basin: the concave toe, the convex break, the shelf, the concave
+/// corner of shelf and right wall.
+const SHELF_REGIONS: [Region; 4] = [
+    ("toe corner", |x: Vec2| {
+        (x - Vec2::new(0.2, 0.0)).norm() < 0.03
+    }),
+    ("convex break", |x: Vec2| {
+        (x - Vec2::new(0.25, 0.05)).norm() < 0.03
+    }),
+    ("shelf", |x: Vec2| x.x > 0.29 && x.x < 0.41 && x.y > 0.05),
+    ("shelf corner", |x: Vec2| {
+        x.x > 0.42 && x.y > 0.05 && x.y < 0.08
+    }),
+];
+
+/// Errors of both basins.
+fn all_errors(walls: WallTreatment) -> Vec<(&'static str, f64, usize)> {
+    let mut errors = near_wall_errors(BASIN, &SLOPE_REGIONS, walls);
+    errors.extend(near_wall_errors(SHELF, &SHELF_REGIONS, walls));
+    errors
+}
+
 fn check(walls: WallTreatment, tolerance: f64) {
-    for (region, rms, n) in near_wall_errors(walls) {
+    for (region, rms, n) in all_errors(walls) {
         assert!(n >= 3, "{walls:?} {region}: only {n} particles measured");
         assert!(
             rms < tolerance,
@@ -121,7 +165,7 @@ fn still_water_on_a_slope_is_hydrostatic_with_fixed_particle_walls() {
 fn errors_are_reported_per_region() {
     // Prints the figures so that a failing run shows them all; asserts they are finite.
     for walls in [WallTreatment::Mirror, WallTreatment::FixedParticles] {
-        for (region, rms, n) in near_wall_errors(walls) {
+        for (region, rms, n) in all_errors(walls) {
             println!("{walls:?} {region}: rms {rms:.4} over {n}");
             assert!(rms.is_finite());
         }
