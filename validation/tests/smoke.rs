@@ -2,12 +2,13 @@
 //! (the same `validation/snapshots/<case>__smoke.snap` that `cargo xtask validate --tier
 //! smoke` asserts). Each case is its own test, named after it.
 
-use validation::cases::{find, CaseError};
+use validation::cases::{find, CaseError, Context};
 use validation::{CaseReport, Tier};
 
 fn check(case: &str) {
     let c = find(case).unwrap_or_else(|| panic!("case {case} is not registered"));
-    let report: CaseReport = (c.run)(Tier::Smoke).unwrap_or_else(|e: CaseError| panic!("{e}"));
+    let report: CaseReport =
+        (c.run)(&Context::new(Tier::Smoke)).unwrap_or_else(|e: CaseError| panic!("{e}"));
     let failures: Vec<String> = report
         .failures()
         .iter()

@@ -182,6 +182,25 @@ pub fn parse_run_case(args: &[String]) -> Result<RunCaseOptions> {
     Ok(o)
 }
 
+/// Finished runs of a case as JSON files in `<out>/<case>/runs/`, written atomically, so
+/// that `--resume` continues a long case from its last finished run.
+struct FileStore {
+    dir: PathBuf,
+}
+
+impl cases::RunStore for FileStore {
+    fn load(&self, key: &str) -> Option<serde_json::Value> {
+        serde_json::from_str(&fs::read_to_string(self.dir.join(format!("{key}.json"))).ok()?).ok()
+    }
+
+    fn save(&self, key: &str, value: &serde_json::Value) {
+        let path = self.dir.join(format!("{key}.json"));
+        if let Err(e) = output::write_atomic(&path, value.to_string().as_bytes()) {
+            eprintln!("warning: could not store {}: {e:#}", path.display());
+        }
+    }
+}
+
 fn read_status(dir: &Path) -> Option<Status> {
     serde_json::from_str(&fs::read_to_string(dir.join("status.json")).ok()?).ok()
 }
@@ -215,8 +234,12 @@ pub fn validate(o: &ValidateOptions) -> Result<bool> {
         while running.len() < o.jobs {
             let Some(case) = queue.next() else { break };
             let dir = o.out.join(case.name);
-            // A stale status must not pass for this run's result.
+            // A stale status must not pass for this run's result; stored runs are reused
+            // only when resuming (they may come from older code otherwise).
             let _ = fs::remove_file(dir.join("status.json"));
+            if !o.resume {
+                let _ = fs::remove_dir_all(dir.join("runs"));
+            }
             fs::create_dir_all(&dir)?;
             let mut cmd = Command::new(&exe);
             cmd.arg("run-case")
@@ -363,7 +386,14 @@ pub fn run_case(o: &RunCaseOptions) -> Result<bool> {
     let dir = o.out.join(o.case.name);
     fs::create_dir_all(&dir)?;
     let start = Instant::now();
-    let status = match (o.case.run)(o.tier) {
+    let store = FileStore {
+        dir: dir.join("runs"),
+    };
+    let ctx = cases::Context {
+        tier: o.tier,
+        store: Some(&store),
+    };
+    let status = match (o.case.run)(&ctx) {
         Err(e) => {
             eprintln!("[{}] error: {e}", o.case.name);
             Status {

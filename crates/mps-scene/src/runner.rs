@@ -6,10 +6,10 @@ use std::time::Instant;
 
 use mps_core::solver::{StageTimes, State};
 use mps_core::{ParticleKind, Solver, StepError, StepReport};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// Cost and solver statistics of one run.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct RunStats {
     /// Fluid particles.
     pub fluid_particles: usize,

@@ -22,7 +22,7 @@ use mps_scene::format::{DomainSpec, Preset, WallTreatment};
 use mps_scene::Scene;
 use serde_json::{json, Value};
 
-use crate::cases::CaseError;
+use crate::cases::{CaseError, Context};
 use crate::probes::kernel_average;
 use crate::report::{CaseReport, Check, Curve, CurveStyle, Figure, Limit, Table};
 use crate::runner::{run as run_solver, RunStats};
@@ -270,7 +270,8 @@ fn spurious_fraction(s: &State, l0: f64) -> f64 {
 }
 
 /// Runs both variants at a tier and reports.
-pub fn run(tier: Tier) -> Result<CaseReport, CaseError> {
+pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
+    let tier = ctx.tier;
     let setup = Setup::of(tier);
     let err = |message: String| CaseError {
         case: NAME,

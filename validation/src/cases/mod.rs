@@ -31,8 +31,42 @@ pub struct Case {
     pub name: &'static str,
     /// One line on what it tests.
     pub summary: &'static str,
-    /// Runs the case at a tier.
-    pub run: fn(Tier) -> Result<CaseReport, CaseError>,
+    /// Runs the case.
+    pub run: fn(&Context) -> Result<CaseReport, CaseError>,
+}
+
+/// Results of a case's finished runs, kept between attempts, so that an interrupted
+/// long case (the paper tier runs for hours) resumes without redoing them. `xtask`
+/// backs it with files in the case's output folder (cleared unless `--resume`); tests
+/// and quick runs pass none. Values are JSON; a key names the run and the scene it ran.
+pub trait RunStore: Sync {
+    /// The stored result under `key`, if any.
+    fn load(&self, key: &str) -> Option<serde_json::Value>;
+    /// Stores a result (best effort: a failure to store only costs a rerun).
+    fn save(&self, key: &str, value: &serde_json::Value);
+}
+
+/// What a case runs with: the tier, and where finished runs are kept.
+#[derive(Clone, Copy)]
+pub struct Context<'a> {
+    /// The tier.
+    pub tier: Tier,
+    /// Results of finished runs, if kept.
+    pub store: Option<&'a dyn RunStore>,
+}
+
+impl Context<'static> {
+    /// A context with no store.
+    pub fn new(tier: Tier) -> Context<'static> {
+        Context { tier, store: None }
+    }
+}
+
+/// 64-bit FNV-1a of a text (keys results by the scene they ran).
+pub fn fnv1a(text: &str) -> u64 {
+    text.bytes().fold(0xcbf2_9ce4_8422_2325, |h, b| {
+        (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3)
+    })
 }
 
 /// Every case, in the paper's order. A new case is one module plus one line here.

@@ -24,7 +24,7 @@ use mps_scene::Scene;
 use serde_json::{json, Value};
 
 use crate::analytic::su_mirie_runup;
-use crate::cases::CaseError;
+use crate::cases::{fnv1a, CaseError, Context, RunStore};
 use crate::probes::{runup_tip, surface_elevation};
 use crate::report::{CaseReport, Check, Curve, CurveStyle, Figure, Limit, Table};
 use crate::runner::{run_prepared_with_threads, threads, RunStats};
@@ -74,7 +74,7 @@ pub fn runs(tier: Tier) -> Vec<(f64, f64)> {
 }
 
 /// One run's results.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct RunResult {
     /// Target H/h.
     pub eps: f64,
@@ -175,8 +175,13 @@ pub fn run_one(eps: f64, l0: f64, threads: usize) -> Result<RunResult, String> {
 /// make 1.5 times the progress of one run on two threads, whose CG is sequential). The
 /// finest runs start first, so the longest run sets the case's wall time. Results come
 /// back in the order of `list`; each run is deterministic whatever its thread count.
-/// Returns the results, the number of concurrent runs and the threads of each.
-pub fn run_all(list: &[(f64, f64)]) -> (Vec<Result<RunResult, String>>, usize, usize) {
+/// Runs found in `store` (same H/h, l0 and scene file) are taken from it, and each run
+/// that finishes is saved there. Returns the results, the number of concurrent runs and
+/// the threads of each.
+pub fn run_all(
+    list: &[(f64, f64)],
+    store: Option<&dyn RunStore>,
+) -> (Vec<Result<RunResult, String>>, usize, usize) {
     let budget = threads();
     let concurrent = budget.min(list.len()).max(1);
     let per_run = (budget / concurrent).max(1);
@@ -191,7 +196,24 @@ pub fn run_all(list: &[(f64, f64)]) -> (Vec<Result<RunResult, String>>, usize, u
                 let k = next.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
                 let Some(&i) = order.get(k) else { break };
                 let (eps, l0) = list[i];
+                let key = run_key(eps, l0);
+                if let Some(r) = store
+                    .and_then(|s| s.load(&key))
+                    .and_then(|v| serde_json::from_value::<RunResult>(v).ok())
+                {
+                    eprintln!("[{NAME}] H/h = {eps}, l0 = {l0}: resumed from the stored run");
+                    *slots[i]
+                        .lock()
+                        .expect("no worker panics while holding a slot") = Some(Ok(r));
+                    continue;
+                }
                 let r = run_one(eps, l0, per_run);
+                if let (Some(store), Ok(r)) = (store, &r) {
+                    store.save(
+                        &key,
+                        &serde_json::to_value(r).expect("a run result serialises"),
+                    );
+                }
                 // Progress for long tiers (the harness passes a case's stderr through).
                 match &r {
                     Ok(r) => eprintln!(
@@ -220,6 +242,11 @@ pub fn run_all(list: &[(f64, f64)]) -> (Vec<Result<RunResult, String>>, usize, u
     (results, concurrent, per_run)
 }
 
+/// Key of a run in a [`RunStore`]: H/h, l0 and the hash of the scene file.
+pub fn run_key(eps: f64, l0: f64) -> String {
+    format!("eps{eps}_l0_{l0}_scene{:016x}", fnv1a(SCENE))
+}
+
 /// Observed order and GCI from three sizes (coarse to fine, ratio 2).
 pub fn convergence(f_coarse: f64, f_mid: f64, f_fine: f64) -> (f64, f64) {
     let (e32, e21) = (f_coarse - f_mid, f_mid - f_fine);
@@ -232,12 +259,13 @@ pub fn convergence(f_coarse: f64, f_mid: f64, f_fine: f64) -> (f64, f64) {
 }
 
 /// Runs the case.
-pub fn run(tier: Tier) -> Result<CaseReport, CaseError> {
+pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
+    let tier = ctx.tier;
     let err = |message: String| CaseError {
         case: NAME,
         message,
     };
-    let (results, concurrent, per_run) = run_all(&runs(tier));
+    let (results, concurrent, per_run) = run_all(&runs(tier), ctx.store);
     let results = results
         .into_iter()
         .zip(runs(tier))
@@ -467,7 +495,43 @@ pub fn run(tier: Tier) -> Result<CaseReport, CaseError> {
 
 #[cfg(test)]
 mod tests {
-    use super::convergence;
+    use super::*;
+    use std::collections::HashMap;
+    use std::sync::Mutex;
+
+    /// A store in memory.
+    #[derive(Default)]
+    struct Memory(Mutex<HashMap<String, serde_json::Value>>);
+
+    impl RunStore for Memory {
+        fn load(&self, key: &str) -> Option<serde_json::Value> {
+            self.0.lock().unwrap().get(key).cloned()
+        }
+        fn save(&self, key: &str, value: &serde_json::Value) {
+            self.0.lock().unwrap().insert(key.into(), value.clone());
+        }
+    }
+
+    #[test]
+    fn stored_runs_are_taken_from_the_store_and_not_rerun() {
+        let stored = RunResult {
+            eps: 0.3,
+            l0: 0.01,
+            generated: 0.25,
+            runup: 0.5,
+            outside: 0,
+            history: vec![(1.0, 0.5)],
+            stats: RunStats::default(),
+        };
+        let store = Memory::default();
+        store.save(&run_key(0.3, 0.01), &serde_json::to_value(&stored).unwrap());
+        // Were it run, this would take many seconds and give other numbers.
+        let (results, _, _) = run_all(&[(0.3, 0.01)], Some(&store));
+        assert_eq!(results[0].as_ref().unwrap(), &stored);
+        // A changed scene or another run is not found.
+        assert!(store.load(&run_key(0.3, 0.005)).is_none());
+        assert!(run_key(0.3, 0.01).contains(&format!("{:016x}", fnv1a(SCENE))));
+    }
 
     #[test]
     fn observed_order_of_a_second_order_sequence_is_two() {

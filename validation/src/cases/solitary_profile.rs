@@ -22,7 +22,7 @@ use mps_scene::Scene;
 use serde_json::json;
 
 use crate::analytic::{SolitaryFirstOrder, SolitaryThirdOrder};
-use crate::cases::CaseError;
+use crate::cases::{CaseError, Context};
 use crate::probes::surface_elevation;
 use crate::report::{CaseReport, Check, Curve, CurveStyle, Figure, Limit, Table};
 use crate::runner::run_prepared;
@@ -85,7 +85,8 @@ fn crest(profile: &[(f64, f64)]) -> (f64, f64) {
 }
 
 /// Runs the case.
-pub fn run(tier: Tier) -> Result<CaseReport, CaseError> {
+pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
+    let tier = ctx.tier;
     let err = |message: String| CaseError {
         case: NAME,
         message,
