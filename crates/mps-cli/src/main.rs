@@ -49,6 +49,9 @@ enum Command {
         /// No progress bar or log lines.
         #[arg(long)]
         quiet: bool,
+        /// Replace an earlier run's outputs in the output folder (otherwise refused).
+        #[arg(long)]
+        overwrite: bool,
     },
     /// Check a scene and print particle counts, steps and memory, without running it.
     Check {
@@ -74,12 +77,14 @@ fn main() -> ExitCode {
             restart,
             end,
             quiet,
+            overwrite,
         } => {
             let options = RunOptions {
                 out,
                 threads,
                 checkpoint_every,
                 end,
+                overwrite,
                 progress: if quiet {
                     Progress::Quiet
                 } else {

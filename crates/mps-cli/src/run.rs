@@ -78,6 +78,9 @@ pub struct RunOptions {
     pub checkpoint_every: Option<f64>,
     /// Stop at this simulated time instead of the scene's end time.
     pub end: Option<f64>,
+    /// Replace the outputs of an earlier run in the output folder (a fresh run refuses
+    /// a folder that holds one, so that frames of two runs never mix).
+    pub overwrite: bool,
     /// Progress display.
     pub progress: Progress,
     /// Set to stop after the current step (Ctrl-C).
@@ -91,6 +94,7 @@ impl Default for RunOptions {
             threads: 0,
             checkpoint_every: None,
             end: None,
+            overwrite: false,
             progress: Progress::Quiet,
             stop: Arc::new(AtomicBool::new(false)),
         }
@@ -239,6 +243,61 @@ impl Writer<'_> {
     }
 }
 
+/// Whether `name` is a file `mps run` writes.
+fn is_run_output(name: &str) -> bool {
+    let numbered = |prefix: &str| {
+        name.strip_prefix(prefix)
+            .and_then(|r| r.strip_suffix(".vtu"))
+            .is_some_and(|d| d.len() == 6 && d.bytes().all(|b| b.is_ascii_digit()))
+    };
+    numbered("particles_")
+        || numbered("walls_")
+        || matches!(
+            name,
+            "particles.pvd"
+                | "probes.csv"
+                | "summary.json"
+                | "scene.toml"
+                | "checkpoint.ckpt"
+                | "final.ckpt"
+                | "interrupted.ckpt"
+                | "last_good.ckpt"
+        )
+}
+
+/// A fresh run into a folder that holds an earlier run's outputs: an error, or with
+/// `overwrite` those outputs (and only those) are removed first.
+fn clear_earlier_run(out: &Path, overwrite: bool) -> Result<(), CliError> {
+    let io = |e: std::io::Error| CliError::Io {
+        path: out.to_path_buf(),
+        error: e.to_string(),
+    };
+    let earlier: Vec<PathBuf> = std::fs::read_dir(out)
+        .map_err(io)?
+        .filter_map(|e| e.ok())
+        .filter(|e| e.file_name().to_str().is_some_and(is_run_output))
+        .map(|e| e.path())
+        .collect();
+    if earlier.is_empty() {
+        return Ok(());
+    }
+    if !overwrite {
+        return Err(CliError::Usage(format!(
+            "{} already holds the output of a run ({} files, e.g. {}): choose another --out, continue it with --restart, or pass --overwrite",
+            out.display(),
+            earlier.len(),
+            earlier[0].display()
+        )));
+    }
+    for path in earlier {
+        std::fs::remove_file(&path).map_err(|e| CliError::Io {
+            path: path.clone(),
+            error: e.to_string(),
+        })?;
+    }
+    Ok(())
+}
+
 /// Whether a schedule of period `every` has a point in `(t - dt, t]` (with a half-step
 /// tolerance, so rounding of the clock does not skip or double a point).
 fn due(t: f64, dt: f64, every: f64) -> bool {
@@ -262,6 +321,9 @@ pub fn run(start: Start, options: &RunOptions) -> Result<Outcome, CliError> {
         path: out.clone(),
         error: e.to_string(),
     })?;
+    if !restarted {
+        clear_earlier_run(&out, options.overwrite)?;
+    }
     let end = options.end.unwrap_or(sim.end_time);
     if !(end.is_finite() && end > 0.0) {
         return Err(CliError::Usage(format!(
@@ -471,6 +533,27 @@ pub fn run(start: Start, options: &RunOptions) -> Result<Outcome, CliError> {
 #[cfg(test)]
 mod tests {
     use super::due;
+
+    #[test]
+    fn run_outputs_are_recognised() {
+        use super::is_run_output;
+        for name in [
+            "particles_000012.vtu",
+            "walls_000000.vtu",
+            "final.ckpt",
+            "summary.json",
+        ] {
+            assert!(is_run_output(name), "{name}");
+        }
+        for name in [
+            "particles_12.vtu",
+            "notes.txt",
+            "particles_00001x.vtu",
+            "my.ckpt",
+        ] {
+            assert!(!is_run_output(name), "{name}");
+        }
+    }
 
     #[test]
     fn schedules_hit_each_period_once() {

@@ -367,6 +367,32 @@ fn bad_files_are_named() {
 }
 
 #[test]
+fn a_fresh_run_does_not_mix_with_an_earlier_one() {
+    let text = scene("hydrostatic");
+    let out = tmp("mix");
+    run(start(&text), &options(&out, 0.01, 0)).unwrap();
+    std::fs::write(out.join("notes.txt"), "mine").unwrap();
+    let e = run(start(&text), &options(&out, 0.01, 0)).unwrap_err();
+    assert_eq!(e.exit_code(), 2);
+    assert!(e.to_string().contains("--overwrite"), "{e}");
+    // A restart continues in place; --overwrite replaces only the run's own files.
+    run(
+        Start::Restart(out.join("final.ckpt")),
+        &options(&out, 0.02, 0),
+    )
+    .unwrap();
+    let mut o = options(&out, 0.01, 0);
+    o.overwrite = true;
+    run(start(&text), &o).unwrap();
+    assert_eq!(
+        std::fs::read_to_string(out.join("notes.txt")).unwrap(),
+        "mine"
+    );
+    assert!(!out.join("particles_000002.vtu").exists());
+    let _ = std::fs::remove_dir_all(out);
+}
+
+#[test]
 fn check_reports_counts_without_running() {
     let path = scene_path("runup_vertical_wall");
     let report = mps_cli::check::check(&path, &scene("runup_vertical_wall")).unwrap();
