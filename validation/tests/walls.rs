@@ -12,56 +12,31 @@ const L0: f64 = 0.01;
 const DEPTH: f64 = 0.1;
 const RHO_G: f64 = 1000.0 * 9.81;
 
+/// Still water 0.1 m deep at l0 = 0.01 m, in a basin whose walls are `points` (one
+/// polyline, fluid on the left), for `end` seconds, with optional extra TOML.
+fn basin(points: &str, end: f64, extra: &str) -> String {
+    format!(
+        "name = \"basin\"\n[particles]\nsize = 0.01\n[time]\nend = {end}\ndt = 1e-3\n\
+         [[wall]]\npoints = {points}\n{extra}\n[[fluid]]\nkind = \"still_water\"\nlevel = 0.1\n"
+    )
+}
+
 /// Left wall, flat bed to x = 0.2, a 45 degree slope to (0.4, 0.2).
-const BASIN: &str = r#"
-name = "sloped_basin"
-[particles]
-size = 0.01
-[time]
-end = 0.5
-dt = 1e-3
-[[wall]]
-points = [[0.0, 0.2], [0.0, 0.0], [0.2, 0.0], [0.4, 0.2]]
-[[fluid]]
-kind = "still_water"
-level = 0.1
-"#;
+const SLOPE: &str = "[[0.0, 0.2], [0.0, 0.0], [0.2, 0.0], [0.4, 0.2]]";
 
 /// Left wall, flat bed to x = 0.2, a 45 degree slope up to a shelf 0.05 m below the still
 /// level (a submerged convex break at (0.25, 0.05)), the shelf to x = 0.45, a right wall.
-const SHELF: &str = r#"
-name = "shelf_basin"
-[particles]
-size = 0.01
-[time]
-end = 0.5
-dt = 1e-3
-[[wall]]
-points = [[0.0, 0.2], [0.0, 0.0], [0.2, 0.0], [0.25, 0.05], [0.45, 0.05], [0.45, 0.2]]
-[[fluid]]
-kind = "still_water"
-level = 0.1
-"#;
+const SHELF: &str = "[[0.0, 0.2], [0.0, 0.0], [0.2, 0.0], [0.25, 0.05], [0.45, 0.05], [0.45, 0.2]]";
 
 /// A Goring piston, H/h = 0.3 on h = 0.1 m, in a 1.5 m tank, with a gauge at 0.75 m.
-const PISTON: &str = r#"
-name = "piston"
-[particles]
-size = 0.01
-[time]
-end = 1.6
-dt = 1e-3
-[[wall]]
-points = [[0.0, 0.25], [0.0, 0.0], [1.5, 0.0], [1.5, 0.25]]
-motion = { vertices = [0, 1], paddle = { kind = "goring_piston", height = 0.03, depth = 0.1 } }
-[[fluid]]
-kind = "still_water"
-level = 0.1
-[[probe]]
-kind = "wave_gauge"
-name = "gauge"
-x = 0.75
-"#;
+fn piston() -> String {
+    basin(
+        "[[0.0, 0.25], [0.0, 0.0], [1.5, 0.0], [1.5, 0.25]]",
+        1.6,
+        "motion = { vertices = [0, 1], paddle = { kind = \"goring_piston\", height = 0.03, depth = 0.1 } }\n\
+         [[probe]]\nkind = \"wave_gauge\"\nname = \"gauge\"\nx = 0.75",
+    )
+}
 
 fn simulation(text: &str, walls: WallTreatment) -> Simulation {
     let mut scene = Scene::from_toml(text).unwrap();
@@ -133,8 +108,12 @@ const SHELF_REGIONS: [Region; 4] = [
 
 /// Errors of both basins.
 fn all_errors(walls: WallTreatment) -> Vec<(&'static str, f64, usize)> {
-    let mut errors = near_wall_errors(BASIN, &SLOPE_REGIONS, walls);
-    errors.extend(near_wall_errors(SHELF, &SHELF_REGIONS, walls));
+    let mut errors = near_wall_errors(&basin(SLOPE, 0.5, ""), &SLOPE_REGIONS, walls);
+    errors.extend(near_wall_errors(
+        &basin(SHELF, 0.5, ""),
+        &SHELF_REGIONS,
+        walls,
+    ));
     errors
 }
 
@@ -176,7 +155,7 @@ fn errors_are_reported_per_region() {
 /// by a gauge 0.75 m from the paddle, with the paddle as moving-particle or fixed-particle
 /// wall.
 fn generated_height(walls: WallTreatment) -> f64 {
-    let sim = simulation(PISTON, walls);
+    let sim = simulation(&piston(), walls);
     let mut state = sim.state.clone();
     let mut solver = sim.solver().unwrap();
     let mut top = f64::NEG_INFINITY;
