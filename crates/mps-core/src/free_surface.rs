@@ -4,7 +4,8 @@ use crate::params::FreeSurfaceRule;
 use crate::particles::ParticleKind;
 
 /// Flags free-surface particles: particle `i` (fluid or wall) is on the surface when
-/// `n_i < beta1 n0` and (or, if `require_both` is false) `N_i < beta2 N0`, where `n_i`
+/// `n_i < beta1 n0` and (or, if `require_both` is false, or for a wall particle with
+/// `walls_by_either_test`) `N_i < beta2 N0`, where `n_i`
 /// and `N_i` count neighbours of every kind within the number-density radius. Dummies
 /// are never flagged. Surface particles become Dirichlet rows (`p = 0`) of the pressure
 /// equation; a wall particle above the water is flagged too, which is what keeps it out
@@ -24,8 +25,10 @@ pub fn detect(
     for i in 0..kind.len() {
         let low_density = density[i] < dens_limit;
         let few = (count[i] as f64) < count_limit;
+        let both =
+            rule.require_both && !(rule.walls_by_either_test && kind[i] == ParticleKind::Wall);
         let surface = kind[i].is_target()
-            && if rule.require_both {
+            && if both {
                 low_density && few
             } else {
                 low_density || few
@@ -46,6 +49,7 @@ mod tests {
             density_ratio: 0.91,
             count_ratio: 0.86,
             require_both: true,
+            walls_by_either_test: false,
         };
         let n0 = 2.5;
         let kind = [
@@ -66,5 +70,26 @@ mod tests {
         };
         detect(&or, n0, 12, &kind, &density, &count, &mut out);
         assert_eq!(out, [true, true, true, false]);
+    }
+
+    #[test]
+    fn walls_can_be_flagged_by_either_test() {
+        let rule = FreeSurfaceRule {
+            density_ratio: 0.91,
+            count_ratio: 0.86,
+            require_both: true,
+            walls_by_either_test: true,
+        };
+        // A waterline wall particle: low density, 11 neighbours; and a fluid particle alike.
+        let kind = [ParticleKind::Wall, ParticleKind::Fluid];
+        let (density, count) = ([2.0, 2.0], [11, 11]);
+        let mut out = [false; 2];
+        assert_eq!(detect(&rule, 2.5, 12, &kind, &density, &count, &mut out), 1);
+        assert_eq!(out, [true, false]);
+        let and = FreeSurfaceRule {
+            walls_by_either_test: false,
+            ..rule
+        };
+        assert_eq!(detect(&and, 2.5, 12, &kind, &density, &count, &mut out), 0);
     }
 }

@@ -115,6 +115,12 @@ pub struct FreeSurfaceRule {
     pub count_ratio: f64,
     /// Whether both tests must hold (`true`, the default) or either suffices.
     pub require_both: bool,
+    /// Whether a fixed wall particle is flagged when either test holds, whatever
+    /// `require_both` says (`false` by default: METHOD.md applies one rule to every
+    /// particle). The waterline wall particle has N = 11 >= 0.86 N0 and is not flagged by
+    /// the AND rule; flagging it measurably changes the fixed-wall hydrostatic tank (see
+    /// the README), so the choice is a switch for the wall-treatment comparison.
+    pub walls_by_either_test: bool,
 }
 
 /// The anti-clustering collision model.
@@ -244,6 +250,7 @@ impl Params {
                 density_ratio: 0.91,
                 count_ratio: 0.86,
                 require_both: true,
+                walls_by_either_test: false,
             },
             collision: Some(CollisionModel {
                 distance_over_l0: 0.5,

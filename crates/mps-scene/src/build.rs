@@ -695,6 +695,7 @@ pub fn build(scene: &Scene) -> Result<Simulation, SceneError> {
         }
         params.pressure_solver.max_iterations = n;
     }
+    params.free_surface.walls_by_either_test = m.walls_by_either_test;
     if let Some(p) = m.preconditioner {
         params.pressure_solver.preconditioner = match p {
             PreconditionerSpec::Jacobi => Preconditioner::Jacobi,

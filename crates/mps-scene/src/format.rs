@@ -156,6 +156,10 @@ pub struct ModelSpec {
     /// CG preconditioner (preset: IC(0)).
     #[serde(default)]
     pub preconditioner: Option<PreconditionerSpec>,
+    /// Flag fixed wall particles as free surface when either test of eq. 15-16 holds
+    /// (default `false`: the AND rule for every particle).
+    #[serde(default)]
+    pub walls_by_either_test: bool,
 }
 
 fn default_preset() -> Preset {
@@ -180,6 +184,7 @@ impl Default for ModelSpec {
             pressure_tolerance: None,
             max_pressure_iterations: None,
             preconditioner: None,
+            walls_by_either_test: false,
         }
     }
 }
