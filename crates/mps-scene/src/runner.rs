@@ -84,7 +84,7 @@ pub fn run_with_threads(
     end_time: f64,
     observe: impl FnMut(&State, &StepReport) + Send,
 ) -> Result<RunStats, RunError> {
-    pool(threads).install(|| run_in_pool(solver, state, end_time, |_, _| {}, observe))
+    run_prepared_with_threads(threads, solver, state, end_time, |_, _| {}, observe)
 }
 
 /// [`run`] with `prepare(state, t_end_of_step)` called before every step, which positions
