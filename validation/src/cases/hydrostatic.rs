@@ -245,11 +245,14 @@ pub fn run_variant(variant: Variant, setup: Setup) -> Result<VariantResult, Stri
         .collect();
     let surface_layer_drop_over_l0 = top.iter().sum::<f64>() / top.len().max(1) as f64;
     let spurious_surface_fraction = spurious / samples.max(1) as f64;
+    let (bulk_packing_change, column_top_drop_over_l0) = compaction(&state, &start, l0);
     let metrics = json!({
         "p1_mean_rel_error": p1_mean_rel_error,
         "p1_osc_rel_std": p1_osc_rel_std,
         "p1_early_rel_error": p1_early_rel_error,
         "surface_layer_drop_over_l0": surface_layer_drop_over_l0,
+        "bulk_packing_change": bulk_packing_change,
+        "column_top_drop_over_l0": column_top_drop_over_l0,
         "p1_mean_pa": sim_mean,
         "p1_exact_pa": exact_mean,
         "field_rms_rel_error": field_rms_rel_error,
@@ -282,6 +285,37 @@ pub fn run_variant(variant: Variant, setup: Setup) -> Result<VariantResult, Stri
         spurious_surface_fraction,
         stats,
     })
+}
+
+/// How much the water has compacted by the end: the change in the number of fluid
+/// particles inside the bulk box `W/4 < x < 3W/4`, `h/8 < y < 3h/4` relative to the start
+/// (0.01 = 1% more particles per area), and the mean sinking, over l0, of the highest
+/// particle of each l0-wide column away from the walls (the middle three quarters).
+///
+/// The number density stays at `n0` while the square lattice rearranges, but `n0` is the
+/// square lattice's: a disordered (locally hexagonal) packing reaches it only when denser
+/// (a hexagonal lattice by 1.0%), so the column shortens and P1 falls (docs/hydrostatic.md).
+fn compaction(s: &State, start: &[Vec2], l0: f64) -> (f64, f64) {
+    let p = &s.particles;
+    let in_box = |x: Vec2| {
+        (0.25 * WIDTH..0.75 * WIDTH).contains(&x.x) && (DEPTH / 8.0..0.75 * DEPTH).contains(&x.y)
+    };
+    let fluid: Vec<usize> = p.indices_of(ParticleKind::Fluid).collect();
+    let before = fluid.iter().filter(|&&i| in_box(start[i])).count();
+    let after = fluid.iter().filter(|&&i| in_box(p.position[i])).count();
+    let columns = (WIDTH / l0).round() as usize;
+    let top_of = |y: &dyn Fn(usize) -> Vec2| {
+        let mut tops = vec![f64::NEG_INFINITY; columns];
+        for &i in &fluid {
+            let x = y(i);
+            let c = ((x.x / l0).floor().max(0.0) as usize).min(columns - 1);
+            tops[c] = tops[c].max(x.y);
+        }
+        let inner = &tops[columns / 8..columns - columns / 8];
+        inner.iter().sum::<f64>() / inner.len() as f64
+    };
+    let drop = (top_of(&|i| start[i]) - top_of(&|i| p.position[i])) / l0;
+    (after as f64 / before.max(1) as f64 - 1.0, drop)
 }
 
 /// Flagged fluid particles below the top two layers, over the fluid particles there.
