@@ -149,6 +149,9 @@ pub struct Workspace {
     ic: Option<crate::ichol::IncompleteCholesky>,
     col32: Vec<u32>,
     vectors: [Vec<f64>; 6],
+    /// The second set of matrix arrays that mirror-wall systems alternate with (the
+    /// assembled rows and their symmetrised copy).
+    symmetric: (Vec<usize>, Vec<usize>, Vec<f64>),
 }
 
 /// A clone starts empty: the buffers are a cache, not state.
@@ -366,11 +369,15 @@ fn assemble_unknowns(
         // wherever both ghosts exist; near a corner that is not a right angle one of the
         // two may be cut by its feature region. Averaging with the transpose restores
         // exact symmetry there and changes nothing where the couplings already match.
-        let (p, c, v, a) = symmetrize(&row_ptr, &col_idx, &values);
-        row_ptr = p;
-        col_idx = c;
-        values = v;
-        asymmetry = a;
+        let mut out = std::mem::take(&mut workspace.symmetric);
+        asymmetry = symmetrize_into(
+            &row_ptr,
+            &col_idx,
+            &values,
+            (&mut out.0, &mut out.1, &mut out.2),
+        );
+        workspace.symmetric = (row_ptr, col_idx, values);
+        (row_ptr, col_idx, values) = out;
     }
     let symbolic = SymbolicSparseRowMat::new_checked(m, m, row_ptr, None, col_idx);
     let matrix = SparseRowMat::new(symbolic, values);
@@ -397,80 +404,117 @@ fn assemble_unknowns(
     ))
 }
 
-/// `(A + A^T) / 2` of a compressed-row matrix with sorted columns, and the largest
+/// `(A + A^T) / 2` of a compressed-row matrix with sorted columns, written into `out`
+/// (row pointers, columns, values; their capacity is reused), and the largest
 /// `|a_ij - a_ji|` relative to the largest diagonal entry.
-fn symmetrize(
+///
+/// Rows are independent once the entries of `A^T` that `A` lacks are known (rare: only
+/// where a ghost coupling is cut on one side), so both passes run in parallel row blocks;
+/// every output entry is `0.5 (a_ij + a_ji)` with a missing entry read as zero, whatever
+/// the threads.
+fn symmetrize_into(
     row_ptr: &[usize],
     col: &[usize],
     val: &[f64],
-) -> (Vec<usize>, Vec<usize>, Vec<f64>, f64) {
+    out: (&mut Vec<usize>, &mut Vec<usize>, &mut Vec<f64>),
+) -> f64 {
     let m = row_ptr.len() - 1;
-    // The transpose, by counting sort on columns (rows come out sorted).
-    let mut t_ptr = vec![0usize; m + 1];
-    for &c in col {
-        t_ptr[c + 1] += 1;
+    let block_rows = |b: usize| b * ROW_BLOCK..((b + 1) * ROW_BLOCK).min(m);
+    let blocks = m.div_ceil(ROW_BLOCK);
+    let entries = |r: usize| row_ptr[r]..row_ptr[r + 1];
+    let find = |r: usize, c: usize| {
+        let range = entries(r);
+        col[range.clone()]
+            .binary_search(&c)
+            .ok()
+            .map(|k| val[range.start + k])
+    };
+    // Entries (row, column, value) of A^T that A lacks: a_cr present, a_rc absent.
+    let per_block: Vec<Vec<(usize, usize, f64)>> = (0..blocks)
+        .into_par_iter()
+        .map(|b| {
+            let mut found = Vec::new();
+            for r in block_rows(b) {
+                for p in entries(r) {
+                    let c = col[p];
+                    if c != r && find(c, r).is_none() {
+                        found.push((c, r, val[p]));
+                    }
+                }
+            }
+            found
+        })
+        .collect();
+    let mut orphans: Vec<(usize, usize, f64)> = per_block.into_iter().flatten().collect();
+    orphans.sort_unstable_by_key(|o| (o.0, o.1));
+    let mut orphan_ptr = vec![0usize; m + 1];
+    for o in &orphans {
+        orphan_ptr[o.0 + 1] += 1;
     }
-    for r in 0..m {
-        t_ptr[r + 1] += t_ptr[r];
-    }
-    let mut fill = t_ptr.clone();
-    let mut t_col = vec![0usize; col.len()];
-    let mut t_val = vec![0.0; col.len()];
-    for r in 0..m {
-        for p in row_ptr[r]..row_ptr[r + 1] {
-            let c = col[p];
-            t_col[fill[c]] = r;
-            t_val[fill[c]] = val[p];
-            fill[c] += 1;
-        }
-    }
-    let mut out_ptr = Vec::with_capacity(m + 1);
-    let mut out_col = Vec::with_capacity(col.len());
-    let mut out_val = Vec::with_capacity(col.len());
-    let (mut worst, mut diag_max) = (0.0f64, 0.0f64);
+    let (out_ptr, out_col, out_val) = out;
+    out_ptr.clear();
     out_ptr.push(0);
     for r in 0..m {
-        let (mut a, mut b) = (row_ptr[r], t_ptr[r]);
-        let (ae, be) = (row_ptr[r + 1], t_ptr[r + 1]);
-        while a < ae || b < be {
-            let (ca, cb) = (
-                if a < ae { col[a] } else { usize::MAX },
-                if b < be { t_col[b] } else { usize::MAX },
-            );
-            let (c, x, y) = match ca.cmp(&cb) {
-                std::cmp::Ordering::Equal => {
-                    a += 1;
-                    b += 1;
-                    (ca, val[a - 1], t_val[b - 1])
-                }
-                std::cmp::Ordering::Less => {
-                    a += 1;
-                    (ca, val[a - 1], 0.0)
-                }
-                std::cmp::Ordering::Greater => {
-                    b += 1;
-                    (cb, 0.0, t_val[b - 1])
-                }
-            };
-            if c == r {
-                diag_max = diag_max.max(x.abs());
-            }
-            worst = worst.max((x - y).abs());
-            out_col.push(c);
-            out_val.push(0.5 * (x + y));
-        }
-        out_ptr.push(out_col.len());
+        orphan_ptr[r + 1] += orphan_ptr[r];
+        let len = row_ptr[r + 1] - row_ptr[r] + orphan_ptr[r + 1] - orphan_ptr[r];
+        out_ptr.push(out_ptr[r] + len);
     }
-    (
-        out_ptr,
-        out_col,
-        out_val,
-        if diag_max > 0.0 {
-            worst / diag_max
-        } else {
-            0.0
-        },
-    )
+    let nnz = out_ptr[m];
+    out_col.clear();
+    out_col.resize(nnz, 0);
+    out_val.clear();
+    out_val.resize(nnz, 0.0);
+    let mut targets = Vec::with_capacity(blocks);
+    let (mut c_rest, mut v_rest) = (&mut out_col[..], &mut out_val[..]);
+    for b in 0..blocks {
+        let rows = block_rows(b);
+        let len = out_ptr[rows.end] - out_ptr[rows.start];
+        let (c, c_tail) = c_rest.split_at_mut(len);
+        let (v, v_tail) = v_rest.split_at_mut(len);
+        targets.push((rows, c, v));
+        (c_rest, v_rest) = (c_tail, v_tail);
+    }
+    let out_ptr = &*out_ptr;
+    let (worst, diag_max) = targets
+        .into_par_iter()
+        .map(|(rows, c_out, v_out)| {
+            let base = out_ptr[rows.start];
+            let (mut worst, mut diag_max) = (0.0f64, 0.0f64);
+            for r in rows {
+                let mut k = out_ptr[r] - base;
+                let mut push = |c: usize, x: f64, y: f64| {
+                    if c == r {
+                        diag_max = diag_max.max(x.abs());
+                    }
+                    worst = worst.max((x - y).abs());
+                    c_out[k] = c;
+                    v_out[k] = 0.5 * (x + y);
+                    k += 1;
+                };
+                let mut extra = orphans[orphan_ptr[r]..orphan_ptr[r + 1]].iter().peekable();
+                for p in entries(r) {
+                    let c = col[p];
+                    while let Some(&&(_, oc, t)) = extra.peek() {
+                        if oc > c {
+                            break;
+                        }
+                        push(oc, 0.0, t);
+                        extra.next();
+                    }
+                    push(c, val[p], find(c, r).unwrap_or(0.0));
+                }
+                for &(_, oc, t) in extra {
+                    push(oc, 0.0, t);
+                }
+            }
+            (worst, diag_max)
+        })
+        .reduce(|| (0.0, 0.0), |a, b| (a.0.max(b.0), a.1.max(b.1)));
+    if diag_max > 0.0 {
+        worst / diag_max
+    } else {
+        0.0
+    }
 }
 
 /// Connected clusters of rows (through the matrix graph) that contain no anchored row:
@@ -1004,6 +1048,84 @@ pub fn solve_direct(system: &PressureSystem, pressure: &mut [f64]) -> Result<(),
 
 #[cfg(test)]
 mod tests {
+
+    /// The sequential transpose-and-merge that `symmetrize_into` replaced (session 4):
+    /// `(A + A^T) / 2` and the relative asymmetry, the reference its output must equal
+    /// bit for bit.
+    fn symmetrize_reference(
+        row_ptr: &[usize],
+        col: &[usize],
+        val: &[f64],
+    ) -> (Vec<usize>, Vec<usize>, Vec<f64>, f64) {
+        let m = row_ptr.len() - 1;
+        // The transpose, by counting sort on columns (rows come out sorted).
+        let mut t_ptr = vec![0usize; m + 1];
+        for &c in col {
+            t_ptr[c + 1] += 1;
+        }
+        for r in 0..m {
+            t_ptr[r + 1] += t_ptr[r];
+        }
+        let mut fill = t_ptr.clone();
+        let mut t_col = vec![0usize; col.len()];
+        let mut t_val = vec![0.0; col.len()];
+        for r in 0..m {
+            for p in row_ptr[r]..row_ptr[r + 1] {
+                let c = col[p];
+                t_col[fill[c]] = r;
+                t_val[fill[c]] = val[p];
+                fill[c] += 1;
+            }
+        }
+        let mut out_ptr = Vec::with_capacity(m + 1);
+        let mut out_col = Vec::with_capacity(col.len());
+        let mut out_val = Vec::with_capacity(col.len());
+        let (mut worst, mut diag_max) = (0.0f64, 0.0f64);
+        out_ptr.push(0);
+        for r in 0..m {
+            let (mut a, mut b) = (row_ptr[r], t_ptr[r]);
+            let (ae, be) = (row_ptr[r + 1], t_ptr[r + 1]);
+            while a < ae || b < be {
+                let (ca, cb) = (
+                    if a < ae { col[a] } else { usize::MAX },
+                    if b < be { t_col[b] } else { usize::MAX },
+                );
+                let (c, x, y) = match ca.cmp(&cb) {
+                    std::cmp::Ordering::Equal => {
+                        a += 1;
+                        b += 1;
+                        (ca, val[a - 1], t_val[b - 1])
+                    }
+                    std::cmp::Ordering::Less => {
+                        a += 1;
+                        (ca, val[a - 1], 0.0)
+                    }
+                    std::cmp::Ordering::Greater => {
+                        b += 1;
+                        (cb, 0.0, t_val[b - 1])
+                    }
+                };
+                if c == r {
+                    diag_max = diag_max.max(x.abs());
+                }
+                worst = worst.max((x - y).abs());
+                out_col.push(c);
+                out_val.push(0.5 * (x + y));
+            }
+            out_ptr.push(out_col.len());
+        }
+        (
+            out_ptr,
+            out_col,
+            out_val,
+            if diag_max > 0.0 {
+                worst / diag_max
+            } else {
+                0.0
+            },
+        )
+    }
+
     use super::*;
     use crate::geometry::{fill_rectangle, fixed_particle_wall};
     use crate::kernel::LatticeConstants;
@@ -1167,6 +1289,61 @@ mod tests {
             &mut Workspace::default(),
         )
         .unwrap()
+    }
+
+    #[test]
+    fn parallel_symmetrisation_equals_the_sequential_merge_bit_for_bit() {
+        // Rows with the diagonal and random off-diagonal columns: some pairs match, some
+        // differ, some lack their transpose; over several row blocks.
+        let m = 3 * ROW_BLOCK + 77;
+        let mut state = 0x9e37_79b9_7f4a_7c15u64;
+        let mut next = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            state
+        };
+        let mut rows: Vec<std::collections::BTreeMap<usize, f64>> = vec![Default::default(); m];
+        for r in 0..m {
+            rows[r].insert(r, 10.0 + (next() % 100) as f64 * 0.01);
+            for _ in 0..6 {
+                let c = (r + 1 + (next() % 40) as usize) % m;
+                let x = -((next() % 1000) as f64) * 1e-3;
+                rows[r].insert(c, x);
+                match next() % 4 {
+                    0 => {}
+                    1 => {
+                        rows[c].insert(r, x * (1.0 + 1e-3));
+                    }
+                    _ => {
+                        rows[c].insert(r, x);
+                    }
+                }
+            }
+        }
+        let (mut ptr, mut col, mut val) = (vec![0], Vec::new(), Vec::new());
+        for row in &rows {
+            col.extend(row.keys());
+            val.extend(row.values());
+            ptr.push(col.len());
+        }
+        let reference = symmetrize_reference(&ptr, &col, &val);
+        assert!(reference.3 > 0.0);
+        for threads in [1, 2] {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            let mut out = (vec![7], vec![1, 2], vec![3.0]);
+            let a = pool.install(|| {
+                symmetrize_into(&ptr, &col, &val, (&mut out.0, &mut out.1, &mut out.2))
+            });
+            assert_eq!(out.0, reference.0);
+            assert_eq!(out.1, reference.1);
+            let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&out.2), bits(&reference.2));
+            assert_eq!(a.to_bits(), reference.3.to_bits());
+        }
     }
 
     #[test]
