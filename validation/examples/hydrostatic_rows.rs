@@ -8,7 +8,8 @@
 //! `cargo run --release -p validation --example hydrostatic_rows -- [refined|mirror|pnu] [end]`
 //!
 //! Optional overrides (environment): `DELTA` (staggered face offset over l0), `GAMMA`,
-//! `NOSCALE` (drop the `1 - gamma` factor), `COLL` (collision distance over l0), `DT`.
+//! `NOSCALE` (drop the `1 - gamma` factor), `COLL` (collision distance over l0), `DT`,
+//! `L0` (particle size; dt = 0.1 s/m times l0, overridden by `DT`). Rows are of 0.01 m.
 use mps_core::{ParticleKind, Vec2};
 use validation::cases::hydrostatic::{exact_pressure, Setup, Variant};
 use validation::runner::run;
@@ -27,6 +28,11 @@ fn main() {
     };
     let mut setup = Setup::of(Tier::Standard);
     setup.end_time = end;
+    if let Ok(l) = std::env::var("L0") {
+        // dt in proportion to l0, as the run-up cases scale it (1 ms at 0.01 m).
+        setup.particle_size = l.parse().unwrap();
+        setup.dt = 0.1 * setup.particle_size;
+    }
     let l0 = setup.particle_size;
     let mut sim = variant.scene(setup).unwrap().build().unwrap();
     if let Ok(d) = std::env::var("DELTA") {
@@ -65,7 +71,7 @@ fn main() {
             let mut wall = (0.0, 0usize);
             for i in 0..p.len() {
                 if p.kind[i] == ParticleKind::Fluid {
-                    let r = ((start[i].y / l0) as usize).min(39);
+                    let r = ((start[i].y / 0.01) as usize).min(39);
                     let e = (p.pressure[i] - exact_pressure(p.position[i].y)) / unit;
                     rows[r].0 += e;
                     rows[r].1 += 1;
@@ -87,17 +93,19 @@ fn main() {
                     nsum += p.number_density[i];
                     nc += 1;
                 }
-                if start[i].y > 0.39 {
-                    top += (p.position[i].y - start[i].y) / l0 / 40.0;
+                if start[i].y > 0.4 - l0 {
+                    top += (p.position[i].y - start[i].y) / l0 / (0.4 / l0).round();
                 }
             }
-            let mut tops = vec![f64::MIN; 40];
+            let columns = (0.4 / l0).round() as usize;
+            let mut tops = vec![f64::MIN; columns];
             for i in p.indices_of(ParticleKind::Fluid) {
-                let c = ((p.position[i].x / l0) as usize).min(39);
+                let c = ((p.position[i].x / l0) as usize).min(columns - 1);
                 tops[c] = tops[c].max(p.position[i].y);
             }
-            let inner: f64 = tops[5..35].iter().sum::<f64>() / 30.0;
-            print!("top {:+.3} ", (inner - 0.395) / l0);
+            let inner = &tops[columns / 8..columns - columns / 8];
+            let inner: f64 = inner.iter().sum::<f64>() / inner.len() as f64;
+            print!("top {:+.3} ", (inner - (0.4 - 0.5 * l0)) / l0);
             let inbox = p
                 .indices_of(ParticleKind::Fluid)
                 .filter(|&i| {

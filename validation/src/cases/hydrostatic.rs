@@ -139,6 +139,118 @@ impl Setup {
     }
 }
 
+/// Particle sizes of the resolution study of the refined variants (the paper tier only):
+/// the paper's l0 = 0.01 m halved twice, with dt in proportion (0.5 and 0.25 ms), as the
+/// run-up cases scale it. The tolerances stay at the paper's size; the study shows which
+/// part of the P1 error is a resolution effect (docs/hydrostatic.md).
+pub fn study_sizes(tier: Tier) -> &'static [f64] {
+    match tier {
+        Tier::Paper => &[0.005, 0.0025],
+        Tier::Smoke | Tier::Standard => &[],
+    }
+}
+
+/// One run of the resolution study: the scalars it reports (kept in the run store, so
+/// that an interrupted paper tier resumes).
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct StudyRow {
+    /// Variant key.
+    pub variant: String,
+    /// Particle size, metres.
+    pub l0: f64,
+    /// See the module docs.
+    pub p1_mean_rel_error: f64,
+    /// See the module docs.
+    pub p1_early_rel_error: f64,
+    /// See the module docs.
+    pub p1_osc_rel_std: f64,
+    /// See the module docs.
+    pub field_rms_rel_error: f64,
+    /// See [`compaction`].
+    pub bulk_packing_change: f64,
+    /// See [`compaction`].
+    pub column_top_drop_over_l0: f64,
+    /// Run statistics.
+    pub stats: RunStats,
+}
+
+impl StudyRow {
+    fn of(variant: Variant, l0: f64, r: &VariantResult) -> StudyRow {
+        let m = |k: &str| r.metrics[k].as_f64().unwrap_or(f64::NAN);
+        StudyRow {
+            variant: variant.key().into(),
+            l0,
+            p1_mean_rel_error: r.p1_mean_rel_error,
+            p1_early_rel_error: m("p1_early_rel_error"),
+            p1_osc_rel_std: r.p1_osc_rel_std,
+            field_rms_rel_error: r.field_rms_rel_error,
+            bulk_packing_change: m("bulk_packing_change"),
+            column_top_drop_over_l0: m("column_top_drop_over_l0"),
+            stats: r.stats,
+        }
+    }
+}
+
+/// The P1 error of the surface condition alone (p = 0 at the centres of the top
+/// particles, half a spacing below the still surface; docs/hydrostatic.md section 1):
+/// `-l0 / (2 (h - l0 / 2))`, with P1 at `l0 / 2` above the bed.
+pub fn surface_condition_error(l0: f64) -> f64 {
+    -0.5 * l0 / (DEPTH - 0.5 * l0)
+}
+
+/// Store key of a study run (variant, size and scene file).
+fn study_key(variant: Variant, l0: f64) -> String {
+    format!(
+        "study_{}_l0_{l0}_scene{:016x}",
+        variant.key(),
+        crate::cases::fnv1a(SCENE)
+    )
+}
+
+/// Runs the resolution study (or takes finished runs from the store).
+fn run_study(ctx: &Context, setup: Setup) -> Result<Vec<StudyRow>, String> {
+    let mut rows = Vec::new();
+    for &l0 in study_sizes(ctx.tier) {
+        for v in [Variant::Refined, Variant::RefinedMirror] {
+            let key = study_key(v, l0);
+            if let Some(row) = ctx
+                .store
+                .and_then(|s| s.load(&key))
+                .and_then(|x| serde_json::from_value::<StudyRow>(x).ok())
+            {
+                eprintln!(
+                    "[{NAME}] study {} l0 = {l0}: resumed from the stored run",
+                    v.key()
+                );
+                rows.push(row);
+                continue;
+            }
+            let scaled = Setup {
+                particle_size: l0,
+                dt: setup.dt * l0 / setup.particle_size,
+                ..setup
+            };
+            let r =
+                run_variant(v, scaled).map_err(|e| format!("study {} l0 = {l0}: {e}", v.key()))?;
+            let row = StudyRow::of(v, l0, &r);
+            eprintln!(
+                "[{NAME}] study {} l0 = {l0}: P1 error {:+.2}% in {:.0} s",
+                v.key(),
+                100.0 * row.p1_mean_rel_error,
+                row.stats.wall_time_s
+            );
+            if let Some(store) = ctx.store {
+                store.save(
+                    &key,
+                    &serde_json::to_value(&row).expect("a study row serialises"),
+                );
+            }
+            rows.push(row);
+        }
+    }
+    Ok(rows)
+}
+
 /// Exact hydrostatic pressure at height `y`.
 pub fn exact_pressure(y: f64) -> f64 {
     RHO * G * (DEPTH - y)
@@ -287,6 +399,85 @@ pub fn run_variant(variant: Variant, setup: Setup) -> Result<VariantResult, Stri
     })
 }
 
+/// The resolution study's metrics (rows per variant, coarse to fine), its table and its
+/// figure (the P1 error against l0, with the surface condition's share).
+fn study_report(rows: &[StudyRow]) -> (Value, Table, Figure) {
+    let mut sizes: Vec<f64> = rows.iter().map(|r| r.l0).collect();
+    sizes.sort_by(|a, b| b.total_cmp(a));
+    sizes.dedup();
+    let keys = [Variant::Refined, Variant::RefinedMirror].map(Variant::key);
+    let find = |key: &str, l0: f64| rows.iter().find(|r| r.variant == key && r.l0 == l0);
+    let mut table = Table::new(
+        "p1_vs_l0",
+        &[
+            "l0 [m]",
+            "-P1 error refined [%]",
+            "-P1 error refined_mirror [%]",
+            "-surface condition [%]",
+            "packing change refined [%]",
+            "packing change refined_mirror [%]",
+        ],
+    );
+    for &l0 in &sizes {
+        let e = |key: &str| find(key, l0).map_or(f64::NAN, |r| -100.0 * r.p1_mean_rel_error);
+        let c = |key: &str| find(key, l0).map_or(f64::NAN, |r| 100.0 * r.bulk_packing_change);
+        table.rows.push(vec![
+            l0,
+            e(keys[0]),
+            e(keys[1]),
+            -100.0 * surface_condition_error(l0),
+            c(keys[0]),
+            c(keys[1]),
+        ]);
+    }
+    let mut metrics = json!({
+        "sizes": sizes,
+        "surface_condition_error": sizes.iter().map(|&l0| surface_condition_error(l0)).collect::<Vec<_>>(),
+    });
+    for key in keys {
+        metrics[key] = serde_json::to_value(
+            sizes
+                .iter()
+                .filter_map(|&l0| find(key, l0))
+                .collect::<Vec<_>>(),
+        )
+        .expect("study rows serialise");
+    }
+    let curve = |label: &str, y: &str, style| Curve {
+        label: label.into(),
+        table: "p1_vs_l0".into(),
+        x: "l0 [m]".into(),
+        y: y.into(),
+        style,
+    };
+    let figure = Figure::Lines {
+        name: "p1_error_vs_l0".into(),
+        title: "P1 error against particle size (3 s, last second)".into(),
+        x_label: "l0 [m]".into(),
+        y_label: "-P1 error [%]".into(),
+        x_log: true,
+        y_log: true,
+        curves: vec![
+            curve(
+                "refined, fixed walls",
+                "-P1 error refined [%]",
+                CurveStyle::LineAndPoints,
+            ),
+            curve(
+                "refined, moving-particle walls",
+                "-P1 error refined_mirror [%]",
+                CurveStyle::LineAndPoints,
+            ),
+            curve(
+                "surface condition alone, l0 / (2 (h - l0/2))",
+                "-surface condition [%]",
+                CurveStyle::Dashed,
+            ),
+        ],
+    };
+    (metrics, table, figure)
+}
+
 /// How much the water has compacted by the end: the change in the number of fluid
 /// particles inside the bulk box `W/4 < x < 3W/4`, `h/8 < y < 3h/4` relative to the start
 /// (0.01 = 1% more particles per area), and the mean sinking, over l0, of the highest
@@ -344,6 +535,7 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
     for v in variants {
         results.push(run_variant(v, setup).map_err(|e| err(format!("variant {}: {e}", v.key())))?);
     }
+    let mut study = run_study(ctx, setup).map_err(err)?;
     let mut metrics = json!({"case": NAME, "tier": tier.name(), "variants": {}});
     let mut tables = Vec::new();
     let mut snapshot = Vec::new();
@@ -368,6 +560,31 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
             r.metrics["max_drift_over_l0"].as_f64().unwrap_or(f64::NAN),
             1,
         ));
+    }
+    let mut figures = Vec::new();
+    if !study.is_empty() {
+        for (v, r) in variants.iter().zip(&results) {
+            if *v != Variant::PnuMps {
+                study.push(StudyRow::of(*v, setup.particle_size, r));
+            }
+        }
+        study.sort_by(|a, b| b.l0.total_cmp(&a.l0).then(a.variant.cmp(&b.variant)));
+        let (study_metrics, table, figure) = study_report(&study);
+        metrics["resolution_study"] = study_metrics;
+        tables.push(table);
+        figures.push(figure);
+        for row in &study {
+            for (key, value) in [
+                ("p1_mean_rel_error", row.p1_mean_rel_error),
+                ("bulk_packing_change", row.bulk_packing_change),
+            ] {
+                snapshot.push((
+                    format!("study.{}.l0_{}.{key}", row.variant, row.l0),
+                    value,
+                    3,
+                ));
+            }
+        }
     }
     // Tolerances hold for the refined variants (issue #2 for fixed walls, issue #3 for
     // moving-particle walls: "the same metrics and tolerances"); PNU-MPS is reported beside.
@@ -406,7 +623,7 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
             source,
         ));
     }
-    let figures = vec![
+    let case_figures = vec![
         Figure::Fields {
             name: "pressure_fields".into(),
             title: format!(
@@ -455,6 +672,7 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
                 .collect(),
         },
     ];
+    figures.splice(0..0, case_figures);
     let summary = variants
         .iter()
         .zip(&results)
@@ -479,4 +697,51 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
         snapshot,
         summary,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn surface_condition_error_is_half_a_spacing_over_the_column() {
+        // docs/hydrostatic.md: -1.27% at the paper's l0.
+        assert!((surface_condition_error(0.01) + 0.005 / 0.395).abs() < 1e-15);
+        assert!((surface_condition_error(0.01) + 0.012_658).abs() < 1e-6);
+    }
+
+    #[test]
+    fn the_study_runs_only_at_the_paper_tier() {
+        assert!(study_sizes(Tier::Smoke).is_empty());
+        assert!(study_sizes(Tier::Standard).is_empty());
+        assert_eq!(study_sizes(Tier::Paper), &[0.005, 0.0025]);
+    }
+
+    #[test]
+    fn study_report_has_a_row_per_size_and_the_rows_of_each_variant() {
+        let row = |variant: Variant, l0: f64, e: f64| StudyRow {
+            variant: variant.key().into(),
+            l0,
+            p1_mean_rel_error: e,
+            p1_early_rel_error: e,
+            p1_osc_rel_std: 0.001,
+            field_rms_rel_error: 0.02,
+            bulk_packing_change: 0.01,
+            column_top_drop_over_l0: 0.5,
+            stats: RunStats::default(),
+        };
+        let rows = [
+            row(Variant::Refined, 0.01, -0.022),
+            row(Variant::RefinedMirror, 0.01, -0.018),
+            row(Variant::Refined, 0.005, -0.016),
+            row(Variant::RefinedMirror, 0.005, -0.015),
+        ];
+        let (metrics, table, _) = study_report(&rows);
+        assert_eq!(table.rows.len(), 2);
+        assert_eq!(table.rows[0][0], 0.01);
+        assert!((table.rows[1][1] - 1.6).abs() < 1e-12);
+        assert!((table.rows[1][2] - 1.5).abs() < 1e-12);
+        assert_eq!(metrics["refined"].as_array().unwrap().len(), 2);
+        assert_eq!(metrics["refined_mirror"][1]["l0"], 0.005);
+    }
 }
