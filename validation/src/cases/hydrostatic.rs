@@ -416,6 +416,7 @@ fn study_report(rows: &[StudyRow]) -> (Value, Table, Figure) {
             "-surface condition [%]",
             "packing change refined [%]",
             "packing change refined_mirror [%]",
+            "tolerance [%]",
         ],
     );
     for &l0 in &sizes {
@@ -428,6 +429,7 @@ fn study_report(rows: &[StudyRow]) -> (Value, Table, Figure) {
             -100.0 * surface_condition_error(l0),
             c(keys[0]),
             c(keys[1]),
+            100.0 * TOL_P1_MEAN,
         ]);
     }
     let mut metrics = json!({
@@ -455,8 +457,9 @@ fn study_report(rows: &[StudyRow]) -> (Value, Table, Figure) {
         title: "P1 error against particle size (3 s, last second)".into(),
         x_label: "l0 [m]".into(),
         y_label: "-P1 error [%]".into(),
-        x_log: true,
-        y_log: true,
+        // Linear axes: three sizes within one decade, and the eye extrapolates to l0 = 0.
+        x_log: false,
+        y_log: false,
         curves: vec![
             curve(
                 "refined, fixed walls",
@@ -471,6 +474,11 @@ fn study_report(rows: &[StudyRow]) -> (Value, Table, Figure) {
             curve(
                 "surface condition alone, l0 / (2 (h - l0/2))",
                 "-surface condition [%]",
+                CurveStyle::Dashed,
+            ),
+            curve(
+                "tolerance (at l0 = 0.01 m)",
+                "tolerance [%]",
                 CurveStyle::Dashed,
             ),
         ],
