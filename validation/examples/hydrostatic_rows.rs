@@ -11,7 +11,7 @@
 //! `NOSCALE` (drop the `1 - gamma` factor), `COLL` (collision distance over l0), `DT`,
 //! `L0` (particle size; dt = 0.1 s/m times l0, overridden by `DT`). Rows are of 0.01 m.
 use mps_core::{ParticleKind, Vec2};
-use validation::cases::hydrostatic::{exact_pressure, Setup, Variant};
+use validation::cases::hydrostatic::{compaction, exact_pressure, Setup, Variant};
 use validation::runner::run;
 use validation::Tier;
 
@@ -97,23 +97,8 @@ fn main() {
                     top += (p.position[i].y - start[i].y) / l0 / (0.4 / l0).round();
                 }
             }
-            let columns = (0.4 / l0).round() as usize;
-            let mut tops = vec![f64::MIN; columns];
-            for i in p.indices_of(ParticleKind::Fluid) {
-                let c = ((p.position[i].x / l0) as usize).min(columns - 1);
-                tops[c] = tops[c].max(p.position[i].y);
-            }
-            let inner = &tops[columns / 8..columns - columns / 8];
-            let inner: f64 = inner.iter().sum::<f64>() / inner.len() as f64;
-            print!("top {:+.3} ", (inner - (0.4 - 0.5 * l0)) / l0);
-            let inbox = p
-                .indices_of(ParticleKind::Fluid)
-                .filter(|&i| {
-                    let x = p.position[i];
-                    x.x > 0.1 && x.x < 0.3 && x.y > 0.05 && x.y < 0.3
-                })
-                .count();
-            print!("box {:+.4} ", inbox as f64 * l0 * l0 / (0.2 * 0.25) - 1.0);
+            let (packing, column_drop) = compaction(s, &start, l0);
+            print!("top {:+.3} box {:+.4} ", -column_drop, packing);
             print!(
                 "n/n0-1 {:+.5} topdrop {:+.3} ",
                 nsum / nc as f64 / 2.50534 - 1.0,

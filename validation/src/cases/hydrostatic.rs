@@ -494,7 +494,7 @@ fn study_report(rows: &[StudyRow]) -> (Value, Table, Figure) {
 /// The number density stays at `n0` while the square lattice rearranges, but `n0` is the
 /// square lattice's: a disordered (locally hexagonal) packing reaches it only when denser
 /// (a hexagonal lattice by 1.0%), so the column shortens and P1 falls (docs/hydrostatic.md).
-fn compaction(s: &State, start: &[Vec2], l0: f64) -> (f64, f64) {
+pub fn compaction(s: &State, start: &[Vec2], l0: f64) -> (f64, f64) {
     let p = &s.particles;
     let in_box = |x: Vec2| {
         (0.25 * WIDTH..0.75 * WIDTH).contains(&x.x) && (DEPTH / 8.0..0.75 * DEPTH).contains(&x.y)
