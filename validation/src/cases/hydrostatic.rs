@@ -503,17 +503,17 @@ pub fn compaction(s: &State, start: &[Vec2], l0: f64) -> (f64, f64) {
     let before = fluid.iter().filter(|&&i| in_box(start[i])).count();
     let after = fluid.iter().filter(|&&i| in_box(p.position[i])).count();
     let columns = (WIDTH / l0).round() as usize;
-    let top_of = |y: &dyn Fn(usize) -> Vec2| {
+    let top_of = |positions: &[Vec2]| {
         let mut tops = vec![f64::NEG_INFINITY; columns];
         for &i in &fluid {
-            let x = y(i);
+            let x = positions[i];
             let c = ((x.x / l0).floor().max(0.0) as usize).min(columns - 1);
             tops[c] = tops[c].max(x.y);
         }
         let inner = &tops[columns / 8..columns - columns / 8];
         inner.iter().sum::<f64>() / inner.len() as f64
     };
-    let drop = (top_of(&|i| start[i]) - top_of(&|i| p.position[i])) / l0;
+    let drop = (top_of(start) - top_of(&p.position)) / l0;
     (after as f64 / before.max(1) as f64 - 1.0, drop)
 }
 
@@ -569,7 +569,7 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
             1,
         ));
     }
-    let mut figures = Vec::new();
+    let mut study_figure = None;
     if !study.is_empty() {
         for (v, r) in variants.iter().zip(&results) {
             if *v != Variant::PnuMps {
@@ -580,7 +580,7 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
         let (study_metrics, table, figure) = study_report(&study);
         metrics["resolution_study"] = study_metrics;
         tables.push(table);
-        figures.push(figure);
+        study_figure = Some(figure);
         for row in &study {
             for (key, value) in [
                 ("p1_mean_rel_error", row.p1_mean_rel_error),
@@ -631,7 +631,7 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
             source,
         ));
     }
-    let case_figures = vec![
+    let mut figures = vec![
         Figure::Fields {
             name: "pressure_fields".into(),
             title: format!(
@@ -680,7 +680,7 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
                 .collect(),
         },
     ];
-    figures.splice(0..0, case_figures);
+    figures.extend(study_figure);
     let summary = variants
         .iter()
         .zip(&results)
