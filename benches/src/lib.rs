@@ -19,7 +19,7 @@ pub const DT: f64 = 1e-3;
 pub enum Variant {
     /// PNU-MPS (Lee et al. 2011).
     PnuMps,
-    /// Refined PNU-MPS (Jeong et al. 2019).
+    /// Refined PNU-MPS (Water 2019, 11(3), 462, doi:10.3390/w11030462).
     Refined,
 }
 

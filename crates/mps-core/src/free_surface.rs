@@ -50,6 +50,7 @@ mod tests {
             count_ratio: 0.86,
             require_both: true,
             walls_by_either_test: false,
+            ghost_floor_over_l0: None,
         };
         let n0 = 2.5;
         let kind = [
@@ -88,6 +89,7 @@ mod tests {
         assert_eq!(out, [true, false]);
         let and = FreeSurfaceRule {
             walls_by_either_test: false,
+            ghost_floor_over_l0: None,
             ..rule
         };
         assert_eq!(detect(&and, 2.5, 12, &kind, &density, &count, &mut out), 0);

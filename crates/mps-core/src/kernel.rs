@@ -1,6 +1,6 @@
 //! The MPS weight function and the reference densities of the ideal lattice.
 
-/// The PNU-MPS weight function (Jeong et al. 2019, eq. 3; Lee et al. 2011):
+/// The PNU-MPS weight function (the paper, Water 2019, 11(3), 462, eq. 3; Lee et al. 2011):
 ///
 /// $$ w(r) = (1 - r/r_e)^3 (1 + r/r_e)^3 = (1 - (r/r_e)^2)^3, \quad r < r_e, $$
 ///

@@ -1,8 +1,9 @@
 //! # mps-core: the refined PNU-MPS particle solver in two dimensions
 //!
 //! A moving particle semi-implicit (MPS) solver for free-surface water waves, after
-//! Jeong, Park & Park (2019), *Numerical study on the propagation and run-up of solitary
-//! waves using a refined PNU-MPS method*, Water 11(3), 462, and the PNU-MPS method of
+//! *Numerical Simulation of 2-D Solitary Wave Run-Up over Various Slopes Using a
+//! Particle-Based Method*, Water 2019, 11(3), 462, doi:10.3390/w11030462 (author names
+//! unconfirmed; cited by title), and the PNU-MPS method of
 //! Lee, Park, Kim & Hwang (2011). The crate does no file I/O and knows no paper test:
 //! it turns particles and parameters into time steps.
 //!

@@ -56,6 +56,35 @@ pub fn number_density(hood: Neighbourhood, re: f64, density: &mut [f64], count: 
         });
 }
 
+/// The part of each particle's number density that mirror ghosts closer than `floor`
+/// add beyond what they would add at `floor`: `sum_g (w(r_ig) - w(floor))` over ghost
+/// neighbours with `r_ig < floor`. A particle pressed against a mirror wall (closer than
+/// `floor / 2`) sees its own ghost, and its neighbours', nearer than any lattice
+/// neighbour, so its number density reads full even at the tip of a wedge or a sheet with
+/// air above it; the free-surface test subtracts this excess (see
+/// [`crate::params::FreeSurfaceRule::ghost_floor_over_l0`]).
+pub fn ghost_excess_density(hood: Neighbourhood, re: f64, floor: f64, out: &mut [f64]) {
+    let (re2, floor2) = (re * re, floor * floor);
+    let w_floor = weight_sq(floor2, re2);
+    out.par_iter_mut()
+        .enumerate()
+        .filter(|(i, _)| hood.is_target(*i))
+        .for_each(|(i, o)| {
+            let p = hood.position[i];
+            let mut sum = 0.0;
+            for &j in hood.lists.of(i) {
+                if hood.kind[j as usize] != ParticleKind::Ghost {
+                    continue;
+                }
+                let r2 = (hood.position[j as usize] - p).norm_squared();
+                if r2 < floor2 {
+                    sum += weight_sq(r2, re2) - w_floor;
+                }
+            }
+            *o = sum;
+        });
+}
+
 /// Laplacian of a vector field (eq. 6), used for viscosity:
 /// `<lap u>_i = (2d / (lambda n0)) sum_j (u_j - u_i) w(|r_ij|, re)` over every kind of
 /// neighbour (solid particles carry the wall velocity, so this is a no-slip wall).

@@ -73,7 +73,26 @@ pub enum WallModel {
     MirrorGhosts {
         /// No-slip (`true`, the paper's choice) or free-slip ghost velocities.
         no_slip: bool,
+        /// Which operators see the no-slip ghost velocity (when `no_slip`).
+        no_slip_scope: NoSlipScope,
     },
+}
+
+/// Where a no-slip mirror wall's reversed tangential ghost velocity is used.
+///
+/// A no-slip mirror (`u_t -> 2 V_t - u_t`) is the right image for the viscous stress, but
+/// it is not divergence-free: reflecting a flow `u(x)` along a bed that way gives the ghost
+/// field a divergence of `-2 du_t/dx_t`, so that an operator reaching across the wall (the
+/// velocity divergence of the pressure source, the collision model) reads a spurious
+/// compression wherever the flow along the wall accelerates, and the pressure it answers
+/// with speeds the flow along the wall. The free-slip image (`u_t` kept, the normal
+/// component reflected) keeps a divergence-free field divergence-free.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum NoSlipScope {
+    /// The viscous term only; every other operator sees the free-slip image (default).
+    Viscous,
+    /// Every operator (the project's behaviour up to session 4; kept for measurement).
+    AllOperators,
 }
 
 /// Turbulence closure.
@@ -121,6 +140,15 @@ pub struct FreeSurfaceRule {
     /// the AND rule; flagging it measurably changes the fixed-wall hydrostatic tank (see
     /// the README), so the choice is a switch for the wall-treatment comparison.
     pub walls_by_either_test: bool,
+    /// With mirror walls: the density test of eq. 15 reads each ghost closer than this
+    /// many `l0` as if it stood at that distance (`Some(1.0)` in the presets: a ghost of a
+    /// particle at the lattice's `l0 / 2` from the wall stands `l0` away; `None`: ghosts
+    /// count at their true distance). A particle pressed against the wall at the tip of a
+    /// shoreline wedge or a run-up sheet otherwise reads a full number density from its
+    /// own ghost, is not flagged though it has air above it, and its pressure row, coupled
+    /// weakly to the rest, answers the density term with a spike that throws it off the
+    /// beach (issue #10: 18.7 kPa at the tip of a 1:20 beach's still-water shoreline).
+    pub ghost_floor_over_l0: Option<f64>,
 }
 
 /// The anti-clustering collision model.
@@ -141,6 +169,12 @@ pub enum Preconditioner {
     IncompleteCholesky,
 }
 
+/// The presets' largest stranded cluster solved as free surface: the particles of one
+/// Laplacian neighbourhood of a square lattice (`N0` at `re = 3.1 l0`). A blob smaller than
+/// that holds no interior in the pressure equation's sense; a larger one with no surface
+/// is water sealed in by walls, a modelling error.
+pub const STRANDED_AS_SURFACE: usize = 28;
+
 /// What to do with a fluid cluster whose pressure equation has no Dirichlet row (it
 /// touches no free surface), which makes the matrix singular.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -149,6 +183,16 @@ pub enum SingularClusterPolicy {
     Error,
     /// Pin the pressure of the cluster's lowest-index particle to zero.
     PinFirstParticle,
+    /// A cluster of at most `max_particles` is water that touches only walls and the
+    /// surface particles' air side: a film, a drop or the tip of a wedge at a shoreline,
+    /// where the walls' ghosts or dummies fill the neighbourhood that the free-surface test
+    /// of eq. 15-16 reads, so no particle of it is flagged. Its particles are free surface
+    /// (`p = 0`). A larger cluster (water sealed in by walls) is an error as with
+    /// [`SingularClusterPolicy::Error`].
+    FreeSurface {
+        /// The largest cluster treated as free surface.
+        max_particles: usize,
+    },
 }
 
 /// Parameters of the pressure solve.
@@ -265,6 +309,7 @@ impl Params {
                 count_ratio: 0.86,
                 require_both: true,
                 walls_by_either_test: false,
+                ghost_floor_over_l0: Some(1.0),
             },
             collision: Some(CollisionModel {
                 distance_over_l0: 0.5,
@@ -275,7 +320,9 @@ impl Params {
                 relative_tolerance: 1e-5,
                 max_iterations: 5000,
                 preconditioner: Preconditioner::IncompleteCholesky,
-                singular_clusters: SingularClusterPolicy::Error,
+                singular_clusters: SingularClusterPolicy::FreeSurface {
+                    max_particles: STRANDED_AS_SURFACE,
+                },
                 implementation: CgImplementation::Fused,
             },
             time_step,
@@ -286,7 +333,7 @@ impl Params {
         }
     }
 
-    /// Refined PNU-MPS (Jeong, Park & Park 2019): PNU-MPS plus the staggered divergence
+    /// Refined PNU-MPS (Water 2019, 11(3), 462, doi:10.3390/w11030462): PNU-MPS plus the staggered divergence
     /// (face offset `l0`) and the corrected gradient (reference `p_hat`).
     pub fn refined_2019(particle_size: f64, time_step: TimeStep) -> Params {
         Params {

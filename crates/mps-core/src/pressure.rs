@@ -109,6 +109,9 @@ pub struct PressureSystem {
     pub rhs: Vec<f64>,
     /// Number of particles pinned to zero by [`SingularClusterPolicy::PinFirstParticle`].
     pub pinned: usize,
+    /// Number of particles of small stranded clusters set to `p = 0` as free surface by
+    /// [`SingularClusterPolicy::FreeSurface`].
+    pub released: usize,
     /// Largest `|a_ij - a_ji|` before symmetrisation, over the largest diagonal entry
     /// (zero without ghosts, and for ghosts of walls meeting at right angles).
     pub asymmetry: f64,
@@ -134,6 +137,9 @@ pub struct SolveStats {
     pub iterations: usize,
     /// Final relative residual.
     pub relative_residual: f64,
+    /// Particles of small stranded clusters solved as free surface
+    /// ([`SingularClusterPolicy::FreeSurface`]).
+    pub released: usize,
 }
 
 /// Buffers that the assembly and the solve keep from one step to the next: the matrix's
@@ -191,7 +197,7 @@ pub fn assemble(
 ) -> Result<PressureSystem, PressureError> {
     let n = hood.position.len();
     let mut is_unknown: Vec<bool> = (0..n).map(|i| hood.is_target(i) && !dirichlet[i]).collect();
-    let mut pinned = 0;
+    let (mut pinned, mut released) = (0, 0);
     loop {
         let (system, anchored) = assemble_unknowns(
             hood,
@@ -204,22 +210,35 @@ pub fn assemble(
         // Clusters of unknowns that reach no Dirichlet particle make the matrix singular.
         let stranded = stranded_clusters(&system, &anchored);
         if stranded.is_empty() {
-            return Ok(PressureSystem { pinned, ..system });
+            return Ok(PressureSystem {
+                pinned,
+                released,
+                ..system
+            });
         }
         workspace.recycle(system);
+        let error = |cluster: &[usize]| PressureError::SingularCluster {
+            particles: cluster.len(),
+            first_particle: cluster[0],
+            position: hood.position[cluster[0]],
+        };
         match policy {
-            SingularClusterPolicy::Error => {
-                let (first, size) = stranded[0];
-                return Err(PressureError::SingularCluster {
-                    particles: size,
-                    first_particle: first,
-                    position: hood.position[first],
-                });
-            }
+            SingularClusterPolicy::Error => return Err(error(&stranded[0])),
             SingularClusterPolicy::PinFirstParticle => {
-                for &(first, _) in &stranded {
-                    is_unknown[first] = false;
+                for cluster in &stranded {
+                    is_unknown[cluster[0]] = false;
                     pinned += 1;
+                }
+            }
+            SingularClusterPolicy::FreeSurface { max_particles } => {
+                if let Some(big) = stranded.iter().find(|c| c.len() > max_particles) {
+                    return Err(error(big));
+                }
+                for cluster in &stranded {
+                    for &i in cluster {
+                        is_unknown[i] = false;
+                        released += 1;
+                    }
                 }
             }
         }
@@ -398,6 +417,7 @@ fn assemble_unknowns(
             matrix,
             rhs,
             pinned: 0,
+            released: 0,
             asymmetry,
         },
         anchored,
@@ -518,17 +538,16 @@ fn symmetrize_into(
 }
 
 /// Connected clusters of rows (through the matrix graph) that contain no anchored row:
-/// (lowest particle index, size) of each, in particle order. A breadth-first search from
-/// the anchored rows marks everything else.
-fn stranded_clusters(system: &PressureSystem, anchored: &[bool]) -> Vec<(usize, usize)> {
+/// the particle indices of each, lowest first, clusters in particle order. A
+/// breadth-first search from the anchored rows marks everything else.
+fn stranded_clusters(system: &PressureSystem, anchored: &[bool]) -> Vec<Vec<usize>> {
     let a = Csr::of(&system.matrix);
     let m = a.n();
     let mut seen = anchored.to_vec();
     let mut queue: Vec<usize> = (0..m).filter(|&r| anchored[r]).collect();
-    let flood = |queue: &mut Vec<usize>, seen: &mut Vec<bool>| {
-        let mut count = 0;
+    let flood = |queue: &mut Vec<usize>, seen: &mut Vec<bool>, members: &mut Vec<usize>| {
         while let Some(r) = queue.pop() {
-            count += 1;
+            members.push(r);
             for p in a.row_ptr[r]..a.row_ptr[r + 1] {
                 let c = a.col[p];
                 if !seen[c] {
@@ -537,9 +556,8 @@ fn stranded_clusters(system: &PressureSystem, anchored: &[bool]) -> Vec<(usize, 
                 }
             }
         }
-        count
     };
-    flood(&mut queue, &mut seen);
+    flood(&mut queue, &mut seen, &mut Vec::new());
     let mut stranded = Vec::new();
     // Rows are in particle order, so the first unseen row of a cluster is its lowest
     // particle index.
@@ -547,8 +565,14 @@ fn stranded_clusters(system: &PressureSystem, anchored: &[bool]) -> Vec<(usize, 
         if !seen[r] {
             seen[r] = true;
             queue.push(r);
-            let size = flood(&mut queue, &mut seen);
-            stranded.push((system.particle_of[r] as usize, size));
+            let mut members = Vec::new();
+            flood(&mut queue, &mut seen, &mut members);
+            let mut members: Vec<usize> = members
+                .into_iter()
+                .map(|row| system.particle_of[row] as usize)
+                .collect();
+            members.sort_unstable();
+            stranded.push(members);
         }
     }
     stranded
@@ -821,6 +845,7 @@ pub fn solve_in(
         unknowns: m,
         iterations,
         relative_residual,
+        released: system.released,
     })
 }
 
@@ -1252,6 +1277,7 @@ mod tests {
             Vec2::new(0.0, -9.81),
             1000.0,
             true,
+            crate::params::NoSlipScope::Viscous,
             &mut g,
         );
         let first = p.len();
@@ -1504,6 +1530,20 @@ mod tests {
         let mut x = vec![0.0; p.len()];
         solve_direct(&s, &mut x).unwrap();
         assert!(x.iter().all(|v| v.is_finite()));
+        // As free surface only when small: this tank is water sealed in by walls.
+        let unknowns = p.len() - p.count(ParticleKind::Dummy);
+        let small = SingularClusterPolicy::FreeSurface {
+            max_particles: unknowns - 1,
+        };
+        assert!(matches!(
+            system(&p, &none, &src, small),
+            Err(PressureError::SingularCluster { .. })
+        ));
+        let whole = SingularClusterPolicy::FreeSurface {
+            max_particles: unknowns,
+        };
+        let s = system(&p, &none, &src, whole).unwrap();
+        assert_eq!((s.released, s.pinned, s.matrix.nrows()), (unknowns, 0, 0));
     }
 
     #[test]

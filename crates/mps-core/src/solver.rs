@@ -161,6 +161,9 @@ pub struct Solver {
     work: Particles,
     ghosts: Ghosts,
     fluid: Vec<u32>,
+    /// The resting lines of fixed-particle walls, which the fluid must stay in front of
+    /// (constants of the run, like the parameters; see [`Solver::with_fixed_wall_lines`]).
+    fixed_wall_lines: Vec<MirrorWall>,
 }
 
 #[derive(Clone, Debug, Default)]
@@ -172,6 +175,7 @@ struct Scratch {
     source: Vec<f64>,
     start_density: Vec<f64>,
     start_count: Vec<u32>,
+    surface_density: Vec<f64>,
     backup: Option<Particles>,
     pressure: pressure::Workspace,
 }
@@ -193,7 +197,25 @@ impl Solver {
             work: Particles::new(),
             ghosts: Ghosts::default(),
             fluid: Vec::new(),
+            fixed_wall_lines: Vec::new(),
         })
+    }
+
+    /// The solver with the resting lines of fixed-particle walls (fluid on the left, as the
+    /// walls were built). A fixed-particle wall is a lattice of points `l0` apart, which
+    /// holds water back only by pressure and the collision model: where the pressure is
+    /// zero (a thin wedge at a shoreline, water running down a dry slope) a particle can
+    /// pass between two wall particles, and through the dummies behind them. After each
+    /// correction a fluid particle found behind one of these lines is put back onto it and
+    /// its velocity into the wall removed (the same guard as mirror walls', with zero
+    /// distance: the wall particles themselves lie between the line and `l0` behind it).
+    pub fn with_fixed_wall_lines(mut self, lines: Vec<Vec<Vec2>>) -> Solver {
+        self.fixed_wall_lines = lines
+            .into_iter()
+            .filter(|l| l.len() >= 2)
+            .map(MirrorWall::fixed)
+            .collect();
+        self
     }
 
     /// The parameters.
@@ -433,7 +455,11 @@ impl Solver {
         let t = Instant::now();
         let radius = self.search_radius();
         w.truncate(n);
-        if let WallModel::MirrorGhosts { no_slip } = self.params.walls {
+        if let WallModel::MirrorGhosts {
+            no_slip,
+            no_slip_scope,
+        } = self.params.walls
+        {
             make_ghosts(
                 walls,
                 &self.fluid,
@@ -443,6 +469,7 @@ impl Solver {
                 self.physics.gravity,
                 self.physics.density,
                 no_slip,
+                no_slip_scope,
                 &mut self.ghosts,
             );
             let g = &self.ghosts;
@@ -489,6 +516,13 @@ impl Solver {
         lap.clear();
         lap.resize(n, Vec2::zeros());
         let k = self.laplacian;
+        // The viscous term sees the ghosts' viscous image (no-slip on a no-slip wall);
+        // every other operator the image they were made with.
+        let first_ghost = n - self.ghosts.len();
+        swap_ghost_velocities(
+            &mut p.velocity[first_ghost..],
+            &mut self.ghosts.viscous_velocity,
+        );
         operators::vector_laplacian(
             self.hood(p),
             &p.velocity,
@@ -496,6 +530,10 @@ impl Solver {
             k.number_density,
             k.lambda,
             &mut lap,
+        );
+        swap_ghost_velocities(
+            &mut p.velocity[first_ghost..],
+            &mut self.ghosts.viscous_velocity,
         );
         if self.params.source.density_deviation_at == DensityDeviationAt::StartOfStep {
             let s = &mut self.scratch;
@@ -551,12 +589,29 @@ impl Solver {
         let mut density = std::mem::take(&mut p.number_density);
         let mut count = std::mem::take(&mut p.neighbour_count);
         operators::number_density(self.hood(p), d.radius, &mut density, &mut count);
+        let rule = &self.params.free_surface;
+        let tested = match rule.ghost_floor_over_l0 {
+            Some(floor) if !self.ghosts.is_empty() => {
+                let mut excess = std::mem::take(&mut self.scratch.surface_density);
+                excess.clear();
+                excess.resize(n, 0.0);
+                let floor = floor * self.params.particle_size;
+                operators::ghost_excess_density(self.hood(p), d.radius, floor, &mut excess);
+                excess
+                    .iter_mut()
+                    .zip(&density)
+                    .for_each(|(e, n)| *e = n - *e);
+                self.scratch.surface_density = excess;
+                &self.scratch.surface_density
+            }
+            _ => &density,
+        };
         let surface = free_surface::detect(
-            &self.params.free_surface,
+            rule,
             d.number_density,
             d.neighbour_count,
             &p.kind,
-            &density,
+            tested,
             &count,
             &mut p.free_surface,
         );
@@ -700,18 +755,23 @@ impl Solver {
     }
 
     /// The last-resort guard of moving-particle walls: fluid closer than `l0 / 4` to a
-    /// wall is put back there (see [`crate::walls::keep_off_walls`]).
+    /// wall is put back there (see [`crate::walls::keep_off_walls`]); with fixed-particle
+    /// walls, fluid behind a resting wall line is put back onto it.
     fn keep_off_walls(&mut self, w: &mut Particles, walls: &[MirrorWall]) -> usize {
-        if walls.is_empty() {
+        let l0 = self.params.particle_size;
+        let (lines, min_distance) = match self.params.walls {
+            WallModel::MirrorGhosts { .. } => (walls, 0.25 * l0),
+            WallModel::FixedParticles => (&self.fixed_wall_lines[..], 0.0),
+        };
+        if lines.is_empty() {
             return 0;
         }
-        let l0 = self.params.particle_size;
         crate::walls::keep_off_walls(
-            walls,
+            lines,
             &self.fluid,
             &mut w.position,
             &mut w.velocity,
-            0.25 * l0,
+            min_distance,
             self.laplacian.radius,
         )
     }
@@ -779,6 +839,12 @@ impl Solver {
 
 /// Refuses a state that already holds non-finite values, naming the first particle, so
 /// that a bad input is reported where it is rather than where it spreads to.
+/// Exchanges the ghosts' velocities in the working set with another image of them.
+fn swap_ghost_velocities(working: &mut [Vec2], image: &mut [Vec2]) {
+    debug_assert_eq!(working.len(), image.len());
+    working.swap_with_slice(image);
+}
+
 fn check_input(p: &Particles) -> Result<(), StepError> {
     for i in 0..p.len() {
         let (x, v) = (p.position[i], p.velocity[i]);

@@ -12,11 +12,15 @@
 //! covered twice, and across the segments and the corner wedges none is left out.
 //!
 //! Ghost velocity: normal component `2 V_n - u_n`; tangential `2 V_t - u_t` (no-slip,
-//! the paper's choice) or `u_t` (free slip); through a corner `2 V - u`. Ghost pressure:
+//! the paper's choice) or `u_t` (free slip); through a corner `2 V - u`. A no-slip wall
+//! gives its ghosts both images: the no-slip one for the viscous term, the free-slip one
+//! for every other operator (see [`NoSlipScope`]: the no-slip image is not
+//! divergence-free). Ghost pressure:
 //! `p_g = p_j + rho (g - a_w) . (r_g - r_j)`, the hydrostatic adjustment. Reflections
 //! and point reflections are isometries, which keeps the pressure matrix symmetric.
 
 use crate::geometry::{nearest_feature as nearest, Feature};
+use crate::params::NoSlipScope;
 use crate::Vec2;
 
 /// A moving-particle wall: a polyline (fluid on the left of the direction of travel)
@@ -100,8 +104,11 @@ impl MirrorWall {
 pub struct Ghosts {
     /// Positions.
     pub position: Vec<Vec2>,
-    /// Velocities (already reflected).
+    /// Velocities (already reflected) that the operators see: the free-slip image, or
+    /// the no-slip one with [`NoSlipScope::AllOperators`].
     pub velocity: Vec<Vec2>,
+    /// Velocities the viscous term sees: the no-slip image on a no-slip wall.
+    pub viscous_velocity: Vec<Vec2>,
     /// Index of the fluid particle each ghost mirrors.
     pub source: Vec<u32>,
     /// `p_g - p_source`, the hydrostatic adjustment, Pa.
@@ -122,6 +129,7 @@ impl Ghosts {
     fn clear(&mut self) {
         self.position.clear();
         self.velocity.clear();
+        self.viscous_velocity.clear();
         self.source.clear();
         self.pressure_offset.clear();
     }
@@ -153,8 +161,10 @@ pub fn make_ghosts(
     gravity: Vec2,
     density: f64,
     no_slip: bool,
+    scope: NoSlipScope,
     out: &mut Ghosts,
 ) {
+    let everywhere = no_slip && scope == NoSlipScope::AllOperators;
     out.clear();
     for wall in walls {
         let line = &wall.polyline;
@@ -162,9 +172,10 @@ pub fn make_ghosts(
         let segments = line.len() - 1;
         for &j in fluid {
             let (r, u) = (position[j as usize], velocity[j as usize]);
-            let mut push = |g: Vec2, ug: Vec2, accel: Vec2| {
+            let mut push = |g: Vec2, ug: Vec2, viscous: Vec2, accel: Vec2| {
                 out.position.push(g);
                 out.velocity.push(ug);
+                out.viscous_velocity.push(viscous);
                 out.source.push(j);
                 out.pressure_offset
                     .push((density * (gravity - accel)).dot(&(g - r)));
@@ -189,8 +200,11 @@ pub fn make_ghosts(
                 let vw = wall.velocity[k];
                 let (un, vn) = (n * u.dot(&n), n * vw.dot(&n));
                 let (ut, vt) = (u - un, vw - vn);
-                let tangential = if no_slip { vt * 2.0 - ut } else { ut };
-                push(g, vn * 2.0 - un + tangential, wall.acceleration[k]);
+                let normal = vn * 2.0 - un;
+                let (slip, stick) = (normal + ut, normal + vt * 2.0 - ut);
+                let viscous = if no_slip { stick } else { slip };
+                let seen = if everywhere { stick } else { slip };
+                push(g, seen, viscous, wall.acceleration[k]);
             }
             for v in 0..line.len() {
                 if (closed && v == line.len() - 1) || !concave(line, v, closed) {
@@ -209,7 +223,7 @@ pub fn make_ghosts(
                         (v - 1, v)
                     };
                     let (vc, ac) = wall.corner_motion(before, after);
-                    push(g, vc * 2.0 - u, ac);
+                    push(g, vc * 2.0 - u, vc * 2.0 - u, ac);
                 }
             }
         }
@@ -311,6 +325,7 @@ mod tests {
             Vec2::new(0.0, -9.81),
             1000.0,
             true,
+            NoSlipScope::Viscous,
             &mut g,
         );
         // Every lattice point behind the walls within 0.31 of the fluid below y = 0.5,
@@ -340,13 +355,16 @@ mod tests {
                 && has(-0.15, 0.45)
         );
         assert!(!has(-0.35, 0.05) && !has(0.55, -0.35) && !has(-0.25, -0.25));
-        // Velocities: no-slip reflection below the bed, point reflection in the corner.
+        // Velocities below the bed: the viscous term sees the no-slip reflection, every
+        // other operator the free-slip one (NoSlipScope::Viscous); in the corner both see
+        // the point reflection.
         let k = g
             .position
             .iter()
             .position(|p| (p - Vec2::new(0.55, -0.05)).norm() < 1e-9)
             .unwrap();
-        assert!((g.velocity[k] - Vec2::new(-0.3, 0.2)).norm() < 1e-12);
+        assert!((g.viscous_velocity[k] - Vec2::new(-0.3, 0.2)).norm() < 1e-12);
+        assert!((g.velocity[k] - Vec2::new(0.3, 0.2)).norm() < 1e-12);
         // Hydrostatic adjustment: a ghost 0.1 below its source carries rho g 0.1 more.
         assert!((g.pressure_offset[k] - 1000.0 * 9.81 * 0.1).abs() < 1e-9);
         let c = g
@@ -355,6 +373,28 @@ mod tests {
             .position(|p| (p - Vec2::new(-0.05, -0.05)).norm() < 1e-9)
             .unwrap();
         assert!((g.velocity[c] - Vec2::new(-0.3, 0.2)).norm() < 1e-12);
+        assert!((g.viscous_velocity[c] - Vec2::new(-0.3, 0.2)).norm() < 1e-12);
+    }
+
+    #[test]
+    fn no_slip_in_every_operator_reverses_the_tangential_velocity_seen() {
+        let pos = vec![Vec2::new(0.5, 0.05)];
+        let mut g = Ghosts::default();
+        make_ghosts(
+            &[tank()],
+            &[0],
+            &pos,
+            &[Vec2::new(0.3, -0.2)],
+            0.31,
+            Vec2::zeros(),
+            1000.0,
+            true,
+            NoSlipScope::AllOperators,
+            &mut g,
+        );
+        assert_eq!(g.len(), 1);
+        assert!((g.velocity[0] - Vec2::new(-0.3, 0.2)).norm() < 1e-12);
+        assert_eq!(g.velocity, g.viscous_velocity);
     }
 
     #[test]
@@ -383,6 +423,7 @@ mod tests {
             Vec2::new(0.0, -9.81),
             1000.0,
             true,
+            NoSlipScope::Viscous,
             &mut g,
         );
         // Mirror in the piston, mirror in the bed, and the corner's point reflection.
@@ -440,10 +481,12 @@ mod tests {
             Vec2::zeros(),
             1000.0,
             false,
+            NoSlipScope::Viscous,
             &mut g,
         );
         assert_eq!(g.len(), 1);
         assert!((g.velocity[0] - Vec2::new(0.3, 0.2)).norm() < 1e-12);
+        assert_eq!(g.velocity, g.viscous_velocity);
     }
 
     #[test]
@@ -462,6 +505,7 @@ mod tests {
             Vec2::new(0.0, -9.81),
             1000.0,
             true,
+            NoSlipScope::Viscous,
             &mut g,
         );
         assert_eq!(g.len(), 1);
@@ -503,6 +547,7 @@ mod tests {
             Vec2::zeros(),
             1000.0,
             true,
+            NoSlipScope::Viscous,
             &mut g,
         );
         // No two ghosts closer than a third of a spacing (no doubled layer), all behind the wall.

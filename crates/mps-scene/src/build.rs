@@ -5,7 +5,8 @@ use mps_core::geometry::{
     bounds, fill_polygon, fill_rectangle, fixed_particle_wall, signed_distance,
 };
 use mps_core::params::{
-    DivergenceModel, GradientModel, GradientReference, Params, Preconditioner, TimeStep, WallModel,
+    DivergenceModel, GradientModel, GradientReference, Params, Preconditioner,
+    SingularClusterPolicy, TimeStep, WallModel,
 };
 use mps_core::solver::State;
 use mps_core::walls::MirrorWall;
@@ -116,12 +117,17 @@ pub struct Simulation {
     pub drivers: Vec<Driver>,
     /// Probes, in the scene's order, with their names.
     pub probes: Vec<(String, Probe)>,
+    /// With fixed-particle walls: the resting parts of the wall lines (every segment but
+    /// a moving paddle's), which the solver keeps the fluid in front of.
+    pub fixed_wall_lines: Vec<Vec<Vec2>>,
 }
 
 impl Simulation {
     /// A solver for the simulation's parameters.
     pub fn solver(&self) -> Result<Solver, SceneError> {
-        Solver::new(self.params, self.physics).map_err(|e| SceneError::at("model", e.to_string()))
+        Solver::new(self.params, self.physics)
+            .map(|s| s.with_fixed_wall_lines(self.fixed_wall_lines.clone()))
+            .map_err(|e| SceneError::at("model", e.to_string()))
     }
 
     /// Positions every moving wall for time `t` (call before the step that ends at `t`).
@@ -601,10 +607,12 @@ pub fn build(scene: &Scene) -> Result<Simulation, SceneError> {
     // Walls.
     let mut state = State::default();
     let mut drivers = Vec::new();
+    let mut fixed_wall_lines = Vec::new();
     let wall_model = match scene.model.walls {
         WallTreatment::FixedParticles => WallModel::FixedParticles,
         WallTreatment::Mirror => WallModel::MirrorGhosts {
             no_slip: scene.model.no_slip,
+            no_slip_scope: scene.model.no_slip_scope.into(),
         },
     };
     for w in &walls {
@@ -637,6 +645,7 @@ pub fn build(scene: &Scene) -> Result<Simulation, SceneError> {
             }
             WallTreatment::FixedParticles => {
                 fixed_wall_particles(w, l0, &mut particles, &mut drivers);
+                fixed_wall_lines.extend(resting_runs(w));
             }
         }
     }
@@ -696,6 +705,15 @@ pub fn build(scene: &Scene) -> Result<Simulation, SceneError> {
         params.pressure_solver.max_iterations = n;
     }
     params.free_surface.walls_by_either_test = m.walls_by_either_test;
+    if let Some(policy) = m.stranded_clusters {
+        params.pressure_solver.singular_clusters = match policy {
+            StrandedClustersSpec::FreeSurface => SingularClusterPolicy::FreeSurface {
+                max_particles: mps_core::params::STRANDED_AS_SURFACE,
+            },
+            StrandedClustersSpec::Error => SingularClusterPolicy::Error,
+            StrandedClustersSpec::PinFirstParticle => SingularClusterPolicy::PinFirstParticle,
+        };
+    }
     if let Some(p) = m.preconditioner {
         params.pressure_solver.preconditioner = match p {
             PreconditionerSpec::Jacobi => Preconditioner::Jacobi,
@@ -854,7 +872,34 @@ pub fn build(scene: &Scene) -> Result<Simulation, SceneError> {
         still_level,
         drivers,
         probes,
+        fixed_wall_lines,
     })
+}
+
+/// The runs of a wall's polyline that do not move with a paddle: every segment except
+/// those whose two ends move (a segment with one moving end, the bed under a piston, is
+/// at rest).
+fn resting_runs(w: &Wall) -> Vec<Vec<Vec2>> {
+    let moving = |v: usize| w.motion.as_ref().is_some_and(|m| m.moving[v]);
+    let mut runs = Vec::new();
+    let mut run: Vec<Vec2> = Vec::new();
+    for s in 0..w.points.len() - 1 {
+        if moving(s) && moving(s + 1) {
+            if run.len() >= 2 {
+                runs.push(std::mem::take(&mut run));
+            }
+            run.clear();
+            continue;
+        }
+        if run.is_empty() {
+            run.push(w.points[s]);
+        }
+        run.push(w.points[s + 1]);
+    }
+    if run.len() >= 2 {
+        runs.push(run);
+    }
+    runs
 }
 
 /// Most lattice points a region or wall may make the builder visit.

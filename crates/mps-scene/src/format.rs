@@ -80,7 +80,7 @@ pub enum Preset {
     /// PNU-MPS (Lee et al. 2011): original divergence and gradient.
     #[serde(rename = "pnu_mps_2011")]
     PnuMps2011,
-    /// Refined PNU-MPS (Jeong et al. 2019): staggered divergence, corrected gradient.
+    /// Refined PNU-MPS (Water 2019, 11(3), 462, doi:10.3390/w11030462): staggered divergence, corrected gradient.
     #[serde(rename = "refined_2019")]
     Refined2019,
 }
@@ -125,6 +125,29 @@ pub enum PreconditionerSpec {
     IncompleteCholesky,
 }
 
+/// `model.no_slip_scope`: where a no-slip mirror wall's reversed tangential ghost velocity
+/// is used (see `mps_core::params::NoSlipScope`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum NoSlipScopeSpec {
+    /// The viscous term only; the divergence, the pressure source and the collisions see
+    /// the free-slip image, which is divergence-free.
+    #[default]
+    Viscous,
+    /// Every operator (the project's behaviour before session 5; it speeds flow along
+    /// the wall).
+    AllOperators,
+}
+
+impl From<NoSlipScopeSpec> for mps_core::params::NoSlipScope {
+    fn from(s: NoSlipScopeSpec) -> Self {
+        match s {
+            NoSlipScopeSpec::Viscous => mps_core::params::NoSlipScope::Viscous,
+            NoSlipScopeSpec::AllOperators => mps_core::params::NoSlipScope::AllOperators,
+        }
+    }
+}
+
 /// `[model]`: a preset, the wall treatment, and optional overrides of the preset.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -138,6 +161,10 @@ pub struct ModelSpec {
     /// No-slip (default) or free-slip mirror walls.
     #[serde(default = "default_true")]
     pub no_slip: bool,
+    /// Which operators see a no-slip wall's reversed tangential ghost velocity (default
+    /// `viscous`: the viscous term only).
+    #[serde(default)]
+    pub no_slip_scope: NoSlipScopeSpec,
     /// Divergence model, overriding the preset's.
     #[serde(default)]
     pub divergence: Option<DivergenceSpec>,
@@ -160,6 +187,24 @@ pub struct ModelSpec {
     /// (default `false`: the AND rule for every particle).
     #[serde(default)]
     pub walls_by_either_test: bool,
+    /// What to do with water whose pressure equation reaches no free surface (preset:
+    /// `free_surface` for clusters of at most 28 particles, an error for larger ones).
+    #[serde(default)]
+    pub stranded_clusters: Option<StrandedClustersSpec>,
+}
+
+/// `model.stranded_clusters`: clusters of fluid whose pressure equation has no free-surface
+/// row (see `mps_core::params::SingularClusterPolicy`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum StrandedClustersSpec {
+    /// Clusters of at most 28 particles (films, drops, a shoreline wedge's tip) are free
+    /// surface, `p = 0`; a larger one stops the run.
+    FreeSurface,
+    /// Every such cluster stops the run.
+    Error,
+    /// The lowest-index particle of each is pinned to `p = 0`.
+    PinFirstParticle,
 }
 
 fn default_preset() -> Preset {
@@ -178,6 +223,7 @@ impl Default for ModelSpec {
             preset: default_preset(),
             walls: default_walls(),
             no_slip: true,
+            no_slip_scope: NoSlipScopeSpec::default(),
             divergence: None,
             gradient: None,
             gamma: None,
@@ -185,6 +231,7 @@ impl Default for ModelSpec {
             max_pressure_iterations: None,
             preconditioner: None,
             walls_by_either_test: false,
+            stranded_clusters: None,
         }
     }
 }

@@ -53,6 +53,82 @@ pub fn runup_tip(
     link: f64,
     body_below: f64,
 ) -> Option<f64> {
+    connected_near_wall(p, wall, band, link, body_below)?
+        .iter()
+        .map(|x| x.y)
+        .reduce(f64::max)
+}
+
+/// Film run-up (docs/runup-measures.md): the height of the highest fluid particle near the
+/// wall, connected to the water body as in [`runup_tip`], that has at least two other such
+/// particles within two and a half spacings below it along the wall: the top of a
+/// continuous film at least one particle thick (particles at most 1.25 l0 apart along it), where a laboratory run-up gauge (a wire or a film of finite
+/// thickness) still reads water. A single particle ahead of the sheet, or a sparse string
+/// of them, does not move it. `along` is the wall's upward direction per segment, taken
+/// from the polyline; heights are the particles' `y`. `None` when no particle qualifies.
+pub fn runup_film(
+    p: &Particles,
+    wall: &[Vec2],
+    band: f64,
+    link: f64,
+    body_below: f64,
+    l0: f64,
+) -> Option<f64> {
+    let near = connected_near_wall(p, wall, band, link, body_below)?;
+    // Arc length along the wall of each particle's foot point.
+    let mut feet: Vec<(f64, f64)> = near
+        .iter()
+        .filter_map(|x| arc_length(wall, *x).map(|s| (s, x.y)))
+        .collect();
+    // Measured from the wall's lower end.
+    let rising = wall[wall.len() - 1].y >= wall[0].y;
+    if !rising {
+        let total: f64 = wall.windows(2).map(|w| (w[1] - w[0]).norm()).sum();
+        feet.iter_mut().for_each(|f| f.0 = total - f.0);
+    }
+    feet.sort_by(|a, b| b.0.total_cmp(&a.0));
+    let window = 2.5 * l0;
+    for (k, &(s, y)) in feet.iter().enumerate() {
+        let below = feet[k + 1..]
+            .iter()
+            .take_while(|f| f.0 >= s - window)
+            .count();
+        if below >= 2 {
+            return Some(y);
+        }
+    }
+    None
+}
+
+/// Arc length along `wall` of the foot point of `x` on its nearest segment.
+fn arc_length(wall: &[Vec2], x: Vec2) -> Option<f64> {
+    let mut best: Option<(f64, f64)> = None;
+    let mut start = 0.0;
+    for w in wall.windows(2) {
+        let ab = w[1] - w[0];
+        let len = ab.norm();
+        if len > 0.0 {
+            let t = ((x - w[0]).dot(&ab) / (len * len)).clamp(0.0, 1.0);
+            let d = (w[0] + ab * t - x).norm();
+            if best.is_none_or(|(bd, _)| d < bd) {
+                best = Some((d, start + t * len));
+            }
+        }
+        start += len;
+    }
+    best.map(|(_, s)| s)
+}
+
+/// The fluid particles within `band` of the wall that are connected to the water body
+/// (every fluid particle below `body_below`) through chains of particles closer than
+/// `link`. `None` when the neighbour search fails.
+fn connected_near_wall(
+    p: &Particles,
+    wall: &[Vec2],
+    band: f64,
+    link: f64,
+    body_below: f64,
+) -> Option<Vec<Vec2>> {
     let fluid: Vec<usize> = p.indices_of(ParticleKind::Fluid).collect();
     let positions: Vec<Vec2> = fluid.iter().map(|&i| p.position[i]).collect();
     let mut lists = mps_core::neighbours::NeighbourLists::new();
@@ -68,13 +144,16 @@ pub fn runup_tip(
             }
         }
     }
-    let mut tip: Option<f64> = None;
-    for (k, x) in positions.iter().enumerate() {
-        if seen[k] && matches!(mps_core::geometry::signed_distance(wall, *x), Some(d) if d < band) {
-            tip = Some(tip.map_or(x.y, |t| t.max(x.y)));
-        }
-    }
-    tip
+    Some(
+        positions
+            .iter()
+            .zip(&seen)
+            .filter(|(x, &s)| {
+                s && matches!(mps_core::geometry::signed_distance(wall, **x), Some(d) if d < band)
+            })
+            .map(|(x, _)| *x)
+            .collect(),
+    )
 }
 
 #[cfg(test)]
@@ -108,6 +187,48 @@ mod tests {
         }
         let tip = runup_tip(&p, &wall, 1.5 * l0, 1.5 * l0, 0.05).unwrap();
         assert!((tip - 0.205).abs() < 1e-12, "{tip}");
+    }
+
+    #[test]
+    fn film_runup_ignores_a_particle_ahead_of_the_sheet() {
+        use super::*;
+        let l0 = 0.01;
+        // A 1:2 slope from (0, 0) up to (1, 0.5); a sheet one particle thick along it,
+        // from the water body up to arc length 0.3 m, then one particle 3 l0 farther up.
+        let slope = [Vec2::new(0.0, 0.0), Vec2::new(1.0, 0.5)];
+        let (t, n) = (
+            Vec2::new(2.0, 1.0) / 5f64.sqrt(),
+            Vec2::new(-1.0, 2.0) / 5f64.sqrt(),
+        );
+        let mut p = Particles::new();
+        for k in 0..=30 {
+            p.push(ParticleKind::Fluid, t * (k as f64 * l0) + n * (0.5 * l0));
+        }
+        p.push(ParticleKind::Fluid, t * (0.33) + n * (0.5 * l0));
+        let top_of_sheet = (t * 0.3 + n * (0.5 * l0)).y;
+        let film = runup_film(&p, &slope, 1.5 * l0, 1.5 * l0, 0.01, l0).unwrap();
+        assert!(
+            (film - top_of_sheet).abs() < 1e-12,
+            "{film} vs {top_of_sheet}"
+        );
+        // The lone particle is 3 l0 ahead, beyond the links: the tip measure also stops
+        // at the sheet; joined to it (2 l0 ahead, within the links) it counts as the tip
+        // but not as film.
+        p.position[31] = t * 0.32 + n * (0.5 * l0);
+        let tip = runup_tip(&p, &slope, 1.5 * l0, 2.5 * l0, 0.01).unwrap();
+        assert!((tip - p.position[31].y).abs() < 1e-12);
+        let film = runup_film(&p, &slope, 1.5 * l0, 2.5 * l0, 0.01, l0).unwrap();
+        assert!((film - top_of_sheet).abs() < 1e-12, "{film}");
+        // On a vertical wall run downwards (as the run-up cases give it) too.
+        let wall = [Vec2::new(1.0, 1.0), Vec2::new(1.0, 0.0)];
+        let mut q = Particles::new();
+        for j in 0..20 {
+            q.push(ParticleKind::Fluid, Vec2::new(0.995, (j as f64 + 0.5) * l0));
+        }
+        q.push(ParticleKind::Fluid, Vec2::new(0.995, 0.215));
+        let film = runup_film(&q, &wall, 1.5 * l0, 2.5 * l0, 0.05, l0).unwrap();
+        assert!((film - 0.195).abs() < 1e-12, "{film}");
+        assert!((runup_tip(&q, &wall, 1.5 * l0, 2.5 * l0, 0.05).unwrap() - 0.215).abs() < 1e-12);
     }
 
     #[test]

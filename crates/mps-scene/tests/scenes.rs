@@ -292,7 +292,7 @@ fn mutate(text: &str, choice: u8, at: usize, value: f64) -> String {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(300))]
+    #![proptest_config(ProptestConfig::with_cases(8000))]
 
     #[test]
     fn mutated_scenes_never_panic(
@@ -308,6 +308,11 @@ proptest! {
         }
         let _ = load(&text);
     }
+
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(2000))]
 
     #[test]
     fn random_text_never_panics(text in "\\PC{0,200}") {

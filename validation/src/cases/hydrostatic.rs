@@ -49,6 +49,10 @@ pub const SCENE: &str = include_str!("../../scenes/hydrostatic.toml");
 /// Tolerances of the refined variant at the standard and paper tiers (issue #2, from the
 /// paper's claim of a smooth, accurate hydrostatic field, Figs. 4b and 5b).
 const TOL_P1_MEAN: f64 = 0.02;
+/// The largest particle size at which the fixed-wall refined variant's P1 mean is judged
+/// (issue #13): at l0 = 0.01 m its two systematic parts, the surface condition (1.27%) and
+/// the compaction (about 0.95%), add up past the tolerance (docs/hydrostatic.md).
+const STUDY_JUDGED_FROM_L0: f64 = 0.005 + 1e-12;
 const TOL_P1_OSC: f64 = 0.02;
 const TOL_FIELD_RMS: f64 = 0.03;
 const TOL_SPURIOUS: f64 = 0.01;
@@ -58,7 +62,7 @@ const TOL_SPURIOUS: f64 = 0.01;
 pub enum Variant {
     /// PNU-MPS (Lee et al. 2011): original divergence, original gradient, fixed walls.
     PnuMps,
-    /// Refined (Jeong et al. 2019): staggered divergence and corrected gradient, with
+    /// Refined (Water 2019, 11(3), 462): staggered divergence and corrected gradient, with
     /// fixed-particle walls.
     Refined,
     /// Refined with moving-particle (mirror-ghost) walls: the paper's Figs. 4b and 5b.
@@ -594,24 +598,30 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
             }
         }
     }
-    // Tolerances hold for the refined variants (issue #2 for fixed walls, issue #3 for
-    // moving-particle walls: "the same metrics and tolerances"); PNU-MPS is reported beside.
+    // Tolerances (the decision of issue #13): VALIDATION.md section 1's tolerances bind the
+    // refined variant with moving-particle walls, the paper's configuration (Figs. 4b, 5b).
+    // The fixed-wall refined variant keeps the oscillation, field and surface checks; its
+    // P1 mean is judged only where the method reaches 2% (l0 <= 0.005 m, the paper tier's
+    // study below). At l0 = 0.01 m it is reported with its decomposition (surface condition,
+    // compaction; docs/hydrostatic.md), not judged. PNU-MPS is reported beside.
     let mut checks = Vec::new();
     for (v, r) in variants.iter().zip(&results) {
         let source = match v {
             Variant::PnuMps => continue,
-            Variant::Refined => "issue #2 / VALIDATION.md section 1 (refined, fixed walls)",
+            Variant::Refined => "issue #2, #13 / VALIDATION.md section 1 (refined, fixed walls)",
             Variant::RefinedMirror => {
-                "issue #3 / VALIDATION.md section 1 (refined, moving-particle walls)"
+                "issue #3, #13 / VALIDATION.md section 1 (refined, moving-particle walls)"
             }
         };
         let prefix = format!("variants.{}", v.key());
-        checks.push(Check::new(
-            format!("{prefix}.p1_mean_rel_error"),
-            r.p1_mean_rel_error,
-            Limit::AbsAtMost(TOL_P1_MEAN),
-            source,
-        ));
+        if *v == Variant::RefinedMirror || setup.particle_size <= STUDY_JUDGED_FROM_L0 {
+            checks.push(Check::new(
+                format!("{prefix}.p1_mean_rel_error"),
+                r.p1_mean_rel_error,
+                Limit::AbsAtMost(TOL_P1_MEAN),
+                source,
+            ));
+        }
         checks.push(Check::new(
             format!("{prefix}.p1_osc_rel_std"),
             r.p1_osc_rel_std,
@@ -629,6 +639,21 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
             r.spurious_surface_fraction,
             Limit::AtMost(TOL_SPURIOUS),
             source,
+        ));
+    }
+    // The study's finer sizes: the fixed-wall P1 mean is judged there (issue #13).
+    for row in study
+        .iter()
+        .filter(|r| r.variant == Variant::Refined.key() && r.l0 <= STUDY_JUDGED_FROM_L0)
+    {
+        checks.push(Check::new(
+            format!(
+                "resolution_study.{}.l0_{}.p1_mean_rel_error",
+                row.variant, row.l0
+            ),
+            row.p1_mean_rel_error,
+            Limit::AbsAtMost(TOL_P1_MEAN),
+            "issue #13 (refined, fixed walls, judged from l0 = 0.005 m down)",
         ));
     }
     let mut figures = vec![

@@ -9,6 +9,10 @@
 //! - `runup_over_h`: the maximum run-up on the wall, R = max_t (z_tip + l0/2 - h), with
 //!   z_tip the highest fluid particle within 1.5 l0 of the wall still connected to the
 //!   water body (METHOD.md section 9);
+//! - `film_runup_over_h`: the same with the top of the film at least one particle thick
+//!   instead of the tip (docs/runup-measures.md). The tolerance judges the tip, the
+//!   measure of METHOD.md section 9 and the paper's; the film measure is reported beside
+//!   it, as the one a single particle ahead of the sheet cannot move;
 //! - `reference_runup_over_h`: Su & Mirie (1980) at the generated height, and
 //!   `rel_error` against it (`target_reference_runup_over_h` at the target height);
 //! - `fluid_outside_domain`: fluid particles outside the tank after the run (must be 0).
@@ -25,7 +29,7 @@ use serde_json::{json, Value};
 
 use crate::analytic::su_mirie_runup;
 use crate::cases::{fnv1a, CaseError, Context, RunStore};
-use crate::probes::{runup_tip, surface_elevation};
+use crate::probes::{runup_film, runup_tip, surface_elevation};
 use crate::report::{CaseReport, Check, Curve, CurveStyle, Figure, Limit, Table};
 use crate::runner::{run_prepared_with_threads, threads, RunStats};
 use crate::tier::Tier;
@@ -82,8 +86,11 @@ pub struct RunResult {
     pub l0: f64,
     /// Incident crest height at the gauge over h.
     pub generated: f64,
-    /// Maximum run-up over h.
+    /// Maximum run-up over h (the sheet's tip, METHOD.md section 9).
     pub runup: f64,
+    /// Maximum film run-up over h ([`crate::probes::runup_film`]).
+    #[serde(default)]
+    pub runup_film: f64,
     /// Fluid particles outside the tank at the end.
     pub outside: usize,
     /// Run-up time history: (t, R/h).
@@ -136,7 +143,8 @@ pub fn run_one_with(
     let gauge = 0.5 * LENGTH;
     // The reflection returns to the gauge no earlier than (L + L_half + L / 2) / c.
     let incident_until = (LENGTH + piston.half_length + 0.5 * LENGTH) / piston.celerity;
-    let (mut generated, mut runup) = (f64::NEG_INFINITY, f64::NEG_INFINITY);
+    let (mut generated, mut runup, mut film) =
+        (f64::NEG_INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY);
     let mut history = Vec::new();
     let every = ((0.01 / dt).round() as u64).max(1);
     let stats = run_prepared_with_threads(
@@ -159,6 +167,9 @@ pub fn run_one_with(
                     runup = runup.max(r);
                     history.push((s.time, r));
                 }
+                if let Some(top) = runup_film(p, &wall_line, 1.5 * l0, 1.5 * l0, 0.5 * DEPTH, l0) {
+                    film = film.max((top + 0.5 * l0 - DEPTH) / DEPTH);
+                }
             }
         },
     )
@@ -176,6 +187,7 @@ pub fn run_one_with(
         l0,
         generated: generated / DEPTH,
         runup,
+        runup_film: film,
         outside,
         history,
         stats,
@@ -291,6 +303,7 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
             "l0 [m]",
             "H/h generated",
             "R/h",
+            "R/h film",
             "R/h Su-Mirie (generated)",
             "rel error",
             "wall time [s]",
@@ -312,6 +325,8 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
             "reference_runup_over_h": reference,
             "target_reference_runup_over_h": su_mirie_runup(r.eps),
             "rel_error": rel,
+            "film_runup_over_h": r.runup_film,
+            "film_rel_error": (r.runup_film - reference) / reference,
             "fluid_outside_domain": r.outside,
             "fluid_particles": r.stats.fluid_particles,
             "dt": r.stats.dt,
@@ -326,6 +341,7 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
             r.l0,
             r.generated,
             r.runup,
+            r.runup_film,
             reference,
             rel,
             r.stats.wall_time_s,
@@ -333,6 +349,7 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
         ]);
         let key = format!("eps{}_l0_{}", r.eps, r.l0);
         snapshot.push((format!("{key}.runup_over_h"), r.runup, 2));
+        snapshot.push((format!("{key}.film_runup_over_h"), r.runup_film, 2));
         snapshot.push((format!("{key}.generated_h_over_h"), r.generated, 2));
         checks.push(Check::new(
             format!("runs[{key}].fluid_outside_domain"),
@@ -402,7 +419,7 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
     cost.rows = table
         .rows
         .iter()
-        .map(|row| vec![row[6], row[5].abs()])
+        .map(|row| vec![row[7], row[6].abs()])
         .collect();
     let mut curves: Vec<Curve> = sizes
         .iter()
@@ -531,6 +548,7 @@ mod tests {
             l0: 0.01,
             generated: 0.25,
             runup: 0.5,
+            runup_film: 0.45,
             outside: 0,
             history: vec![(1.0, 0.5)],
             stats: RunStats::default(),
