@@ -12,6 +12,8 @@ pub enum Limit {
     AtMost(f64),
     /// `value >= limit`.
     AtLeast(f64),
+    /// `lo <= value <= hi`.
+    Between(f64, f64),
 }
 
 impl Limit {
@@ -21,6 +23,7 @@ impl Limit {
             Limit::AbsAtMost(l) => value.abs() <= l,
             Limit::AtMost(l) => value <= l,
             Limit::AtLeast(l) => value >= l,
+            Limit::Between(lo, hi) => (lo..=hi).contains(&value),
         }
     }
 }
@@ -31,6 +34,7 @@ impl std::fmt::Display for Limit {
             Limit::AbsAtMost(l) => write!(f, "abs(x) <= {l}"),
             Limit::AtMost(l) => write!(f, "x <= {l}"),
             Limit::AtLeast(l) => write!(f, "x >= {l}"),
+            Limit::Between(lo, hi) => write!(f, "{lo} <= x <= {hi}"),
         }
     }
 }
@@ -259,6 +263,10 @@ mod tests {
         assert!(!Limit::AtMost(1.0).holds(f64::NAN));
         assert!(!Limit::AbsAtMost(1.0).holds(f64::NAN));
         assert!(Limit::AtLeast(1.0).holds(1.0));
+        assert!(Limit::Between(1.05, 1.15).holds(1.1));
+        assert!(
+            !Limit::Between(1.05, 1.15).holds(1.2) && !Limit::Between(0.0, 1.0).holds(f64::NAN)
+        );
         assert!(!Check::new("m", f64::NAN, Limit::AtMost(1.0), "test").passed);
     }
 }

@@ -59,3 +59,18 @@ fn every_registered_case_has_a_smoke_test_here() {
         );
     }
 }
+
+#[test]
+fn runup_slope() {
+    check("runup_slope");
+}
+
+#[test]
+fn wall_treatment() {
+    check("wall_treatment");
+}
+
+#[test]
+fn shoreline() {
+    check("shoreline");
+}

@@ -80,6 +80,7 @@ mod tests {
             count_ratio: 0.86,
             require_both: true,
             walls_by_either_test: true,
+            ghost_floor_over_l0: None,
         };
         // A waterline wall particle: low density, 11 neighbours; and a fluid particle alike.
         let kind = [ParticleKind::Wall, ParticleKind::Fluid];

@@ -206,9 +206,10 @@ impl Solver {
     /// holds water back only by pressure and the collision model: where the pressure is
     /// zero (a thin wedge at a shoreline, water running down a dry slope) a particle can
     /// pass between two wall particles, and through the dummies behind them. After each
-    /// correction a fluid particle found behind one of these lines is put back onto it and
-    /// its velocity into the wall removed (the same guard as mirror walls', with zero
-    /// distance: the wall particles themselves lie between the line and `l0` behind it).
+    /// correction a fluid particle found behind one of these lines is put back onto it
+    /// (`l0 / 1000` in front) and its velocity into the wall removed (the same guard as
+    /// mirror walls', at nearly zero distance: the wall particles themselves lie between
+    /// the line and `l0` behind it).
     pub fn with_fixed_wall_lines(mut self, lines: Vec<Vec<Vec2>>) -> Solver {
         self.fixed_wall_lines = lines
             .into_iter()
@@ -761,7 +762,9 @@ impl Solver {
         let l0 = self.params.particle_size;
         let (lines, min_distance) = match self.params.walls {
             WallModel::MirrorGhosts { .. } => (walls, 0.25 * l0),
-            WallModel::FixedParticles => (&self.fixed_wall_lines[..], 0.0),
+            // A thousandth of a spacing in front of the line, so that rounding of the
+            // put-back position never leaves it behind.
+            WallModel::FixedParticles => (&self.fixed_wall_lines[..], 1e-3 * l0),
         };
         if lines.is_empty() {
             return 0;

@@ -42,7 +42,8 @@ pub fn surface_elevation(p: &Particles, x: f64, l0: f64, still_level: f64) -> Op
 }
 
 /// Run-up tip (METHOD.md section 9): the highest fluid particle within `band` of the
-/// wall polyline that is still connected to the main body, through chains of particles
+/// wall polyline (on either side of it, whichever way the polyline runs) that is still
+/// connected to the main body, through chains of particles
 /// closer than `link` to each other, where the main body is every fluid particle below
 /// `body_below`. Splash (drops or sheets cut off from the water) does not count. Returns
 /// the tip's height, `None` when no connected particle is near the wall.
@@ -149,7 +150,7 @@ fn connected_near_wall(
             .iter()
             .zip(&seen)
             .filter(|(x, &s)| {
-                s && matches!(mps_core::geometry::signed_distance(wall, **x), Some(d) if d < band)
+                s && matches!(mps_core::geometry::signed_distance(wall, **x), Some(d) if d.abs() < band)
             })
             .map(|(x, _)| *x)
             .collect(),
@@ -186,6 +187,11 @@ mod tests {
             p.push(ParticleKind::Fluid, Vec2::new(0.7, (j as f64 + 0.5) * l0));
         }
         let tip = runup_tip(&p, &wall, 1.5 * l0, 1.5 * l0, 0.05).unwrap();
+        assert!((tip - 0.205).abs() < 1e-12, "{tip}");
+        // The band lies on both sides of the line, whichever way the line runs: the
+        // column away from the wall does not count with the line reversed either.
+        let reversed: Vec<Vec2> = wall.iter().rev().copied().collect();
+        let tip = runup_tip(&p, &reversed, 1.5 * l0, 1.5 * l0, 0.05).unwrap();
         assert!((tip - 0.205).abs() < 1e-12, "{tip}");
     }
 

@@ -4,8 +4,12 @@ use crate::report::CaseReport;
 use crate::tier::Tier;
 
 pub mod hydrostatic;
+pub mod runup;
+pub mod runup_slope;
 pub mod runup_vertical_wall;
+pub mod shoreline;
 pub mod solitary_profile;
+pub mod wall_treatment;
 
 /// Why a case could not produce a report.
 #[derive(Clone, Debug, PartialEq)]
@@ -82,6 +86,18 @@ pub const CASES: &[Case] = &[Case {
     name: runup_vertical_wall::NAME,
     summary: "Solitary-wave run-up on a vertical wall (paper Figs. 6, 7, 9): R/h against Su & Mirie, convergence in l0",
     run: runup_vertical_wall::run,
+}, Case {
+    name: runup_slope::NAME,
+    summary: "Solitary-wave run-up on 45 and 26 degree slopes (paper Figs. 10, 11): R/h against Synolakis's law, both run-up measures, round-off ensembles",
+    run: runup_slope::run,
+}, Case {
+    name: wall_treatment::NAME,
+    summary: "Fixed- versus moving-particle walls on a 26 degree slope, H/h = 0.35 (paper Fig. 12): both run-ups, their ratio, the law",
+    run: wall_treatment::run,
+}, Case {
+    name: shoreline::NAME,
+    summary: "A solitary wave breaking on a 1:20 beach with a shoreline, both wall treatments: runs through run-up and run-down",
+    run: shoreline::run,
 }];
 
 /// A case by name.

@@ -1,0 +1,615 @@
+//! What the run-up cases share: one solitary-wave run against a wall or up a slope, the
+//! round-off ensemble, and the scheduler that runs many at once and keeps them for
+//! `--resume`.
+//!
+//! A run is a [`RunSpec`]: the target height `H/h`, the particle size, the wall treatment
+//! and an ensemble [`Member`]. The scene comes from a [`Tank`] (a scene file whose first
+//! wall is the tank: the piston segment first, then the bed and the wall or slope). Per
+//! run: the generated crest height at a gauge half way to the toe, both run-up measures
+//! of docs/runup-measures.md (the sheet's tip and the top of the film), the fastest crest
+//! particle against the crest speed (kinematic breaking), the fluid behind a wall at the
+//! end, and the cost.
+
+use mps_core::params::{Params, Preconditioner};
+use mps_core::wavemaker::{GoringPiston, SolitaryTheory};
+use mps_core::{ParticleKind, Vec2};
+use mps_scene::format::{DomainSpec, PaddleSpec, Theory, WallTreatment};
+use mps_scene::Scene;
+use serde::{Deserialize, Serialize};
+
+use crate::cases::{fnv1a, RunStore};
+use crate::probes::{runup_film, runup_tip, surface_elevation};
+use crate::runner::{run_prepared_with_threads, threads, RunStats};
+
+/// The still depth of every run-up tank, m.
+pub const DEPTH: f64 = 0.1;
+const G: f64 = 9.81;
+
+/// A run-up tank: its scene and where the structure stands.
+#[derive(Clone, Copy, Debug)]
+pub struct Tank {
+    /// The case it belongs to (progress lines, store keys).
+    pub case: &'static str,
+    /// The scene file's text. Its first wall is the tank, `[[x0, top], [0, 0], [toe, 0],
+    /// ...]` with a Goring piston on the first segment.
+    pub scene: &'static str,
+    /// Where the flat bed ends (the foot of the wall or the slope's toe), m.
+    pub toe: f64,
+    /// The run-up line: the wall or slope, from its top down to its foot.
+    pub line: [[f64; 2]; 2],
+    /// Simulated time after the crest reaches the toe, s.
+    pub after_toe: f64,
+    /// Keep the fluid right of this x at the moment of maximum (tip) run-up, for a
+    /// profile figure.
+    pub peak_frame_from_x: Option<f64>,
+}
+
+/// A member of the round-off ensemble: the same run with a pressure-solver setting that
+/// changes only the rounding of the solution (the generated wave agrees to 1%; README,
+/// "Round-off").
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub enum Member {
+    /// The scene as it stands.
+    Default,
+    /// The CG tolerance one decade tighter.
+    TightTolerance,
+    /// The Jacobi preconditioner instead of IC(0).
+    Jacobi,
+}
+
+impl Member {
+    /// Every member, default first.
+    pub const ALL: [Member; 3] = [Member::Default, Member::TightTolerance, Member::Jacobi];
+
+    /// Short label.
+    pub fn key(self) -> &'static str {
+        match self {
+            Member::Default => "default",
+            Member::TightTolerance => "tol_1e-6",
+            Member::Jacobi => "jacobi",
+        }
+    }
+
+    fn adjust(self, params: &mut Params) {
+        match self {
+            Member::Default => {}
+            Member::TightTolerance => params.pressure_solver.relative_tolerance *= 0.1,
+            Member::Jacobi => params.pressure_solver.preconditioner = Preconditioner::Jacobi,
+        }
+    }
+}
+
+/// One run.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RunSpec {
+    /// Target `H/h`.
+    pub eps: f64,
+    /// Particle size, m.
+    pub l0: f64,
+    /// Wall treatment.
+    pub walls: WallTreatment,
+    /// Ensemble member.
+    pub member: Member,
+}
+
+impl RunSpec {
+    /// The default member with moving-particle walls.
+    pub fn mirror(eps: f64, l0: f64) -> RunSpec {
+        RunSpec {
+            eps,
+            l0,
+            walls: WallTreatment::Mirror,
+            member: Member::Default,
+        }
+    }
+
+    /// The same run as another member.
+    pub fn as_member(self, member: Member) -> RunSpec {
+        RunSpec { member, ..self }
+    }
+
+    /// A label for tables and keys, e.g. `eps0.3_l0_0.005`, with the wall treatment
+    /// when fixed and the member when not the default.
+    pub fn label(&self) -> String {
+        let mut s = format!("eps{}_l0_{}", self.eps, self.l0);
+        if self.walls == WallTreatment::FixedParticles {
+            s.push_str("_fixed");
+        }
+        if self.member != Member::Default {
+            s.push('_');
+            s.push_str(self.member.key());
+        }
+        s
+    }
+}
+
+/// One run's results.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RunResult {
+    /// Target H/h.
+    pub eps: f64,
+    /// Particle size.
+    pub l0: f64,
+    /// `"mirror"` or `"fixed_particles"`.
+    pub walls: String,
+    /// Ensemble member.
+    pub member: Member,
+    /// Incident crest height at the gauge over h.
+    pub generated: f64,
+    /// Maximum run-up over h: the sheet's tip (METHOD.md section 9).
+    pub runup: f64,
+    /// Maximum run-up over h: the top of the film (docs/runup-measures.md).
+    pub runup_film: f64,
+    /// Fastest horizontal velocity of a fluid particle above the still level and more
+    /// than 3 l0 from the wall or slope, over the crest speed `sqrt(g (h + H))`: above 1,
+    /// the crest outruns itself (kinematic breaking).
+    pub crest_speed_ratio: f64,
+    /// Fluid particles behind the bed, wall or slope, or behind the paddle, at the end.
+    pub outside: usize,
+    /// Lowest tip height over h after the maximum run-up (the run-down; negative below
+    /// the still level).
+    #[serde(default)]
+    pub rundown: f64,
+    /// Fastest fluid particle over the run, m/s.
+    #[serde(default)]
+    pub max_speed: f64,
+    /// Particles put back by the wall guards, summed over the steps.
+    #[serde(default)]
+    pub wall_corrections: u64,
+    /// Particles of small stranded clusters solved as free surface, summed over the steps.
+    #[serde(default)]
+    pub stranded_released: u64,
+    /// Collisions, summed over the steps.
+    #[serde(default)]
+    pub collisions: u64,
+    /// Run-up time history: (t, tip R/h, film R/h).
+    pub history: Vec<(f64, f64, f64)>,
+    /// Time of the maximum tip run-up, s.
+    pub time_of_max: f64,
+    /// The fluid particles' positions at that moment (only where the tank asks).
+    #[serde(default)]
+    pub peak_frame: Vec<[f64; 2]>,
+    /// Cost.
+    pub stats: RunStats,
+}
+
+impl RunResult {
+    /// The spec this result ran.
+    pub fn spec(&self) -> RunSpec {
+        RunSpec {
+            eps: self.eps,
+            l0: self.l0,
+            walls: if self.walls == "fixed_particles" {
+                WallTreatment::FixedParticles
+            } else {
+                WallTreatment::Mirror
+            },
+            member: self.member,
+        }
+    }
+}
+
+fn walls_key(w: WallTreatment) -> &'static str {
+    match w {
+        WallTreatment::Mirror => "mirror",
+        WallTreatment::FixedParticles => "fixed_particles",
+    }
+}
+
+/// The scene of a run: the tank's scene at this size, height and wall treatment, with
+/// `dt = 0.1 l0` and the end time set from the wave. Also returns the piston.
+pub fn scene_of(tank: &Tank, spec: &RunSpec) -> Result<(Scene, GoringPiston), String> {
+    let (eps, l0) = (spec.eps, spec.l0);
+    let mut scene =
+        Scene::from_toml(tank.scene).map_err(|e| format!("{} scene: {e}", tank.case))?;
+    scene.particles.size = l0;
+    scene.time.dt = Some(0.1 * l0);
+    scene.model.walls = spec.walls;
+    let top = scene.walls[0]
+        .points
+        .iter()
+        .map(|p| p[1])
+        .fold(f64::NEG_INFINITY, f64::max);
+    let right = scene.walls[0]
+        .points
+        .iter()
+        .map(|p| p[0])
+        .fold(f64::NEG_INFINITY, f64::max);
+    scene.domain = Some(DomainSpec {
+        min: [-0.5, -0.5 * l0],
+        max: [right + 0.5 * l0, 2.0 * top],
+    });
+    let motion = scene.walls[0]
+        .motion
+        .as_mut()
+        .ok_or("the scene's tank has no paddle")?;
+    motion.paddle = PaddleSpec::GoringPiston {
+        height: eps * DEPTH,
+        depth: DEPTH,
+        theory: Theory::Boussinesq,
+    };
+    let piston = GoringPiston::new(DEPTH, eps * DEPTH, G, SolitaryTheory::Boussinesq)?;
+    // The crest reaches the toe about (toe + L_half) / c after the start.
+    scene.time.end = (tank.toe + piston.half_length) / piston.celerity + tank.after_toe;
+    Ok((scene, piston))
+}
+
+/// Runs one spec on `threads` solver threads.
+pub fn run_one(tank: &Tank, spec: &RunSpec, threads: usize) -> Result<RunResult, String> {
+    let l0 = spec.l0;
+    let dt = 0.1 * l0;
+    let (scene, piston) = scene_of(tank, spec)?;
+    let end = scene.time.end;
+    let mut sim = scene.build().map_err(|e| e.to_string())?;
+    spec.member.adjust(&mut sim.params);
+    let mut state = sim.state.clone();
+    let mut solver = sim.solver().map_err(|e| e.to_string())?;
+    let line = tank.line.map(|p| Vec2::new(p[0], p[1]));
+    // The tank behind the paddle: bed, then the wall or slope (fluid on the left).
+    let resting: Vec<Vec2> = sim.scene.walls[0].points[1..]
+        .iter()
+        .map(|p| Vec2::new(p[0], p[1]))
+        .collect();
+    let gauge = 0.5 * tank.toe;
+    // The reflection returns to the gauge no earlier than (toe + L_half + toe / 2) / c.
+    let incident_until = (tank.toe + piston.half_length + 0.5 * tank.toe) / piston.celerity;
+    let crest_speed = (G * (DEPTH + spec.eps * DEPTH)).sqrt();
+    let (mut generated, mut runup, mut film) =
+        (f64::NEG_INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY);
+    let (mut fastest, mut time_of_max) = (0.0f64, f64::NAN);
+    let mut peak_frame = Vec::new();
+    let mut rundown = f64::INFINITY;
+    let (mut max_speed, mut corrections, mut released, mut collisions) = (0.0f64, 0u64, 0u64, 0u64);
+    let mut history = Vec::new();
+    let every = ((0.01 / dt).round() as u64).max(1);
+    let stats = run_prepared_with_threads(
+        threads,
+        &mut solver,
+        &mut state,
+        end,
+        |s, t| sim.prepare(s, t),
+        |s, report| {
+            max_speed = max_speed.max(report.max_speed);
+            corrections += report.wall_corrections as u64;
+            released += report.pressure.released as u64;
+            collisions += report.collisions as u64;
+            let p = &s.particles;
+            if s.time < incident_until {
+                if let Some(e) = surface_elevation(p, gauge, l0, DEPTH) {
+                    generated = generated.max(e);
+                }
+            }
+            if s.steps % every == 0 {
+                // Band and links 1.5 l0; the body is the lower half of the water.
+                let (band, link, body) = (1.5 * l0, 1.5 * l0, 0.5 * DEPTH);
+                let tip = runup_tip(p, &line, band, link, body);
+                let top = runup_film(p, &line, band, link, body, l0);
+                let to_h = |y: f64| (y + 0.5 * l0 - DEPTH) / DEPTH;
+                if let Some(tip) = tip {
+                    if to_h(tip) > runup {
+                        runup = to_h(tip);
+                        time_of_max = s.time;
+                        rundown = runup;
+                        if let Some(x0) = tank.peak_frame_from_x {
+                            peak_frame.clear();
+                            peak_frame.extend(
+                                p.indices_of(ParticleKind::Fluid)
+                                    .map(|i| p.position[i])
+                                    .filter(|x| x.x >= x0)
+                                    .map(|x| [x.x, x.y]),
+                            );
+                        }
+                    }
+                }
+                if let Some(tip) = tip {
+                    rundown = rundown.min(to_h(tip));
+                }
+                if let Some(top) = top {
+                    film = film.max(to_h(top));
+                }
+                history.push((
+                    s.time,
+                    tip.map_or(f64::NAN, to_h),
+                    top.map_or(f64::NAN, to_h),
+                ));
+                for i in p.indices_of(ParticleKind::Fluid) {
+                    let x = p.position[i];
+                    if x.y > DEPTH
+                        && matches!(mps_core::geometry::signed_distance(&line, x), Some(d) if d.abs() > 3.0 * l0)
+                    {
+                        fastest = fastest.max(p.velocity[i].x);
+                    }
+                }
+            }
+        },
+    )
+    .map_err(|e| e.to_string())?;
+    let p = &state.particles;
+    let paddle_x = state.walls.first().map_or(0.0, |w| w.polyline[1].x);
+    let behind: Vec<Vec2> = p
+        .indices_of(ParticleKind::Fluid)
+        .map(|i| p.position[i])
+        .filter(|&x| {
+            x.x < paddle_x
+                || matches!(mps_core::geometry::signed_distance(&resting, x), Some(d) if d < 0.0)
+        })
+        .collect();
+    if let Some(x) = behind.first() {
+        eprintln!(
+            "[{}] {}: {} fluid particles behind a wall at the end, the first at ({:.5}, {:.5}) m",
+            tank.case,
+            spec.label(),
+            behind.len(),
+            x.x,
+            x.y
+        );
+    }
+    let outside = behind.len();
+    Ok(RunResult {
+        eps: spec.eps,
+        l0,
+        walls: walls_key(spec.walls).into(),
+        member: spec.member,
+        generated: generated / DEPTH,
+        runup,
+        runup_film: film,
+        crest_speed_ratio: fastest / crest_speed,
+        outside,
+        rundown,
+        max_speed,
+        wall_corrections: corrections,
+        stranded_released: released,
+        collisions,
+        history,
+        time_of_max,
+        peak_frame,
+        stats,
+    })
+}
+
+/// Key of a run in a [`RunStore`]: the spec and the hash of the scene file.
+pub fn run_key(tank: &Tank, spec: &RunSpec) -> String {
+    format!("{}_scene{:016x}", spec.label(), fnv1a(tank.scene))
+}
+
+/// Runs every spec, several at a time: the thread budget ([`threads`]) is split into
+/// concurrent runs of one solver thread each (on 2 cores two single-thread runs make 1.5
+/// times the progress of one run on two threads, whose CG is sequential). The finest runs
+/// start first, so the longest run sets the wall time. Results come back in the order of
+/// `list`; each run is deterministic whatever its thread count. Runs found in `store`
+/// (same spec and scene file) are taken from it, and each run that finishes is saved
+/// there. Returns the results, the number of concurrent runs and the threads of each.
+pub fn run_all(
+    tank: &Tank,
+    list: &[RunSpec],
+    store: Option<&dyn RunStore>,
+) -> (Vec<Result<RunResult, String>>, usize, usize) {
+    let budget = threads();
+    let concurrent = budget.min(list.len()).max(1);
+    let per_run = (budget / concurrent).max(1);
+    let mut order: Vec<usize> = (0..list.len()).collect();
+    order.sort_by(|&a, &b| list[a].l0.total_cmp(&list[b].l0).then(a.cmp(&b)));
+    let next = std::sync::atomic::AtomicUsize::new(0);
+    let slots: Vec<std::sync::Mutex<Option<Result<RunResult, String>>>> =
+        list.iter().map(|_| std::sync::Mutex::new(None)).collect();
+    let case = tank.case;
+    std::thread::scope(|scope| {
+        for _ in 0..concurrent {
+            scope.spawn(|| loop {
+                let k = next.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
+                let Some(&i) = order.get(k) else { break };
+                let spec = &list[i];
+                let key = run_key(tank, spec);
+                let label = spec.label();
+                if let Some(r) = store
+                    .and_then(|s| s.load(&key))
+                    .and_then(|v| serde_json::from_value::<RunResult>(v).ok())
+                {
+                    eprintln!("[{case}] {label}: resumed from the stored run");
+                    *slots[i]
+                        .lock()
+                        .expect("no worker panics while holding a slot") = Some(Ok(r));
+                    continue;
+                }
+                let r = run_one(tank, spec, per_run);
+                if let (Some(store), Ok(r)) = (store, &r) {
+                    store.save(
+                        &key,
+                        &serde_json::to_value(r).expect("a run result serialises"),
+                    );
+                }
+                // Progress for long tiers (the harness passes a case's stderr through).
+                match &r {
+                    Ok(r) => eprintln!(
+                        "[{case}] {label}: R/h = {:.3} (film {:.3}) in {:.0} s ({} of {})",
+                        r.runup,
+                        r.runup_film,
+                        r.stats.wall_time_s,
+                        k + 1,
+                        list.len()
+                    ),
+                    Err(e) => eprintln!("[{case}] {label} failed: {e}"),
+                }
+                *slots[i]
+                    .lock()
+                    .expect("no worker panics while holding a slot") = Some(r);
+            });
+        }
+    });
+    let results = slots
+        .into_iter()
+        .map(|m| {
+            m.into_inner()
+                .expect("no worker panicked")
+                .expect("every run was taken by a worker")
+        })
+        .collect();
+    (results, concurrent, per_run)
+}
+
+/// The members of one run that a tier ran: mean, minimum and maximum of both measures.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Ensemble {
+    /// Members.
+    pub members: usize,
+    /// Tip R/h: mean, min, max.
+    pub tip: (f64, f64, f64),
+    /// Film R/h: mean, min, max.
+    pub film: (f64, f64, f64),
+    /// Generated H/h, mean.
+    pub generated: f64,
+}
+
+impl Ensemble {
+    /// Over the results with the same height, size and walls as `of`.
+    pub fn of(results: &[RunResult], of: &RunResult) -> Ensemble {
+        let same: Vec<&RunResult> = results
+            .iter()
+            .filter(|r| r.eps == of.eps && r.l0 == of.l0 && r.walls == of.walls)
+            .collect();
+        let stats = |f: fn(&RunResult) -> f64| {
+            let v: Vec<f64> = same.iter().map(|r| f(r)).collect();
+            let mean = v.iter().sum::<f64>() / v.len() as f64;
+            let min = v.iter().copied().fold(f64::INFINITY, f64::min);
+            let max = v.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+            (mean, min, max)
+        };
+        Ensemble {
+            members: same.len(),
+            tip: stats(|r| r.runup),
+            film: stats(|r| r.runup_film),
+            generated: stats(|r| r.generated).0,
+        }
+    }
+}
+
+/// Observed order and GCI from three sizes (coarse to fine, ratio 2): `p = ln((f3 - f2)
+/// / (f2 - f1)) / ln 2` and Roache's GCI on the finest grid, `1.25 |(f2 - f1) / f1| /
+/// (2^p - 1)`; NaN when the sequence is not monotone.
+pub fn convergence(f_coarse: f64, f_mid: f64, f_fine: f64) -> (f64, f64) {
+    let (e32, e21) = (f_coarse - f_mid, f_mid - f_fine);
+    if e32 == 0.0 || e21 == 0.0 || e32.signum() != e21.signum() {
+        return (f64::NAN, f64::NAN);
+    }
+    let p = (e32 / e21).ln() / 2f64.ln();
+    let gci = 1.25 * (e21 / f_fine).abs() / (2f64.powf(p) - 1.0);
+    (p, gci)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::collections::HashMap;
+    use std::sync::Mutex;
+
+    /// A store in memory.
+    #[derive(Default)]
+    pub(crate) struct Memory(Mutex<HashMap<String, serde_json::Value>>);
+
+    impl RunStore for Memory {
+        fn load(&self, key: &str) -> Option<serde_json::Value> {
+            self.0.lock().unwrap().get(key).cloned()
+        }
+        fn save(&self, key: &str, value: &serde_json::Value) {
+            self.0.lock().unwrap().insert(key.into(), value.clone());
+        }
+    }
+
+    const TANK: Tank = Tank {
+        case: "test",
+        scene: crate::cases::runup_vertical_wall::SCENE,
+        toe: 1.5,
+        line: [[1.5, 0.3], [1.5, 0.0]],
+        after_toe: 0.5,
+        peak_frame_from_x: None,
+    };
+
+    #[test]
+    fn stored_runs_are_taken_from_the_store_and_not_rerun() {
+        let spec = RunSpec::mirror(0.3, 0.01);
+        let stored = RunResult {
+            eps: 0.3,
+            l0: 0.01,
+            walls: "mirror".into(),
+            member: Member::Default,
+            generated: 0.25,
+            runup: 0.5,
+            runup_film: 0.45,
+            crest_speed_ratio: 0.5,
+            outside: 0,
+            rundown: 0.0,
+            max_speed: 1.0,
+            wall_corrections: 0,
+            stranded_released: 0,
+            collisions: 0,
+            history: vec![(1.0, 0.5, 0.45)],
+            time_of_max: 1.0,
+            peak_frame: vec![],
+            stats: RunStats::default(),
+        };
+        let store = Memory::default();
+        store.save(
+            &run_key(&TANK, &spec),
+            &serde_json::to_value(&stored).unwrap(),
+        );
+        // Were it run, this would take many seconds and give other numbers.
+        let (results, _, _) = run_all(&TANK, &[spec], Some(&store));
+        assert_eq!(results[0].as_ref().unwrap(), &stored);
+        assert_eq!(stored.spec(), spec);
+        // Another size, member or wall treatment is another run.
+        for other in [
+            RunSpec::mirror(0.3, 0.005),
+            spec.as_member(Member::Jacobi),
+            RunSpec {
+                walls: WallTreatment::FixedParticles,
+                ..spec
+            },
+        ] {
+            assert!(store.load(&run_key(&TANK, &other)).is_none());
+        }
+        assert!(run_key(&TANK, &spec).contains(&format!("{:016x}", fnv1a(TANK.scene))));
+    }
+
+    #[test]
+    fn ensemble_statistics_cover_the_members_of_one_run_only() {
+        let r = |member, runup, l0| RunResult {
+            eps: 0.2,
+            l0,
+            walls: "mirror".into(),
+            member,
+            generated: 0.19,
+            runup,
+            runup_film: runup - 0.01,
+            crest_speed_ratio: 0.5,
+            outside: 0,
+            rundown: 0.0,
+            max_speed: 1.0,
+            wall_corrections: 0,
+            stranded_released: 0,
+            collisions: 0,
+            history: vec![],
+            time_of_max: 1.0,
+            peak_frame: vec![],
+            stats: RunStats::default(),
+        };
+        let all = [
+            r(Member::Default, 0.43, 0.005),
+            r(Member::TightTolerance, 0.44, 0.005),
+            r(Member::Jacobi, 0.42, 0.005),
+            r(Member::Default, 0.9, 0.01),
+        ];
+        let e = Ensemble::of(&all, &all[0]);
+        assert_eq!(e.members, 3);
+        assert!((e.tip.0 - 0.43).abs() < 1e-12 && e.tip.1 == 0.42 && e.tip.2 == 0.44);
+        assert!((e.film.0 - 0.42).abs() < 1e-12);
+    }
+
+    #[test]
+    fn observed_order_of_a_second_order_sequence_is_two() {
+        // f = 1 + h^2 at h = 4, 2, 1.
+        let (p, gci) = convergence(17.0, 5.0, 2.0);
+        assert!((p - 2.0).abs() < 1e-12);
+        assert!((gci - 1.25 * 1.5 / 3.0).abs() < 1e-12);
+        assert!(convergence(1.0, 2.0, 1.5).0.is_nan());
+    }
+}
