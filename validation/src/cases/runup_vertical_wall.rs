@@ -61,12 +61,14 @@ pub fn runs(tier: Tier) -> Vec<(f64, f64)> {
         Tier::Smoke => vec![(0.3, 0.01)],
         // Every height at l0 = 0.01 m; H/h = 0.1, 0.2 and 0.3 at 0.005 m, so that the
         // tolerance (finest size run, H/h <= 0.3) is judged at a size with 20 particles in
-        // the depth; and H/h = 0.6 at 0.0025 m, the stability test of issue #3. (H/h = 0.3
-        // at 0.0025 m, the third size of its convergence, moved to the paper tier in
-        // session 5, to make room for the ensembles and the slope cases in the hour.)
+        // the depth; and H/h = 0.6 at the finest size, the stability test of issue #3.
+        // Session 5 made 0.005 m the finest standard size: the two runs at 0.0025 m
+        // (H/h = 0.3, the third size of its convergence, and 0.6), about 30 minutes of a
+        // core each, moved to the paper tier, to make room in the hour for the round-off
+        // ensembles and the slope cases.
         Tier::Standard => {
             let mut v: Vec<(f64, f64)> = HEIGHTS.iter().map(|&e| (e, 0.01)).collect();
-            v.extend([(0.1, 0.005), (0.2, 0.005), (0.3, 0.005), (0.6, 0.0025)]);
+            v.extend([(0.1, 0.005), (0.2, 0.005), (0.3, 0.005), (0.6, 0.005)]);
             v
         }
         Tier::Paper => HEIGHTS
