@@ -365,6 +365,39 @@ mod tests {
     const L0: f64 = 0.01;
 
     #[test]
+    fn ghost_excess_counts_only_ghosts_nearer_than_the_floor() {
+        // A particle l0/4 above a wall at y = 0: its own ghost at l0/2 below it, a ghost
+        // of a neighbour at (l0, -l0/2), one far at (0, -1.5 l0), and a fluid neighbour
+        // at l0/2 (fluid never counts).
+        let pos = vec![
+            Vec2::new(0.0, 0.25 * L0),
+            Vec2::new(0.0, 0.75 * L0),
+            Vec2::new(0.0, -0.25 * L0),
+            Vec2::new(L0, -0.25 * L0),
+            Vec2::new(0.0, -1.25 * L0),
+        ];
+        let kind = vec![
+            ParticleKind::Fluid,
+            ParticleKind::Fluid,
+            ParticleKind::Ghost,
+            ParticleKind::Ghost,
+            ParticleKind::Ghost,
+        ];
+        let l = lists(&pos, 2.1 * L0);
+        let hood = Neighbourhood {
+            position: &pos,
+            kind: &kind,
+            lists: &l,
+        };
+        let mut out = vec![0.0; pos.len()];
+        ghost_excess_density(hood, 2.1 * L0, L0, &mut out);
+        let w = |r: f64| crate::kernel::weight(r, 2.1 * L0);
+        assert!((out[0] - (w(0.5 * L0) - w(L0))).abs() < 1e-12, "{}", out[0]);
+        // Ghosts themselves are not targets.
+        assert_eq!(out[2], 0.0);
+    }
+
+    #[test]
     fn gradient_is_exact_for_a_linear_field_in_a_full_neighbourhood() {
         let (pos, kind, c) = patch(5, L0, f64::INFINITY);
         let l = lists(&pos, 3.1 * L0);
