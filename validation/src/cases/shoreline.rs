@@ -38,7 +38,7 @@ pub const TANK: Tank = Tank {
     case: NAME,
     scene: SCENE,
     toe: 0.5,
-    line: [[4.5, 0.2], [0.5, 0.0]],
+    line: [[6.5, 0.3], [0.5, 0.0]],
     after_toe: 4.85,
     peak_frame_from_x: None,
 };
@@ -99,8 +99,12 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
             "mean_ppe_iterations": r.stats.mean_ppe_iterations,
             "max_ppe_iterations": r.stats.max_ppe_iterations,
         }));
-        snapshot.push((format!("{key}.runup_over_h"), r.runup, 1));
-        snapshot.push((format!("{key}.rundown_over_h"), r.rundown, 1));
+        // The run-up of this breaking wave at these sizes is decided by round-off (moving
+        // the domain box, and so the neighbour-search cells, took the mirror run's R/h from
+        // 0.31 to 0.21 at l0 = 0.01 m): it is reported, not snapshotted. The generated
+        // wave, before it breaks, and the particles behind the walls are.
+        snapshot.push((format!("{key}.generated_h_over_h"), r.generated, 2));
+        snapshot.push((format!("{key}.fluid_behind_walls"), r.outside as f64, 0));
         let source = "issue #10 section 4: a beach with a shoreline runs to the end";
         checks.push(Check::new(
             format!("runs[{key}].fluid_behind_walls"),
