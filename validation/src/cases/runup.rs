@@ -447,6 +447,24 @@ pub fn run_all(
     (results, concurrent, per_run)
 }
 
+/// `v` (a JSON object) with a run's cost added: particle count, dt, steps, wall time,
+/// particle-steps per second and the CG iterations' mean and maximum.
+pub fn with_cost(mut v: serde_json::Value, stats: &RunStats) -> serde_json::Value {
+    let cost = serde_json::json!({
+        "fluid_particles": stats.fluid_particles,
+        "dt": stats.dt,
+        "steps": stats.steps,
+        "wall_time_s": stats.wall_time_s,
+        "particle_steps_per_s": stats.particle_steps_per_s,
+        "mean_ppe_iterations": stats.mean_ppe_iterations,
+        "max_ppe_iterations": stats.max_ppe_iterations,
+    });
+    if let (Some(o), serde_json::Value::Object(c)) = (v.as_object_mut(), cost) {
+        o.extend(c);
+    }
+    v
+}
+
 /// The members of one run that a tier ran: mean, minimum and maximum of both measures.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Ensemble {
@@ -602,6 +620,25 @@ mod tests {
         assert_eq!(e.members, 3);
         assert!((e.tip.0 - 0.43).abs() < 1e-12 && e.tip.1 == 0.42 && e.tip.2 == 0.44);
         assert!((e.film.0 - 0.42).abs() < 1e-12);
+    }
+
+    #[test]
+    fn cost_is_added_to_a_run_document() {
+        let stats = RunStats {
+            steps: 7,
+            ..RunStats::default()
+        };
+        let v = with_cost(serde_json::json!({"runup_over_h": 0.5}), &stats);
+        assert_eq!(v["runup_over_h"], 0.5);
+        assert_eq!(v["steps"], 7);
+        for key in [
+            "fluid_particles",
+            "wall_time_s",
+            "particle_steps_per_s",
+            "max_ppe_iterations",
+        ] {
+            assert!(v.get(key).is_some(), "{key}");
+        }
     }
 
     #[test]

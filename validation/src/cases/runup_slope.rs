@@ -198,7 +198,7 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
             let ens = Ensemble::of(&all, r);
             let breaking_criterion = r.eps >= limit;
             let breaking_observed = r.crest_speed_ratio > 1.0;
-            runs_json.push(json!({
+            runs_json.push(runup::with_cost(json!({
                 "target_h_over_h": r.eps,
                 "l0": r.l0,
                 "wave_height_over_l0": r.eps * runup::DEPTH / r.l0,
@@ -222,14 +222,7 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
                     "rel_error_of_mean": (ens.tip.0 - slope.law(ens.generated)) / slope.law(ens.generated),
                     "film_rel_error_of_mean": (ens.film.0 - slope.law(ens.generated)) / slope.law(ens.generated),
                 })),
-                "fluid_particles": r.stats.fluid_particles,
-                "dt": r.stats.dt,
-                "steps": r.stats.steps,
-                "wall_time_s": r.stats.wall_time_s,
-                "particle_steps_per_s": r.stats.particle_steps_per_s,
-                "mean_ppe_iterations": r.stats.mean_ppe_iterations,
-                "max_ppe_iterations": r.stats.max_ppe_iterations,
-            }));
+            }), &r.stats));
             table.rows.push(vec![
                 r.eps,
                 r.l0,

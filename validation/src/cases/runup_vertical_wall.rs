@@ -137,27 +137,23 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
     for r in &results {
         let reference = su_mirie_runup(r.generated);
         let rel = (r.runup - reference) / reference;
-        runs_json.push(json!({
-            "target_h_over_h": r.eps,
-            "l0": r.l0,
-            "runup_over_h": r.runup,
-            "generated_h_over_h": r.generated,
-            "reference_runup_over_h": reference,
-            "target_reference_runup_over_h": su_mirie_runup(r.eps),
-            "rel_error": rel,
-            "film_runup_over_h": r.runup_film,
-            "film_rel_error": (r.runup_film - reference) / reference,
-            "crest_speed_ratio": r.crest_speed_ratio,
-            "time_of_max_runup_s": r.time_of_max,
-            "fluid_outside_domain": r.outside,
-            "fluid_particles": r.stats.fluid_particles,
-            "dt": r.stats.dt,
-            "steps": r.stats.steps,
-            "wall_time_s": r.stats.wall_time_s,
-            "particle_steps_per_s": r.stats.particle_steps_per_s,
-            "mean_ppe_iterations": r.stats.mean_ppe_iterations,
-            "max_ppe_iterations": r.stats.max_ppe_iterations,
-        }));
+        runs_json.push(runup::with_cost(
+            json!({
+                "target_h_over_h": r.eps,
+                "l0": r.l0,
+                "runup_over_h": r.runup,
+                "generated_h_over_h": r.generated,
+                "reference_runup_over_h": reference,
+                "target_reference_runup_over_h": su_mirie_runup(r.eps),
+                "rel_error": rel,
+                "film_runup_over_h": r.runup_film,
+                "film_rel_error": (r.runup_film - reference) / reference,
+                "crest_speed_ratio": r.crest_speed_ratio,
+                "time_of_max_runup_s": r.time_of_max,
+                "fluid_outside_domain": r.outside,
+            }),
+            &r.stats,
+        ));
         table.rows.push(vec![
             r.eps,
             r.l0,

@@ -83,22 +83,20 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
     let mut runs_json = Vec::new();
     for (r, spec) in all.iter().zip(&list) {
         let key = spec.label();
-        runs_json.push(json!({
-            "walls": r.walls, "l0": r.l0, "target_h_over_h": r.eps,
-            "generated_h_over_h": r.generated,
-            "runup_over_h": r.runup, "film_runup_over_h": r.runup_film,
-            "rundown_over_h": r.rundown, "time_of_max_runup_s": r.time_of_max,
-            "max_speed_m_per_s": r.max_speed,
-            "wall_corrections": r.wall_corrections,
-            "stranded_cluster_particles_released": r.stranded_released,
-            "collisions": r.collisions,
-            "fluid_behind_walls": r.outside,
-            "fluid_particles": r.stats.fluid_particles, "dt": r.stats.dt, "steps": r.stats.steps,
-            "wall_time_s": r.stats.wall_time_s,
-            "particle_steps_per_s": r.stats.particle_steps_per_s,
-            "mean_ppe_iterations": r.stats.mean_ppe_iterations,
-            "max_ppe_iterations": r.stats.max_ppe_iterations,
-        }));
+        runs_json.push(runup::with_cost(
+            json!({
+                "walls": r.walls, "l0": r.l0, "target_h_over_h": r.eps,
+                "generated_h_over_h": r.generated,
+                "runup_over_h": r.runup, "film_runup_over_h": r.runup_film,
+                "rundown_over_h": r.rundown, "time_of_max_runup_s": r.time_of_max,
+                "max_speed_m_per_s": r.max_speed,
+                "wall_corrections": r.wall_corrections,
+                "stranded_cluster_particles_released": r.stranded_released,
+                "collisions": r.collisions,
+                "fluid_behind_walls": r.outside,
+            }),
+            &r.stats,
+        ));
         // The run-up of this breaking wave at these sizes is decided by round-off (moving
         // the domain box, and so the neighbour-search cells, took the mirror run's R/h from
         // 0.31 to 0.21 at l0 = 0.01 m): it is reported, not snapshotted. The generated

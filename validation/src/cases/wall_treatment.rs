@@ -242,22 +242,18 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
 
 fn run_json(r: &RunResult, slope: &crate::cases::runup_slope::Slope) -> serde_json::Value {
     let law = slope.law(r.generated);
-    json!({
-        "generated_h_over_h": r.generated,
-        "runup_over_h": r.runup,
-        "film_runup_over_h": r.runup_film,
-        "law_runup_over_h": law,
-        "rel_error": (r.runup - law) / law,
-        "film_rel_error": (r.runup_film - law) / law,
-        "crest_speed_ratio": r.crest_speed_ratio,
-        "time_of_max_runup_s": r.time_of_max,
-        "fluid_outside_domain": r.outside,
-        "fluid_particles": r.stats.fluid_particles,
-        "dt": r.stats.dt,
-        "steps": r.stats.steps,
-        "wall_time_s": r.stats.wall_time_s,
-        "particle_steps_per_s": r.stats.particle_steps_per_s,
-        "mean_ppe_iterations": r.stats.mean_ppe_iterations,
-        "max_ppe_iterations": r.stats.max_ppe_iterations,
-    })
+    runup::with_cost(
+        json!({
+            "generated_h_over_h": r.generated,
+            "runup_over_h": r.runup,
+            "film_runup_over_h": r.runup_film,
+            "law_runup_over_h": law,
+            "rel_error": (r.runup - law) / law,
+            "film_rel_error": (r.runup_film - law) / law,
+            "crest_speed_ratio": r.crest_speed_ratio,
+            "time_of_max_runup_s": r.time_of_max,
+            "fluid_outside_domain": r.outside,
+        }),
+        &r.stats,
+    )
 }
