@@ -465,6 +465,44 @@ pub fn with_cost(mut v: serde_json::Value, stats: &RunStats) -> serde_json::Valu
     v
 }
 
+/// [`run_all`] for a case: every run must succeed, or the case fails with the first
+/// failed run's spec and error.
+pub fn run_all_or_fail(
+    tank: &Tank,
+    list: &[RunSpec],
+    store: Option<&dyn RunStore>,
+    case: &'static str,
+) -> Result<(Vec<RunResult>, usize, usize), crate::cases::CaseError> {
+    let (all, concurrent, per_run) = run_all(tank, list, store);
+    let all = all
+        .into_iter()
+        .zip(list)
+        .map(|(r, s)| {
+            r.map_err(|e| crate::cases::CaseError {
+                case,
+                message: format!("{} {}: {e}", tank.case, s.label()),
+            })
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    Ok((all, concurrent, per_run))
+}
+
+/// The default member of one height at each size, in both wall treatments (in the order
+/// given).
+pub fn both_walls(eps: f64, sizes: &[f64], order: [WallTreatment; 2]) -> Vec<RunSpec> {
+    sizes
+        .iter()
+        .flat_map(|&l0| {
+            order.map(|walls| RunSpec {
+                eps,
+                l0,
+                walls,
+                member: Member::Default,
+            })
+        })
+        .collect()
+}
+
 /// The members of one run that a tier ran: mean, minimum and maximum of both measures.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Ensemble {

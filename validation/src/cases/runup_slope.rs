@@ -146,10 +146,6 @@ pub fn specs(slope: &Slope, tier: Tier) -> Vec<RunSpec> {
 /// Runs the case.
 pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
     let tier = ctx.tier;
-    let err = |message: String| CaseError {
-        case: NAME,
-        message,
-    };
     let mut metrics = json!({"case": NAME, "tier": tier.name(),
         "model": "refined_2019 with moving-particle walls (no-slip, viscous scope), Goring piston (Boussinesq)",
         "judged_measure": "tip (METHOD.md section 9; docs/runup-measures.md)",
@@ -165,12 +161,8 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
     // slope after the other (each list already runs two at a time).
     for slope in &SLOPES {
         let list = specs(slope, tier);
-        let (all, concurrent, per_run) = runup::run_all(&slope.tank, &list, ctx.store);
-        let all = all
-            .into_iter()
-            .zip(&list)
-            .map(|(r, s)| r.map_err(|e| err(format!("{} deg, {}: {e}", slope.degrees, s.label()))))
-            .collect::<Result<Vec<_>, _>>()?;
+        let (all, concurrent, per_run) =
+            runup::run_all_or_fail(&slope.tank, &list, ctx.store, NAME)?;
         let results: Vec<&RunResult> = all.iter().filter(|r| r.member == Member::Default).collect();
         let sk = slope.key();
         let limit = slope.breaking_limit();

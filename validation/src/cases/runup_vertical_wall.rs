@@ -98,17 +98,8 @@ pub fn specs(tier: Tier) -> Vec<RunSpec> {
 /// Runs the case.
 pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
     let tier = ctx.tier;
-    let err = |message: String| CaseError {
-        case: NAME,
-        message,
-    };
     let specs = specs(tier);
-    let (all, concurrent, per_run) = runup::run_all(&TANK, &specs, ctx.store);
-    let all = all
-        .into_iter()
-        .zip(&specs)
-        .map(|(r, s)| r.map_err(|e| err(format!("{}: {e}", s.label()))))
-        .collect::<Result<Vec<_>, _>>()?;
+    let (all, concurrent, per_run) = runup::run_all_or_fail(&TANK, &specs, ctx.store, NAME)?;
     // The default members are the runs; the others enter through the ensembles.
     let results: Vec<RunResult> = all
         .iter()

@@ -19,7 +19,7 @@
 use mps_scene::format::WallTreatment;
 use serde_json::json;
 
-use crate::cases::runup::{self, Member, RunSpec, Tank};
+use crate::cases::runup::{self, Tank};
 use crate::cases::{CaseError, Context};
 use crate::report::{CaseReport, Check, Curve, CurveStyle, Figure, Limit, SummaryRow, Table};
 use crate::tier::Tier;
@@ -54,27 +54,9 @@ pub fn sizes(tier: Tier) -> &'static [f64] {
 /// Runs the case.
 pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
     let tier = ctx.tier;
-    let err = |message: String| CaseError {
-        case: NAME,
-        message,
-    };
-    let mut list = Vec::new();
-    for &l0 in sizes(tier) {
-        for walls in [WallTreatment::Mirror, WallTreatment::FixedParticles] {
-            list.push(RunSpec {
-                eps: EPS,
-                l0,
-                walls,
-                member: Member::Default,
-            });
-        }
-    }
-    let (all, concurrent, per_run) = runup::run_all(&TANK, &list, ctx.store);
-    let all = all
-        .into_iter()
-        .zip(&list)
-        .map(|(r, s)| r.map_err(|e| err(format!("{}: {e}", s.label()))))
-        .collect::<Result<Vec<_>, _>>()?;
+    let order = [WallTreatment::Mirror, WallTreatment::FixedParticles];
+    let list = runup::both_walls(EPS, sizes(tier), order);
+    let (all, concurrent, per_run) = runup::run_all_or_fail(&TANK, &list, ctx.store, NAME)?;
     let mut checks = Vec::new();
     let mut snapshot = Vec::new();
     let mut summary = Vec::new();

@@ -14,7 +14,7 @@
 use mps_scene::format::WallTreatment;
 use serde_json::json;
 
-use crate::cases::runup::{self, Member, RunResult, RunSpec, Tank};
+use crate::cases::runup::{self, RunResult, Tank};
 use crate::cases::runup_slope::{SCENE_26, SLOPES};
 use crate::cases::{CaseError, Context};
 use crate::report::{CaseReport, Check, Curve, CurveStyle, Figure, Limit, SummaryRow, Table};
@@ -49,28 +49,10 @@ pub fn sizes(tier: Tier) -> &'static [f64] {
 /// Runs the case.
 pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
     let tier = ctx.tier;
-    let err = |message: String| CaseError {
-        case: NAME,
-        message,
-    };
     let slope = SLOPES[1];
-    let mut list = Vec::new();
-    for &l0 in sizes(tier) {
-        for walls in [WallTreatment::FixedParticles, WallTreatment::Mirror] {
-            list.push(RunSpec {
-                eps: EPS,
-                l0,
-                walls,
-                member: Member::Default,
-            });
-        }
-    }
-    let (all, concurrent, per_run) = runup::run_all(&TANK, &list, ctx.store);
-    let all: Vec<RunResult> = all
-        .into_iter()
-        .zip(&list)
-        .map(|(r, s)| r.map_err(|e| err(format!("{}: {e}", s.label()))))
-        .collect::<Result<_, _>>()?;
+    let order = [WallTreatment::FixedParticles, WallTreatment::Mirror];
+    let list = runup::both_walls(EPS, sizes(tier), order);
+    let (all, concurrent, per_run) = runup::run_all_or_fail(&TANK, &list, ctx.store, NAME)?;
     let mut checks = Vec::new();
     let mut snapshot = Vec::new();
     let mut summary = Vec::new();
