@@ -226,6 +226,7 @@ impl Checkpoint {
                 _ => Err(format!("unknown particle kind code {b}")),
             })
             .collect::<Result<Vec<_>, _>>()?;
+        let n = position.len();
         let particles = Particles {
             position,
             velocity,
@@ -233,6 +234,9 @@ impl Checkpoint {
             number_density,
             neighbour_count,
             free_surface,
+            // Recomputed from the velocities at the next step.
+            eddy_viscosity: vec![0.0; n],
+            turbulent_energy: vec![0.0; n],
             kind,
         };
         let n = particles.position.len();

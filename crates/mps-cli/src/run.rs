@@ -182,7 +182,7 @@ impl Writer<'_> {
     fn snapshot(&mut self, state: &State) -> Result<(), CliError> {
         let k = self.book.next_snapshot;
         let file = format!("particles_{k:06}.vtu");
-        let fields = &self.sim.scene.output.fields;
+        let fields = &self.sim.scene.snapshot_fields();
         write_atomic(
             &self.out.join(&file),
             vtk::particles_vtu(&state.particles, fields, state.time).as_bytes(),

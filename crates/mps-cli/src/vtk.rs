@@ -109,6 +109,20 @@ pub fn particles_vtu(p: &Particles, fields: &[Field], time: f64) -> String {
                 1,
                 p.number_density.iter().map(|&v| F(v)),
             ),
+            Field::TurbulentEnergy => array(
+                &mut out,
+                "turbulent_energy",
+                "Float64",
+                1,
+                p.turbulent_energy.iter().map(|&v| F(v)),
+            ),
+            Field::EddyViscosity => array(
+                &mut out,
+                "eddy_viscosity",
+                "Float64",
+                1,
+                p.eddy_viscosity.iter().map(|&v| F(v)),
+            ),
         }
     }
     out.push_str("      </PointData>\n      <Points>\n");

@@ -331,6 +331,110 @@ pub fn divergence_staggered(
         });
 }
 
+/// The SPS sub-particle-scale stress (the paper's eq. 17-18, METHOD.md section 6) at
+/// each fluid particle, from the velocity gradient by the gradient model:
+///
+/// `G_i = (d / n0) sum_j (u_j - u_i) (x) r_ij w_ij / r_ij^2`, times `C_i` when the
+/// gradient is corrected (`correction`, built here over the same neighbours as the
+/// pressure gradient's corrective matrix, fluid, wall and ghost particles within `re`,
+/// with its fall-back to `I`); `S = (G + G^T) / 2`, `|S| = sqrt(2 S:S)`,
+/// `nu_t = (Cs l0)^2 |S|`, `k = C_I l0^2 |S|^2`, `tau / rho = 2 nu_t S - (2/3) k I`.
+/// `cs_l0_sq = (Cs l0)^2`, `ci_l0_sq = C_I l0^2`. Fills `stress`, `nu_t`, `k` and the
+/// corrective matrix used (`matrix`, for [`stress_divergence`]) for fluid particles.
+#[allow(clippy::too_many_arguments)]
+pub fn sps_stress(
+    hood: Neighbourhood,
+    velocity: &[Vec2],
+    re: f64,
+    n0: f64,
+    correction: Option<(f64, u32)>,
+    (cs_l0_sq, ci_l0_sq): (f64, f64),
+    stress: &mut [Mat2],
+    matrix: &mut [Mat2],
+    nu_t: &mut [f64],
+    k: &mut [f64],
+) {
+    let re2 = re * re;
+    let scale = DIM as f64 / n0;
+    stress
+        .par_iter_mut()
+        .zip(matrix.par_iter_mut())
+        .zip(nu_t.par_iter_mut().zip(k.par_iter_mut()))
+        .enumerate()
+        .filter(|(i, _)| hood.kind[*i] == ParticleKind::Fluid)
+        .for_each(|(i, ((tau, c), (nu, ke)))| {
+            let p = hood.position[i];
+            let (mut g, mut m, mut count) = (Mat2::zeros(), Mat2::zeros(), 0u32);
+            for &j in hood.lists.of(i) {
+                let j = j as usize;
+                if !hood.kind[j].has_pressure() {
+                    continue;
+                }
+                let r = hood.position[j] - p;
+                let r2 = r.norm_squared();
+                if r2 < re2 {
+                    let w = weight_sq(r2, re2) / r2;
+                    g += (velocity[j] - velocity[i]) * r.transpose() * w;
+                    m += r * r.transpose() * w;
+                    count += 1;
+                }
+            }
+            g *= scale;
+            m *= scale;
+            *c = match correction {
+                Some((min_determinant, min_neighbours))
+                    if count >= min_neighbours && m.determinant() >= min_determinant =>
+                {
+                    m.try_inverse().unwrap_or_else(Mat2::identity)
+                }
+                _ => Mat2::identity(),
+            };
+            let g = g * *c;
+            let s = (g + g.transpose()) * 0.5;
+            let s_norm = (2.0 * s.component_mul(&s).sum()).sqrt();
+            *nu = cs_l0_sq * s_norm;
+            *ke = ci_l0_sq * s_norm * s_norm;
+            *tau = s * (2.0 * *nu) - Mat2::identity() * (2.0 / 3.0 * *ke);
+        });
+}
+
+/// Divergence of the SPS stress by the gradient model (METHOD.md section 6):
+/// `(div tau)_i = (d / n0) sum_j (tau_j - tau_i) C_i r_ij w_ij / r_ij^2` over fluid
+/// neighbours within `re`. A wall, ghost or dummy neighbour adds nothing, as if it
+/// carried the particle's own stress (no stress gradient normal to a wall), so `C_i`
+/// from [`sps_stress`], built over every neighbour, stays the right correction. Adds to
+/// `out` for fluid particles.
+pub fn stress_divergence(
+    hood: Neighbourhood,
+    stress: &[Mat2],
+    matrix: &[Mat2],
+    re: f64,
+    n0: f64,
+    out: &mut [Vec2],
+) {
+    let re2 = re * re;
+    let scale = DIM as f64 / n0;
+    out.par_iter_mut()
+        .enumerate()
+        .filter(|(i, _)| hood.kind[*i] == ParticleKind::Fluid)
+        .for_each(|(i, o)| {
+            let p = hood.position[i];
+            let mut sum = Vec2::zeros();
+            for &j in hood.lists.of(i) {
+                let j = j as usize;
+                if hood.kind[j] != ParticleKind::Fluid {
+                    continue;
+                }
+                let r = hood.position[j] - p;
+                let r2 = r.norm_squared();
+                if r2 < re2 {
+                    sum += (stress[j] - stress[i]) * (matrix[i] * r) * (weight_sq(r2, re2) / r2);
+                }
+            }
+            *o += sum * scale;
+        });
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -363,6 +467,83 @@ mod tests {
     }
 
     const L0: f64 = 0.01;
+
+    /// SPS on the patch for a velocity field, returning (nu_t, k, stress) at the centre
+    /// and the stress divergence there.
+    fn sps_at_centre(field: impl Fn(Vec2) -> Vec2, corrected: bool) -> (f64, f64, Mat2, Vec2) {
+        let (pos, kind, c) = patch(6, L0, f64::INFINITY);
+        let l = lists(&pos, 3.1 * L0);
+        let hood = Neighbourhood {
+            position: &pos,
+            kind: &kind,
+            lists: &l,
+        };
+        let k = LatticeConstants::new(2.1, L0);
+        let u: Vec<Vec2> = pos.iter().map(|&r| field(r)).collect();
+        let n = pos.len();
+        let (mut tau, mut m, mut nu, mut ke) = (
+            vec![Mat2::zeros(); n],
+            vec![Mat2::identity(); n],
+            vec![0.0; n],
+            vec![0.0; n],
+        );
+        let cs_l0 = 0.1 * L0;
+        sps_stress(
+            hood,
+            &u,
+            k.radius,
+            k.number_density,
+            corrected.then_some((0.1, 4)),
+            (cs_l0 * cs_l0, 0.0066 * L0 * L0),
+            &mut tau,
+            &mut m,
+            &mut nu,
+            &mut ke,
+        );
+        let mut div = vec![Vec2::zeros(); n];
+        stress_divergence(hood, &tau, &m, k.radius, k.number_density, &mut div);
+        (nu[c], ke[c], tau[c], div[c])
+    }
+
+    #[test]
+    fn sps_eddy_viscosity_vanishes_for_rigid_motion() {
+        for corrected in [false, true] {
+            let (nu, k, tau, _) = sps_at_centre(|_| Vec2::new(0.7, -0.3), corrected);
+            assert_eq!((nu, k), (0.0, 0.0));
+            assert_eq!(tau, Mat2::zeros());
+            // Rotation u = w (-y, x) about a point off the patch: antisymmetric gradient.
+            let w = 2.5;
+            let (nu, k, _, _) =
+                sps_at_centre(|r| Vec2::new(-w * (r.y - 0.3), w * (r.x + 0.1)), corrected);
+            assert!(nu.abs() < 1e-20 && k.abs() < 1e-20, "{nu} {k}");
+        }
+    }
+
+    #[test]
+    fn sps_eddy_viscosity_of_a_uniform_shear_is_smagorinsky() {
+        // u = (gamma y, 0): S_xy = gamma / 2, |S| = gamma, nu_t = (Cs l0)^2 gamma.
+        let gamma = 3.0;
+        for corrected in [false, true] {
+            let (nu, k, tau, _) = sps_at_centre(|r| Vec2::new(gamma * r.y, 0.0), corrected);
+            let expected = (0.1 * L0) * (0.1 * L0) * gamma;
+            assert!((nu - expected).abs() < 1e-12 * expected, "{nu} vs {expected}");
+            let k_expected = 0.0066 * L0 * L0 * gamma * gamma;
+            assert!((k - k_expected).abs() < 1e-12 * k_expected, "{k}");
+            assert!((tau[(0, 1)] - nu * gamma).abs() < 1e-12 * nu * gamma);
+            assert!((tau[(0, 0)] + 2.0 / 3.0 * k).abs() < 1e-12 * k);
+        }
+    }
+
+    #[test]
+    fn sps_stress_divergence_of_a_linear_shear_vanishes_in_the_interior() {
+        for corrected in [false, true] {
+            let (_, _, tau, div) =
+                sps_at_centre(|r| Vec2::new(3.0 * r.y + 1.0 * r.x, -1.0 * r.y), corrected);
+            // A stress of order nu_t * gamma: the divergence is zero to round-off.
+            let scale = tau.norm() / L0;
+            assert!(div.norm() < 1e-10 * scale, "{div:?} against {scale}");
+        }
+    }
 
     #[test]
     fn ghost_excess_counts_only_ghosts_nearer_than_the_floor() {

@@ -100,6 +100,29 @@ pub enum NoSlipScope {
 pub enum TurbulenceModel {
     /// Laminar: molecular viscosity only.
     None,
+    /// Sub-particle-scale stress (the paper's eq. 17-18; Gotoh, Shibahara & Sakai 2001),
+    /// METHOD.md section 6: `nu_t = (Cs l0)^2 |S|`, `k = C_I l0^2 |S|^2`,
+    /// `tau / rho = 2 nu_t S - (2/3) k I`, the velocity gradient and the stress
+    /// divergence by the gradient model in force (corrected when it is), added in the
+    /// predictor.
+    Sps(SpsModel),
+}
+
+/// The SPS closure's constants (filter width `l0`).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SpsModel {
+    /// Smagorinsky constant `Cs` (0.1 in the paper).
+    pub smagorinsky: f64,
+    /// `C_I` of the isotropic part, `k = C_I l0^2 |S|^2` (0.0066).
+    pub isotropic: f64,
+}
+
+impl SpsModel {
+    /// The paper's constants: `Cs = 0.1`, `C_I = 0.0066`.
+    pub const PAPER: SpsModel = SpsModel {
+        smagorinsky: 0.1,
+        isotropic: 0.0066,
+    };
 }
 
 /// Which number density the density-deviation term of the pressure source uses.
@@ -397,6 +420,15 @@ impl Params {
             }
         }
         positive("blow_up.max_courant", self.blow_up.max_courant)?;
+        if let TurbulenceModel::Sps(m) = self.turbulence {
+            positive("turbulence sps smagorinsky", m.smagorinsky)?;
+            if !(m.isotropic.is_finite() && m.isotropic >= 0.0) {
+                return Err(format!(
+                    "turbulence sps isotropic (C_I) must be finite and non-negative, got {}",
+                    m.isotropic
+                ));
+            }
+        }
         if let Some(c) = self.collision {
             positive("collision distance_over_l0", c.distance_over_l0)?;
             if !(0.0..=1.0).contains(&c.restitution) {

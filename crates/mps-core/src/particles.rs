@@ -59,6 +59,13 @@ pub struct Particles {
     /// Whether the particle was a free-surface (Dirichlet, p = 0) particle at the last
     /// pressure solve.
     pub free_surface: Vec<bool>,
+    /// Eddy viscosity `nu_t` of the SPS closure at the start of the last step, m^2/s
+    /// (zero where no turbulence model runs; not part of a checkpoint, as it is
+    /// recomputed from the velocities at every step).
+    pub eddy_viscosity: Vec<f64>,
+    /// Sub-particle-scale turbulent kinetic energy `k` of the SPS closure at the start of
+    /// the last step, m^2/s^2 (zero where no turbulence model runs).
+    pub turbulent_energy: Vec<f64>,
     /// The kind of each particle.
     pub kind: Vec<ParticleKind>,
 }
@@ -87,6 +94,8 @@ impl Particles {
         self.number_density.push(0.0);
         self.neighbour_count.push(0);
         self.free_surface.push(false);
+        self.eddy_viscosity.push(0.0);
+        self.turbulent_energy.push(0.0);
         self.kind.push(kind);
     }
 
@@ -105,6 +114,8 @@ impl Particles {
         self.number_density.truncate(n);
         self.neighbour_count.truncate(n);
         self.free_surface.truncate(n);
+        self.eddy_viscosity.truncate(n);
+        self.turbulent_energy.truncate(n);
         self.kind.truncate(n);
     }
 

@@ -8,7 +8,8 @@ use crate::kernel::LatticeConstants;
 use crate::neighbours::{NeighbourError, NeighbourLists};
 use crate::operators::{self, Neighbourhood};
 use crate::params::{
-    DensityDeviationAt, DivergenceModel, GradientModel, Params, Physics, TimeStep, WallModel,
+    DensityDeviationAt, DivergenceModel, GradientModel, Params, Physics, SpsModel, TimeStep,
+    TurbulenceModel, WallModel,
 };
 use crate::particles::{ParticleKind, Particles};
 use crate::pressure::{self, GhostMap, PressureError, SolveStats};
@@ -176,6 +177,9 @@ struct Scratch {
     start_density: Vec<f64>,
     start_count: Vec<u32>,
     surface_density: Vec<f64>,
+    sps_stress: Vec<Mat2>,
+    sps_matrices: Vec<Mat2>,
+    sps_acceleration: Vec<Vec2>,
     backup: Option<Particles>,
     pressure: pressure::Workspace,
 }
@@ -330,6 +334,8 @@ impl Solver {
             p.number_density.copy_from_slice(&w.number_density[..n]);
             p.neighbour_count.copy_from_slice(&w.neighbour_count[..n]);
             p.free_surface.copy_from_slice(&w.free_surface[..n]);
+            p.eddy_viscosity.copy_from_slice(&w.eddy_viscosity[..n]);
+            p.turbulent_energy.copy_from_slice(&w.turbulent_energy[..n]);
         }
         self.work = w;
         let mut report = result?;
@@ -532,6 +538,14 @@ impl Solver {
             k.lambda,
             &mut lap,
         );
+        // SPS: `div(tau / rho)` from the same velocities (none when off).
+        let sps = match self.params.turbulence {
+            TurbulenceModel::Sps(model) => {
+                self.sps(p, model);
+                true
+            }
+            TurbulenceModel::None => false,
+        };
         swap_ghost_velocities(
             &mut p.velocity[first_ghost..],
             &mut self.ghosts.viscous_velocity,
@@ -553,14 +567,71 @@ impl Solver {
             );
         }
         let (nu, g) = (self.physics.kinematic_viscosity, self.physics.gravity);
+        let turbulent = &self.scratch.sps_acceleration;
         for i in 0..n {
             if p.kind[i] == ParticleKind::Fluid {
-                p.velocity[i] += (lap[i] * nu + g) * dt;
+                let mut a = lap[i] * nu + g;
+                if sps {
+                    a += turbulent[i];
+                }
+                p.velocity[i] += a * dt;
                 p.position[i] += p.velocity[i] * dt;
             }
         }
         self.scratch.vectors = lap;
         self.times.predictor += t.elapsed();
+    }
+
+    /// The SPS stress at the start of the step (the ghosts carrying the viscous image),
+    /// `nu_t` and `k` into the particles, and `div(tau / rho)` into
+    /// `scratch.sps_acceleration`.
+    fn sps(&mut self, p: &mut Particles, model: SpsModel) {
+        let n = p.len();
+        let d = self.density;
+        let l0 = self.params.particle_size;
+        let correction = match self.params.gradient {
+            GradientModel::Corrected {
+                min_determinant,
+                min_neighbours,
+                ..
+            } => Some((min_determinant, min_neighbours)),
+            GradientModel::Original { .. } => None,
+        };
+        let s = &mut self.scratch;
+        s.sps_stress.clear();
+        s.sps_stress.resize(n, Mat2::zeros());
+        s.sps_matrices.clear();
+        s.sps_matrices.resize(n, Mat2::identity());
+        p.eddy_viscosity.iter_mut().for_each(|v| *v = 0.0);
+        p.turbulent_energy.iter_mut().for_each(|v| *v = 0.0);
+        let cs_l0 = model.smagorinsky * l0;
+        let hood = Neighbourhood {
+            position: &p.position,
+            kind: &p.kind,
+            lists: &self.lists,
+        };
+        operators::sps_stress(
+            hood,
+            &p.velocity,
+            d.radius,
+            d.number_density,
+            correction,
+            (cs_l0 * cs_l0, model.isotropic * l0 * l0),
+            &mut s.sps_stress,
+            &mut s.sps_matrices,
+            &mut p.eddy_viscosity,
+            &mut p.turbulent_energy,
+        );
+        s.sps_acceleration.clear();
+        s.sps_acceleration.resize(n, Vec2::zeros());
+        operators::stress_divergence(
+            hood,
+            &s.sps_stress,
+            &s.sps_matrices,
+            d.radius,
+            d.number_density,
+            &mut s.sps_acceleration,
+        );
     }
 
     /// Stage 3: collisions between particles closer than `alpha l0`.
@@ -1083,11 +1154,47 @@ mod tests {
             tank(1.0, 1.0, &line)
         };
         for (make, steps) in [(open_tank as fn() -> State, 20), (large, 3)] {
-            assert_identical_on_one_and_two_threads(make, steps);
+            assert_identical_on_one_and_two_threads(make, steps, false);
+        }
+        assert_identical_on_one_and_two_threads(open_tank, 20, true);
+    }
+
+    fn stir(state: &mut State) {
+        for (k, v) in state.particles.velocity.iter_mut().enumerate() {
+            if state.particles.kind[k] == ParticleKind::Fluid {
+                *v = Vec2::new(
+                    0.05 * ((k as f64) * 0.7).sin(),
+                    0.05 * ((k as f64) * 1.3).cos(),
+                );
+            }
         }
     }
 
-    fn assert_identical_on_one_and_two_threads(make: fn() -> State, steps: usize) {
+    fn sps_solver() -> Solver {
+        let mut params = Params::refined_2019(L0, TimeStep::Fixed { dt: 1e-3 });
+        params.turbulence = TurbulenceModel::Sps(SpsModel::PAPER);
+        Solver::new(params, physics()).unwrap()
+    }
+
+    #[test]
+    fn sps_adds_its_stress_in_the_predictor_and_nothing_when_off() {
+        let (mut laminar, mut turbulent) = (open_tank(), open_tank());
+        stir(&mut laminar);
+        stir(&mut turbulent);
+        solver().step(&mut laminar).unwrap();
+        sps_solver().step(&mut turbulent).unwrap();
+        let p = &turbulent.particles;
+        let fluid: Vec<usize> = p.indices_of(ParticleKind::Fluid).collect();
+        assert!(fluid.iter().any(|&i| p.eddy_viscosity[i] > 0.0));
+        assert!(fluid.iter().all(|&i| p.turbulent_energy[i] >= 0.0));
+        // nu_t = (Cs l0)^2 |S| with |S| of order 0.05 m/s over l0: about 5e-7 m^2/s.
+        let nu_max = fluid.iter().map(|&i| p.eddy_viscosity[i]).fold(0.0, f64::max);
+        assert!(nu_max > 1e-8 && nu_max < 1e-4, "{nu_max}");
+        assert!(laminar.particles.eddy_viscosity.iter().all(|&v| v == 0.0));
+        assert_ne!(laminar.particles.velocity, turbulent.particles.velocity);
+    }
+
+    fn assert_identical_on_one_and_two_threads(make: fn() -> State, steps: usize, sps: bool) {
         let run = |threads| {
             let pool = rayon::ThreadPoolBuilder::new()
                 .num_threads(threads)
@@ -1096,15 +1203,8 @@ mod tests {
             pool.install(|| {
                 let mut state = make();
                 // Stir it so that every operator sees a non-trivial field.
-                for (k, v) in state.particles.velocity.iter_mut().enumerate() {
-                    if state.particles.kind[k] == ParticleKind::Fluid {
-                        *v = Vec2::new(
-                            0.05 * ((k as f64) * 0.7).sin(),
-                            0.05 * ((k as f64) * 1.3).cos(),
-                        );
-                    }
-                }
-                let mut s = solver();
+                stir(&mut state);
+                let mut s = if sps { sps_solver() } else { solver() };
                 for _ in 0..steps {
                     s.step(&mut state).unwrap();
                 }
@@ -1116,6 +1216,7 @@ mod tests {
         assert_eq!(a.particles.position, b.particles.position);
         assert_eq!(a.particles.velocity, b.particles.velocity);
         assert_eq!(a.particles.pressure, b.particles.pressure);
+        assert_eq!(a.particles.eddy_viscosity, b.particles.eddy_viscosity);
     }
 
     #[test]

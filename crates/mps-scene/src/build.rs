@@ -6,7 +6,7 @@ use mps_core::geometry::{
 };
 use mps_core::params::{
     DivergenceModel, GradientModel, GradientReference, Params, Preconditioner,
-    SingularClusterPolicy, TimeStep, WallModel,
+    SingularClusterPolicy, SpsModel, TimeStep, TurbulenceModel, WallModel,
 };
 use mps_core::solver::State;
 use mps_core::walls::MirrorWall;
@@ -79,12 +79,14 @@ pub enum Probe {
         /// Still level.
         still_level: f64,
     },
-    /// Kernel-averaged pressure at a point, Pa.
-    Pressure {
+    /// Kernel average of a particle quantity at a point.
+    PointAverage {
         /// Point.
         point: Vec2,
         /// Averaging radius, metres.
         radius: f64,
+        /// What is averaged.
+        quantity: PointQuantity,
     },
     /// Run-up above the still level along a wall line, metres.
     Runup {
@@ -95,6 +97,17 @@ pub enum Probe {
         /// Height below which fluid is the water body.
         body_below: f64,
     },
+}
+
+/// A particle quantity a point probe averages.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum PointQuantity {
+    /// Pressure, Pa.
+    Pressure,
+    /// SPS turbulent kinetic energy, m^2/s^2.
+    TurbulentEnergy,
+    /// SPS eddy viscosity, m^2/s.
+    EddyViscosity,
 }
 
 /// A scene ready to run: the initial state, the solver's parameters and what moves and
@@ -173,8 +186,17 @@ impl Simulation {
                 Probe::WaveGauge { x, still_level } => {
                     surface_elevation(particles, *x, l0, *still_level)
                 }
-                Probe::Pressure { point, radius } => {
-                    kernel_average(particles, *point, *radius, |i| particles.pressure[i])
+                Probe::PointAverage {
+                    point,
+                    radius,
+                    quantity,
+                } => {
+                    let field = match quantity {
+                        PointQuantity::Pressure => &particles.pressure,
+                        PointQuantity::TurbulentEnergy => &particles.turbulent_energy,
+                        PointQuantity::EddyViscosity => &particles.eddy_viscosity,
+                    };
+                    kernel_average(particles, *point, *radius, |i| field[i])
                 }
                 Probe::Runup {
                     line,
@@ -714,6 +736,44 @@ pub fn build(scene: &Scene) -> Result<Simulation, SceneError> {
             StrandedClustersSpec::PinFirstParticle => SingularClusterPolicy::PinFirstParticle,
         };
     }
+    params.turbulence = match m.turbulence {
+        TurbulenceSpec::None => {
+            for (key, v) in [
+                ("model.sps_smagorinsky", m.sps_smagorinsky),
+                ("model.sps_isotropic", m.sps_isotropic),
+            ] {
+                if v.is_some() {
+                    return Err(SceneError::at(
+                        key,
+                        "is set but model.turbulence is \"none\"; set turbulence = \"sps\"",
+                    ));
+                }
+            }
+            TurbulenceModel::None
+        }
+        TurbulenceSpec::Sps => {
+            let mut model = SpsModel::PAPER;
+            if let Some(cs) = m.sps_smagorinsky {
+                if !(cs.is_finite() && cs > 0.0) {
+                    return Err(SceneError::at(
+                        "model.sps_smagorinsky",
+                        format!("must be positive and finite, got {cs}"),
+                    ));
+                }
+                model.smagorinsky = cs;
+            }
+            if let Some(ci) = m.sps_isotropic {
+                if !(ci.is_finite() && ci >= 0.0) {
+                    return Err(SceneError::at(
+                        "model.sps_isotropic",
+                        format!("must be non-negative and finite, got {ci}"),
+                    ));
+                }
+                model.isotropic = ci;
+            }
+            TurbulenceModel::Sps(model)
+        }
+    };
     if let Some(p) = m.preconditioner {
         params.pressure_solver.preconditioner = match p {
             PreconditionerSpec::Jacobi => Preconditioner::Jacobi,
@@ -817,12 +877,27 @@ pub fn build(scene: &Scene) -> Result<Simulation, SceneError> {
                 point,
                 radius_over_l0,
                 ..
+            }
+            | ProbeSpec::TurbulentEnergy {
+                point,
+                radius_over_l0,
+                ..
+            }
+            | ProbeSpec::EddyViscosity {
+                point,
+                radius_over_l0,
+                ..
             } => {
                 let r = radius_over_l0.unwrap_or(params.density_radius_over_l0);
                 positive(&format!("{key}.radius_over_l0"), r)?;
-                Probe::Pressure {
+                Probe::PointAverage {
                     point: finite_point(&format!("{key}.point"), *point)?,
                     radius: r * l0,
+                    quantity: match spec {
+                        ProbeSpec::TurbulentEnergy { .. } => PointQuantity::TurbulentEnergy,
+                        ProbeSpec::EddyViscosity { .. } => PointQuantity::EddyViscosity,
+                        _ => PointQuantity::Pressure,
+                    },
                 }
             }
             ProbeSpec::Runup {

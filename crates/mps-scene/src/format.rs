@@ -191,6 +191,27 @@ pub struct ModelSpec {
     /// `free_surface` for clusters of at most 28 particles, an error for larger ones).
     #[serde(default)]
     pub stranded_clusters: Option<StrandedClustersSpec>,
+    /// Turbulence closure (default `none`; `sps` for the sub-particle-scale stress of
+    /// METHOD.md section 6, which a breaking scene asks for).
+    #[serde(default)]
+    pub turbulence: TurbulenceSpec,
+    /// SPS Smagorinsky constant `Cs` (default 0.1, the paper's).
+    #[serde(default)]
+    pub sps_smagorinsky: Option<f64>,
+    /// SPS isotropic constant `C_I` (default 0.0066).
+    #[serde(default)]
+    pub sps_isotropic: Option<f64>,
+}
+
+/// `model.turbulence`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TurbulenceSpec {
+    /// Laminar (molecular viscosity only).
+    #[default]
+    None,
+    /// The SPS closure (eq. 17-18).
+    Sps,
 }
 
 /// `model.stranded_clusters`: clusters of fluid whose pressure equation has no free-surface
@@ -232,6 +253,9 @@ impl Default for ModelSpec {
             preconditioner: None,
             walls_by_either_test: false,
             stranded_clusters: None,
+            turbulence: TurbulenceSpec::None,
+            sps_smagorinsky: None,
+            sps_isotropic: None,
         }
     }
 }
@@ -394,6 +418,28 @@ pub enum ProbeSpec {
         #[serde(default)]
         radius_over_l0: Option<f64>,
     },
+    /// Kernel-averaged SPS turbulent kinetic energy `k` at a point, m^2/s^2 (zero unless
+    /// `model.turbulence = "sps"`).
+    TurbulentEnergy {
+        /// Column name.
+        name: String,
+        /// Point, metres.
+        point: [f64; 2],
+        /// Averaging radius over l0 (default 2.1).
+        #[serde(default)]
+        radius_over_l0: Option<f64>,
+    },
+    /// Kernel-averaged SPS eddy viscosity `nu_t` at a point, m^2/s (zero unless
+    /// `model.turbulence = "sps"`).
+    EddyViscosity {
+        /// Column name.
+        name: String,
+        /// Point, metres.
+        point: [f64; 2],
+        /// Averaging radius over l0 (default 2.1).
+        #[serde(default)]
+        radius_over_l0: Option<f64>,
+    },
     /// Run-up height above `still_level` along a wall line (METHOD.md section 9):
     /// splash cut off from the water does not count.
     Runup {
@@ -413,6 +459,8 @@ impl ProbeSpec {
         match self {
             ProbeSpec::WaveGauge { name, .. }
             | ProbeSpec::Pressure { name, .. }
+            | ProbeSpec::TurbulentEnergy { name, .. }
+            | ProbeSpec::EddyViscosity { name, .. }
             | ProbeSpec::Runup { name, .. } => name,
         }
     }
@@ -432,16 +480,35 @@ pub enum Field {
     FreeSurface,
     /// Particle number density.
     NumberDensity,
+    /// SPS turbulent kinetic energy `k`, m^2/s^2 (zero without SPS).
+    TurbulentEnergy,
+    /// SPS eddy viscosity `nu_t`, m^2/s (zero without SPS).
+    EddyViscosity,
 }
 
 /// All fields, in the order they are written.
-pub const ALL_FIELDS: [Field; 5] = [
+pub const ALL_FIELDS: [Field; 7] = [
     Field::Pressure,
     Field::Velocity,
     Field::Kind,
     Field::FreeSurface,
     Field::NumberDensity,
+    Field::TurbulentEnergy,
+    Field::EddyViscosity,
 ];
+
+/// The fields written when a scene names none: all but the SPS fields, which are
+/// added when the scene runs the SPS closure.
+pub fn default_fields(turbulence: TurbulenceSpec) -> Vec<Field> {
+    ALL_FIELDS
+        .iter()
+        .copied()
+        .filter(|f| {
+            turbulence == TurbulenceSpec::Sps
+                || !matches!(f, Field::TurbulentEnergy | Field::EddyViscosity)
+        })
+        .collect()
+}
 
 /// `[output]`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -451,8 +518,9 @@ pub struct OutputSpec {
     pub dir: Option<String>,
     /// Seconds between particle snapshots (0: only the first and last).
     pub snapshot_every: f64,
-    /// Fields in the snapshots.
-    pub fields: Vec<Field>,
+    /// Fields in the snapshots (default: [`default_fields`] of the scene's turbulence
+    /// model; see [`Scene::snapshot_fields`]).
+    pub fields: Option<Vec<Field>>,
     /// Seconds between probe readings (0: every step).
     pub probe_every: f64,
 }
@@ -462,7 +530,7 @@ impl Default for OutputSpec {
         OutputSpec {
             dir: None,
             snapshot_every: 0.0,
-            fields: ALL_FIELDS.to_vec(),
+            fields: None,
             probe_every: 0.0,
         }
     }

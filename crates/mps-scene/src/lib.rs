@@ -49,6 +49,15 @@ impl Scene {
         toml::to_string(self).expect("a scene serialises to TOML")
     }
 
+    /// The fields its snapshots carry: `output.fields`, or when the scene names none
+    /// every field but the SPS ones, which come with `model.turbulence = "sps"`.
+    pub fn snapshot_fields(&self) -> Vec<format::Field> {
+        self.output
+            .fields
+            .clone()
+            .unwrap_or_else(|| format::default_fields(self.model.turbulence))
+    }
+
     /// Checks the scene and builds the simulation (see [`build::build`]).
     pub fn build(&self) -> Result<Simulation, SceneError> {
         build::build(self)

@@ -319,3 +319,43 @@ proptest! {
         let _ = load(&text);
     }
 }
+
+#[test]
+fn sps_turbulence_is_a_model_switch_with_checked_constants() {
+    use mps_core::params::TurbulenceModel;
+    use mps_scene::format::Field;
+    let laminar = load(HYDROSTATIC).unwrap();
+    assert_eq!(laminar.params.turbulence, TurbulenceModel::None);
+    assert!(!laminar
+        .scene
+        .snapshot_fields()
+        .contains(&Field::TurbulentEnergy));
+    let sps = load(&hydrostatic_with(
+        "walls = \"mirror\"",
+        "walls = \"mirror\"\nturbulence = \"sps\"\nsps_smagorinsky = 0.12",
+    ))
+    .unwrap();
+    match sps.params.turbulence {
+        TurbulenceModel::Sps(m) => assert_eq!((m.smagorinsky, m.isotropic), (0.12, 0.0066)),
+        other => panic!("{other:?}"),
+    }
+    let fields = sps.scene.snapshot_fields();
+    assert!(fields.contains(&Field::TurbulentEnergy) && fields.contains(&Field::EddyViscosity));
+    let e = error(&hydrostatic_with(
+        "walls = \"mirror\"",
+        "walls = \"mirror\"\nsps_smagorinsky = 0.12",
+    ));
+    assert_eq!(e.key, "model.sps_smagorinsky");
+    let e = error(&hydrostatic_with(
+        "walls = \"mirror\"",
+        "walls = \"mirror\"\nturbulence = \"sps\"\nsps_isotropic = -1.0",
+    ));
+    assert_eq!(e.key, "model.sps_isotropic");
+    // A turbulence probe reads the SPS field (zero in still water at the start).
+    let probed = load(&hydrostatic_with(
+        "[output]",
+        "[[probe]]\nkind = \"turbulent_energy\"\nname = \"k\"\npoint = [0.2, 0.1]\n\n[[probe]]\nkind = \"eddy_viscosity\"\nname = \"nu_t\"\npoint = [0.2, 0.1]\n\n[output]",
+    ))
+    .unwrap();
+    assert_eq!(probed.measure(&probed.state.particles)[1..], [0.0, 0.0]);
+}
