@@ -14,6 +14,7 @@
 //! - [`cases`]: one module per paper test, and the registry of cases.
 
 pub mod analytic;
+pub mod series;
 pub mod cases;
 pub mod report;
 pub mod tier;

@@ -156,7 +156,23 @@ pub enum Figure {
         /// The curves.
         curves: Vec<Curve>,
     },
-    /// Particle fields side by side, coloured by one column on a shared scale.
+    /// Line panels on a grid (`columns` wide), each with its own curves and y range.
+    Grid {
+        /// File stem.
+        name: String,
+        /// Title.
+        title: String,
+        /// Panels per row.
+        columns: usize,
+        /// X-axis label (every panel).
+        x_label: String,
+        /// X range shared by every panel; `None` for each panel's data range.
+        x_range: Option<(f64, f64)>,
+        /// The panels.
+        panels: Vec<Panel>,
+    },
+    /// Particle fields side by side (or stacked, for long thin scenes), coloured by one
+    /// column on a shared scale.
     Fields {
         /// File stem.
         name: String,
@@ -170,7 +186,21 @@ pub enum Figure {
         marker_size: f64,
         /// Panels: (panel title, table with columns `x [m]`, `y [m]` and `value`).
         panels: Vec<(String, String, String)>,
+        /// One panel per row instead of side by side.
+        #[serde(default)]
+        stacked: bool,
     },
+}
+
+/// One panel of a [`Figure::Grid`].
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Panel {
+    /// Panel title.
+    pub title: String,
+    /// Y-axis label.
+    pub y_label: String,
+    /// The curves.
+    pub curves: Vec<Curve>,
 }
 
 /// One line of the suite summary: a variant (or run) of a case with its key errors and

@@ -48,6 +48,25 @@ fn table<'a>(report: &'a CaseReport, name: &str) -> Result<&'a Table> {
         .with_context(|| format!("figure refers to table `{name}`, which the case did not produce"))
 }
 
+fn series_of(report: &CaseReport, curves: &[validation::report::Curve]) -> Result<Vec<Series>> {
+    let mut series = Vec::new();
+    for c in curves {
+        let t = table(report, &c.table)?;
+        let (x, y) = (t.values(&c.x), t.values(&c.y));
+        series.push(Series {
+            label: c.label.clone(),
+            points: x.into_iter().zip(y).collect(),
+            style: match c.style {
+                CurveStyle::Line => SeriesStyle::Line,
+                CurveStyle::Dashed => SeriesStyle::DashedLine,
+                CurveStyle::Points => SeriesStyle::Points,
+                CurveStyle::LineAndPoints => SeriesStyle::LineAndPoints,
+            },
+        });
+    }
+    Ok(series)
+}
+
 /// Draws one declared figure as SVG.
 pub fn draw(dir: &Path, report: &CaseReport, figure: &Figure) -> Result<PathBuf> {
     match figure {
@@ -60,21 +79,7 @@ pub fn draw(dir: &Path, report: &CaseReport, figure: &Figure) -> Result<PathBuf>
             y_log,
             curves,
         } => {
-            let mut series = Vec::new();
-            for c in curves {
-                let t = table(report, &c.table)?;
-                let (x, y) = (t.values(&c.x), t.values(&c.y));
-                series.push(Series {
-                    label: c.label.clone(),
-                    points: x.into_iter().zip(y).collect(),
-                    style: match c.style {
-                        CurveStyle::Line => SeriesStyle::Line,
-                        CurveStyle::Dashed => SeriesStyle::DashedLine,
-                        CurveStyle::Points => SeriesStyle::Points,
-                        CurveStyle::LineAndPoints => SeriesStyle::LineAndPoints,
-                    },
-                });
-            }
+            let series = series_of(report, curves)?;
             let path = dir.join(format!("{name}.svg"));
             plot::line_chart(
                 &path,
@@ -100,6 +105,7 @@ pub fn draw(dir: &Path, report: &CaseReport, figure: &Figure) -> Result<PathBuf>
             range,
             marker_size,
             panels,
+            stacked,
         } => {
             let mut out = Vec::new();
             for (panel_title, table_name, column) in panels {
@@ -112,7 +118,41 @@ pub fn draw(dir: &Path, report: &CaseReport, figure: &Figure) -> Result<PathBuf>
                 });
             }
             let path = dir.join(format!("{name}.svg"));
-            plot::field_panels(&path, title, value_label, *range, *marker_size, &out)?;
+            let draw = if *stacked {
+                plot::field_panels_stacked
+            } else {
+                plot::field_panels
+            };
+            draw(&path, title, value_label, *range, *marker_size, &out)?;
+            Ok(path)
+        }
+        Figure::Grid {
+            name,
+            title,
+            columns,
+            x_label,
+            x_range,
+            panels,
+        } => {
+            let mut out = Vec::new();
+            for p in panels {
+                out.push(plot::LinePanel {
+                    title: p.title.clone(),
+                    x: Axis {
+                        label: x_label.clone(),
+                        log: false,
+                        range: *x_range,
+                    },
+                    y: Axis {
+                        label: p.y_label.clone(),
+                        log: false,
+                        range: None,
+                    },
+                    series: series_of(report, &p.curves)?,
+                });
+            }
+            let path = dir.join(format!("{name}.svg"));
+            plot::line_grid(&path, title, *columns, &out)?;
             Ok(path)
         }
     }

@@ -89,6 +89,8 @@ fn font(px: f64) -> TextStyle<'static> {
 }
 
 const LINE_CHART_SIZE: (u32, u32) = (900, 600);
+/// One panel of a [`line_grid`].
+const GRID_PANEL_SIZE: (u32, u32) = (760, 430);
 
 const GRID_BOLD: RGBColor = RGBColor(205, 205, 205);
 const GRID_LIGHT: RGBColor = RGBColor(242, 242, 242);
@@ -471,6 +473,24 @@ pub fn line_chart(
     if series.is_empty() {
         bail!("line chart {}: no series to plot", path.display());
     }
+    let (xr, yr) = line_ranges(&format!("line chart {}", path.display()), x, y, series)?;
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, LINE_CHART_SIZE).into_drawing_area();
+        root.fill(&WHITE).map_err(pe)?;
+        draw_lines(&root, title, x, y, series, (xr, yr))?;
+        root.present().map_err(pe)?;
+    }
+    write_atomic(path, &svg)
+}
+
+/// The ranges of a line chart: the axes' own, or the data's (padded).
+fn line_ranges(
+    what: &str,
+    x: &Axis,
+    y: &Axis,
+    series: &[Series],
+) -> anyhow::Result<((f64, f64), (f64, f64))> {
     let valid = |px: f64, py: f64| {
         px.is_finite() && py.is_finite() && (!x.log || px > 0.0) && (!y.log || py > 0.0)
     };
@@ -482,8 +502,7 @@ pub fn line_chart(
     };
     if pts().next().is_none() {
         bail!(
-            "line chart {}: none of the {} series has a finite point{}",
-            path.display(),
+            "{what}: none of the {} series has a finite point{}",
             series.len(),
             if x.log || y.log {
                 " (positive on log axes)"
@@ -506,6 +525,18 @@ pub fn line_chart(
             auto_range(lo, hi, y.log)
         }
     };
+    Ok((xr, yr))
+}
+
+/// Draws one chart on `area`.
+fn draw_lines(
+    area: &DrawingArea<SVGBackend<'_>, Shift>,
+    title: &str,
+    x: &Axis,
+    y: &Axis,
+    series: &[Series],
+    (xr, yr): ((f64, f64), (f64, f64)),
+) -> anyhow::Result<()> {
     let xm = AxisMap {
         log: x.log,
         lo: xr.0,
@@ -516,27 +547,79 @@ pub fn line_chart(
         lo: yr.0,
         hi: yr.1,
     };
+    let ctx = LineCtx {
+        root: area,
+        title,
+        x,
+        y,
+        series,
+        xm,
+        ym,
+    };
+    let xs = xr.0..xr.1;
+    let ys = yr.0..yr.1;
+    match (x.log, y.log) {
+        (false, false) => ctx.draw(xs, ys),
+        (true, false) => ctx.draw(xs.log_scale(), ys),
+        (false, true) => ctx.draw(xs, ys.log_scale()),
+        (true, true) => ctx.draw(xs.log_scale(), ys.log_scale()),
+    }
+}
 
+/// One panel of a [`line_grid`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct LinePanel {
+    /// Caption.
+    pub title: String,
+    /// X axis.
+    pub x: Axis,
+    /// Y axis.
+    pub y: Axis,
+    /// Curves.
+    pub series: Vec<Series>,
+}
+
+/// Line charts on a grid, `columns` wide, each panel about 760x430 px, under one title.
+/// A panel with nothing to plot is an error naming it, as in [`line_chart`].
+pub fn line_grid(
+    path: &Path,
+    title: &str,
+    columns: usize,
+    panels: &[LinePanel],
+) -> anyhow::Result<()> {
+    if panels.is_empty() || columns == 0 {
+        bail!("line grid {}: no panels to plot", path.display());
+    }
+    let mut ranges = Vec::new();
+    for p in panels {
+        if p.series.is_empty() {
+            bail!("line grid {}: panel {:?} has no series", path.display(), p.title);
+        }
+        ranges.push(line_ranges(
+            &format!("line grid {}, panel {:?}", path.display(), p.title),
+            &p.x,
+            &p.y,
+            &p.series,
+        )?);
+    }
+    let rows = panels.len().div_ceil(columns);
+    let title_h = if title.is_empty() { 0 } else { FIGURE_TITLE_H };
+    let size = (
+        GRID_PANEL_SIZE.0 * columns as u32,
+        GRID_PANEL_SIZE.1 * rows as u32 + title_h,
+    );
     let mut svg = String::new();
     {
-        let root = SVGBackend::with_string(&mut svg, LINE_CHART_SIZE).into_drawing_area();
+        let root = SVGBackend::with_string(&mut svg, size).into_drawing_area();
         root.fill(&WHITE).map_err(pe)?;
-        let ctx = LineCtx {
-            root: &root,
-            title,
-            x,
-            y,
-            series,
-            xm,
-            ym,
+        let body = if title.is_empty() {
+            root.clone()
+        } else {
+            root.titled(title, font(TITLE_PX)).map_err(pe)?
         };
-        let xs = xr.0..xr.1;
-        let ys = yr.0..yr.1;
-        match (x.log, y.log) {
-            (false, false) => ctx.draw(xs, ys)?,
-            (true, false) => ctx.draw(xs.log_scale(), ys)?,
-            (false, true) => ctx.draw(xs, ys.log_scale())?,
-            (true, true) => ctx.draw(xs.log_scale(), ys.log_scale())?,
+        let areas = body.split_evenly((rows, columns));
+        for ((p, area), r) in panels.iter().zip(&areas).zip(ranges) {
+            draw_lines(area, &p.title, &p.x, &p.y, &p.series, r)?;
         }
         root.present().map_err(pe)?;
     }
@@ -721,6 +804,15 @@ fn panel_points(p: &FieldPanel) -> impl Iterator<Item = (f64, f64, f64)> + '_ {
 }
 
 fn data_box(pts: impl Iterator<Item = (f64, f64)>, marker: f64) -> Option<DataBox> {
+    data_box_within(pts, marker, PANEL_MAX_ASPECT)
+}
+
+/// [`data_box`] never thinner than `1 : max_aspect`.
+fn data_box_within(
+    pts: impl Iterator<Item = (f64, f64)>,
+    marker: f64,
+    max_aspect: f64,
+) -> Option<DataBox> {
     let (x0, x1, y0, y1) = pts.fold(
         None,
         |acc: Option<(f64, f64, f64, f64)>, (x, y)| match acc {
@@ -733,7 +825,7 @@ fn data_box(pts: impl Iterator<Item = (f64, f64)>, marker: f64) -> Option<DataBo
     // Degenerate extents: fall back on the other extent, the marker, or 1 m.
     let big = w.max(h);
     let fallback = if big > 0.0 {
-        big / PANEL_MAX_ASPECT
+        big / max_aspect
     } else if marker > 0.0 {
         marker * 10.0
     } else {
@@ -744,10 +836,11 @@ fn data_box(pts: impl Iterator<Item = (f64, f64)>, marker: f64) -> Option<DataBo
             1.0
         }
     };
-    w = w.max(fallback).max(h / PANEL_MAX_ASPECT);
-    h = h.max(fallback).max(w / PANEL_MAX_ASPECT);
-    // 5 % padding on each side plus room for half a marker.
-    let pad = 0.05 * w.max(h);
+    w = w.max(fallback).max(h / max_aspect);
+    h = h.max(fallback).max(w / max_aspect);
+    // 5 % padding on each side (of the shorter extent for long thin boxes) plus room
+    // for half a marker.
+    let pad = 0.05 * w.max(h).min(PANEL_MAX_ASPECT * w.min(h));
     Some(DataBox {
         cx: 0.5 * (x0 + x1),
         cy: 0.5 * (y0 + y1),
@@ -776,6 +869,31 @@ pub fn field_panels(
     range: Option<(f64, f64)>,
     marker_size_m: f64,
     panels: &[FieldPanel],
+) -> anyhow::Result<()> {
+    field_figure(path, title, value_label, range, marker_size_m, panels, false)
+}
+
+/// [`field_panels`] one panel per row, every panel on one scale spanning
+/// `STACKED_PLOT_W` pixels for the widest (for long thin scenes: a flume).
+pub fn field_panels_stacked(
+    path: &Path,
+    title: &str,
+    value_label: &str,
+    range: Option<(f64, f64)>,
+    marker_size_m: f64,
+    panels: &[FieldPanel],
+) -> anyhow::Result<()> {
+    field_figure(path, title, value_label, range, marker_size_m, panels, true)
+}
+
+fn field_figure(
+    path: &Path,
+    title: &str,
+    value_label: &str,
+    range: Option<(f64, f64)>,
+    marker_size_m: f64,
+    panels: &[FieldPanel],
+    stacked: bool,
 ) -> anyhow::Result<()> {
     if panels.is_empty() {
         bail!("field figure {}: no panels to plot", path.display());
@@ -819,6 +937,19 @@ pub fn field_panels(
         .map(|p| data_box(panel_points(p).map(|q| (q.0, q.1)), marker_size_m).unwrap_or(union))
         .collect();
 
+    if stacked {
+        // Stacked panels may be long and thin (a flume): up to 1:20.
+        let union =
+            data_box_within(all_points().map(|p| (p.0, p.1)), marker_size_m, 20.0).expect("non-empty");
+        let boxes: Vec<DataBox> = panels
+            .iter()
+            .map(|p| {
+                data_box_within(panel_points(p).map(|q| (q.0, q.1)), marker_size_m, 20.0)
+                    .unwrap_or(union)
+            })
+            .collect();
+        return stacked_layout(path, title, value_label, (vmin, vmax), marker_size_m, panels, &boxes);
+    }
     // Many panels get smaller boxes, so that the figure stays a sensible width.
     let shrink = (PANELS_TOTAL_W / panels.len() as f64 / PANEL_MAX_W).clamp(0.55, 1.0);
     let (max_w, max_h) = (PANEL_MAX_W * shrink, PANEL_MAX_H * shrink);
@@ -865,6 +996,59 @@ pub fn field_panels(
         }
         let y_px = plot_y_px.expect("at least one panel");
         draw_colorbar(&rest, value_label, (vmin, vmax), y_px)?;
+        root.present().map_err(pe)?;
+    }
+    write_atomic(path, &svg)
+}
+
+/// Plot width of the widest stacked panel, pixels.
+const STACKED_PLOT_W: f64 = 1500.0;
+
+fn stacked_layout(
+    path: &Path,
+    title: &str,
+    value_label: &str,
+    vrange: (f64, f64),
+    marker_size_m: f64,
+    panels: &[FieldPanel],
+    boxes: &[DataBox],
+) -> anyhow::Result<()> {
+    let scale = boxes
+        .iter()
+        .map(|b| STACKED_PLOT_W / b.w)
+        .fold(f64::INFINITY, f64::min);
+    let extra_w = PANEL_Y_LABEL_AREA + 2 * PANEL_MARGIN;
+    let extra_h = PANEL_X_LABEL_AREA + 2 * PANEL_MARGIN + PANEL_CAPTION_H;
+    let row_hs: Vec<u32> = boxes
+        .iter()
+        .map(|b| (b.h * scale).max(PANEL_MIN_SIDE).round() as u32 + extra_h)
+        .collect();
+    let panel_w = STACKED_PLOT_W.round() as u32 + extra_w;
+    let title_h = if title.is_empty() { 0 } else { FIGURE_TITLE_H };
+    let width = panel_w + COLORBAR_W + PANEL_MARGIN;
+    let height = row_hs.iter().sum::<u32>() + title_h;
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, (width, height)).into_drawing_area();
+        root.fill(&WHITE).map_err(pe)?;
+        let body = if title.is_empty() {
+            root.clone()
+        } else {
+            root.titled(title, font(TITLE_PX)).map_err(pe)?
+        };
+        let (column, bar) = body.split_horizontally(panel_w);
+        let mut rest = column;
+        let mut y_px: Option<Range<i32>> = None;
+        for ((panel, b), h) in panels.iter().zip(boxes).zip(&row_hs) {
+            let (area, below) = rest.split_vertically(*h);
+            rest = below;
+            let py = draw_panel(&area, panel, *b, marker_size_m, vrange)?;
+            y_px = Some(match y_px {
+                None => py,
+                Some(r) => r.start.min(py.start)..r.end.max(py.end),
+            });
+        }
+        draw_colorbar(&bar, value_label, vrange, y_px.expect("at least one panel"))?;
         root.present().map_err(pe)?;
     }
     write_atomic(path, &svg)

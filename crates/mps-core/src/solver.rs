@@ -334,8 +334,10 @@ impl Solver {
             p.number_density.copy_from_slice(&w.number_density[..n]);
             p.neighbour_count.copy_from_slice(&w.neighbour_count[..n]);
             p.free_surface.copy_from_slice(&w.free_surface[..n]);
-            p.eddy_viscosity.copy_from_slice(&w.eddy_viscosity[..n]);
-            p.turbulent_energy.copy_from_slice(&w.turbulent_energy[..n]);
+            if self.params.turbulence != TurbulenceModel::None {
+                p.eddy_viscosity.copy_from_slice(&w.eddy_viscosity[..n]);
+                p.turbulent_energy.copy_from_slice(&w.turbulent_energy[..n]);
+            }
         }
         self.work = w;
         let mut report = result?;

@@ -17,7 +17,7 @@ use mps_core::{ParticleKind, Particles, Physics, Solver, Vec2};
 
 use crate::error::SceneError;
 use crate::format::*;
-use crate::probes::{kernel_average, runup_tip, surface_elevation};
+use crate::probes::{kernel_average, runup_tip, surface_elevation_in};
 
 /// Layers of a fixed-particle wall (wall layer plus dummies): `ceil(re_lap / l0) = 4` for
 /// the Laplacian radius 3.1 l0 (METHOD.md section 5).
@@ -78,6 +78,8 @@ pub enum Probe {
         x: f64,
         /// Still level.
         still_level: f64,
+        /// Half-width of the strip, metres.
+        half_width: f64,
     },
     /// Kernel average of a particle quantity at a point.
     PointAverage {
@@ -183,9 +185,11 @@ impl Simulation {
         self.probes
             .iter()
             .map(|(_, probe)| match probe {
-                Probe::WaveGauge { x, still_level } => {
-                    surface_elevation(particles, *x, l0, *still_level)
-                }
+                Probe::WaveGauge {
+                    x,
+                    still_level,
+                    half_width,
+                } => surface_elevation_in(particles, *x, *half_width, l0, *still_level),
                 Probe::PointAverage {
                     point,
                     radius,
@@ -861,16 +865,24 @@ pub fn build(scene: &Scene) -> Result<Simulation, SceneError> {
             }
         };
         let probe = match spec {
-            ProbeSpec::WaveGauge { x, still_level, .. } => {
+            ProbeSpec::WaveGauge {
+                x,
+                still_level,
+                half_width_over_l0,
+                ..
+            } => {
                 if !x.is_finite() {
                     return Err(SceneError::at(
                         format!("{key}.x"),
                         format!("must be finite, got {x}"),
                     ));
                 }
+                let w = half_width_over_l0.unwrap_or(0.5);
+                positive(&format!("{key}.half_width_over_l0"), w)?;
                 Probe::WaveGauge {
                     x: *x,
                     still_level: still(*still_level)?,
+                    half_width: w * l0,
                 }
             }
             ProbeSpec::Pressure {

@@ -407,6 +407,9 @@ pub enum ProbeSpec {
         /// Still level, metres (default: the still-water level of the scene).
         #[serde(default)]
         still_level: Option<f64>,
+        /// Half-width of the strip over l0 (default 0.5).
+        #[serde(default)]
+        half_width_over_l0: Option<f64>,
     },
     /// Kernel-averaged fluid pressure at a point, Pa.
     Pressure {

@@ -31,9 +31,23 @@ pub fn kernel_average(
 /// strip `|x_i - x| < l0 / 2`, plus `l0 / 2`, minus the still level (the top of the
 /// initial particle layer plus `l0 / 2`). `None` when the strip is empty.
 pub fn surface_elevation(p: &Particles, x: f64, l0: f64, still_level: f64) -> Option<f64> {
+    surface_elevation_in(p, x, 0.5 * l0, l0, still_level)
+}
+
+/// [`surface_elevation`] over the strip `|x_i - x| < half_width` (a strip wider than
+/// `l0` misses the top particle less often where the particles have left their lattice:
+/// at `l0/2` a 5-layer flume's gauge dipped by 1-2.5 l0 when the strip held no
+/// top-layer particle).
+pub fn surface_elevation_in(
+    p: &Particles,
+    x: f64,
+    half_width: f64,
+    l0: f64,
+    still_level: f64,
+) -> Option<f64> {
     let mut top: Option<f64> = None;
     for i in 0..p.len() {
-        if p.kind[i] == ParticleKind::Fluid && (p.position[i].x - x).abs() < 0.5 * l0 {
+        if p.kind[i] == ParticleKind::Fluid && (p.position[i].x - x).abs() < half_width {
             let y = p.position[i].y;
             top = Some(top.map_or(y, |t| t.max(y)));
         }

@@ -667,6 +667,7 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
             range: Some((0.0, RHO * G * DEPTH)),
             // Slightly larger than l0 so that neighbouring markers overlap instead of leaving
             // hairline gaps.
+            stacked: false,
             marker_size: 1.15 * setup.particle_size,
             panels: variants
                 .iter()

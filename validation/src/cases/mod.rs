@@ -3,6 +3,7 @@
 use crate::report::CaseReport;
 use crate::tier::Tier;
 
+pub mod composite_beach;
 pub mod hydrostatic;
 pub mod runup;
 pub mod runup_slope;
@@ -66,6 +67,95 @@ impl Context<'static> {
     }
 }
 
+/// One run of a schedule: its store key, a label for progress lines and what it costs
+/// (the costliest start first, so that the longest run sets the wall time).
+pub struct Scheduled<'a, S> {
+    /// The run.
+    pub spec: &'a S,
+    /// Key in the [`RunStore`].
+    pub key: String,
+    /// Label in progress lines.
+    pub label: String,
+    /// Relative cost; runs start in decreasing cost (ties in list order).
+    pub cost: f64,
+}
+
+/// Runs every spec, several at a time: the thread budget ([`crate::runner::threads`])
+/// is split into concurrent runs of one solver thread each (on 2 cores two single-thread
+/// runs make 1.5 times the progress of one run on two threads, whose CG is sequential).
+/// Results come back in the order of `list`; each run is deterministic whatever its
+/// thread count. Runs found in `store` are taken from it, and each run that finishes is
+/// saved there. `run(spec, threads)` runs one; `done(result)` is its progress line.
+/// Returns the results, the number of concurrent runs and the threads of each.
+pub fn run_concurrently<S: Sync, R: serde::Serialize + serde::de::DeserializeOwned + Send>(
+    case: &str,
+    list: &[Scheduled<'_, S>],
+    store: Option<&dyn RunStore>,
+    run: impl Fn(&S, usize) -> Result<R, String> + Sync,
+    done: impl Fn(&R) -> String + Sync,
+) -> (Vec<Result<R, String>>, usize, usize) {
+    use std::sync::atomic::{AtomicUsize, Ordering};
+    use std::sync::Mutex;
+    let budget = crate::runner::threads();
+    let concurrent = budget.min(list.len()).max(1);
+    let per_run = (budget / concurrent).max(1);
+    let mut order: Vec<usize> = (0..list.len()).collect();
+    order.sort_by(|&a, &b| list[b].cost.total_cmp(&list[a].cost).then(a.cmp(&b)));
+    let next = AtomicUsize::new(0);
+    let slots: Vec<Mutex<Option<Result<R, String>>>> =
+        list.iter().map(|_| Mutex::new(None)).collect();
+    let put = |i: usize, r: Result<R, String>| {
+        *slots[i]
+            .lock()
+            .expect("no worker panics while holding a slot") = Some(r);
+    };
+    std::thread::scope(|scope| {
+        for _ in 0..concurrent {
+            scope.spawn(|| loop {
+                let k = next.fetch_add(1, Ordering::SeqCst);
+                let Some(&i) = order.get(k) else { break };
+                let item = &list[i];
+                if let Some(r) = store
+                    .and_then(|s| s.load(&item.key))
+                    .and_then(|v| serde_json::from_value::<R>(v).ok())
+                {
+                    eprintln!("[{case}] {}: resumed from the stored run", item.label);
+                    put(i, Ok(r));
+                    continue;
+                }
+                let r = run(item.spec, per_run);
+                if let (Some(store), Ok(r)) = (store, &r) {
+                    store.save(
+                        &item.key,
+                        &serde_json::to_value(r).expect("a run result serialises"),
+                    );
+                }
+                // Progress for long tiers (the harness passes a case's stderr through).
+                match &r {
+                    Ok(r) => eprintln!(
+                        "[{case}] {}: {} ({} of {})",
+                        item.label,
+                        done(r),
+                        k + 1,
+                        list.len()
+                    ),
+                    Err(e) => eprintln!("[{case}] {} failed: {e}", item.label),
+                }
+                put(i, r);
+            });
+        }
+    });
+    let results = slots
+        .into_iter()
+        .map(|m| {
+            m.into_inner()
+                .expect("no worker panicked")
+                .expect("every run was taken by a worker")
+        })
+        .collect();
+    (results, concurrent, per_run)
+}
+
 /// 64-bit FNV-1a of a text (keys results by the scene they ran).
 pub fn fnv1a(text: &str) -> u64 {
     text.bytes().fold(0xcbf2_9ce4_8422_2325, |h, b| {
@@ -98,6 +188,10 @@ pub const CASES: &[Case] = &[Case {
     name: shoreline::NAME,
     summary: "A solitary wave breaking on a 1:20 beach with a shoreline, both wall treatments: runs through run-up and run-down",
     run: shoreline::run,
+}, Case {
+    name: composite_beach::NAME,
+    summary: "Composite beach (paper 3.3, Figs. 14-17; Briggs et al. cases B and C): seven gauges against measurement, wall run-up, breaking, SPS",
+    run: composite_beach::run,
 }];
 
 /// A case by name.

@@ -17,9 +17,9 @@ use mps_scene::format::{DomainSpec, PaddleSpec, Theory, WallTreatment};
 use mps_scene::Scene;
 use serde::{Deserialize, Serialize};
 
-use crate::cases::{fnv1a, RunStore};
+use crate::cases::{fnv1a, run_concurrently, RunStore, Scheduled};
 use crate::probes::{runup_film, runup_tip, surface_elevation};
-use crate::runner::{run_prepared_with_threads, threads, RunStats};
+use crate::runner::{run_prepared_with_threads, RunStats};
 
 /// The still depth of every run-up tank, m.
 pub const DEPTH: f64 = 0.1;
@@ -372,79 +372,36 @@ pub fn run_key(tank: &Tank, spec: &RunSpec) -> String {
     format!("{}_scene{:016x}", spec.label(), fnv1a(tank.scene))
 }
 
-/// Runs every spec, several at a time: the thread budget ([`threads`]) is split into
-/// concurrent runs of one solver thread each (on 2 cores two single-thread runs make 1.5
-/// times the progress of one run on two threads, whose CG is sequential). The finest runs
-/// start first, so the longest run sets the wall time. Results come back in the order of
-/// `list`; each run is deterministic whatever its thread count. Runs found in `store`
+/// Runs every spec with [`run_concurrently`], the finest first. Runs found in `store`
 /// (same spec and scene file) are taken from it, and each run that finishes is saved
-/// there. Returns the results, the number of concurrent runs and the threads of each.
+/// there. Returns the results in the order of `list`, the number of concurrent runs and
+/// the threads of each.
 pub fn run_all(
     tank: &Tank,
     list: &[RunSpec],
     store: Option<&dyn RunStore>,
 ) -> (Vec<Result<RunResult, String>>, usize, usize) {
-    let budget = threads();
-    let concurrent = budget.min(list.len()).max(1);
-    let per_run = (budget / concurrent).max(1);
-    let mut order: Vec<usize> = (0..list.len()).collect();
-    order.sort_by(|&a, &b| list[a].l0.total_cmp(&list[b].l0).then(a.cmp(&b)));
-    let next = std::sync::atomic::AtomicUsize::new(0);
-    let slots: Vec<std::sync::Mutex<Option<Result<RunResult, String>>>> =
-        list.iter().map(|_| std::sync::Mutex::new(None)).collect();
-    let case = tank.case;
-    std::thread::scope(|scope| {
-        for _ in 0..concurrent {
-            scope.spawn(|| loop {
-                let k = next.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
-                let Some(&i) = order.get(k) else { break };
-                let spec = &list[i];
-                let key = run_key(tank, spec);
-                let label = spec.label();
-                if let Some(r) = store
-                    .and_then(|s| s.load(&key))
-                    .and_then(|v| serde_json::from_value::<RunResult>(v).ok())
-                {
-                    eprintln!("[{case}] {label}: resumed from the stored run");
-                    *slots[i]
-                        .lock()
-                        .expect("no worker panics while holding a slot") = Some(Ok(r));
-                    continue;
-                }
-                let r = run_one(tank, spec, per_run);
-                if let (Some(store), Ok(r)) = (store, &r) {
-                    store.save(
-                        &key,
-                        &serde_json::to_value(r).expect("a run result serialises"),
-                    );
-                }
-                // Progress for long tiers (the harness passes a case's stderr through).
-                match &r {
-                    Ok(r) => eprintln!(
-                        "[{case}] {label}: R/h = {:.3} (film {:.3}) in {:.0} s ({} of {})",
-                        r.runup,
-                        r.runup_film,
-                        r.stats.wall_time_s,
-                        k + 1,
-                        list.len()
-                    ),
-                    Err(e) => eprintln!("[{case}] {label} failed: {e}"),
-                }
-                *slots[i]
-                    .lock()
-                    .expect("no worker panics while holding a slot") = Some(r);
-            });
-        }
-    });
-    let results = slots
-        .into_iter()
-        .map(|m| {
-            m.into_inner()
-                .expect("no worker panicked")
-                .expect("every run was taken by a worker")
+    let scheduled: Vec<Scheduled<RunSpec>> = list
+        .iter()
+        .map(|spec| Scheduled {
+            spec,
+            key: run_key(tank, spec),
+            label: spec.label(),
+            cost: -spec.l0,
         })
         .collect();
-    (results, concurrent, per_run)
+    run_concurrently(
+        tank.case,
+        &scheduled,
+        store,
+        |spec, threads| run_one(tank, spec, threads),
+        |r: &RunResult| {
+            format!(
+                "R/h = {:.3} (film {:.3}) in {:.0} s",
+                r.runup, r.runup_film, r.stats.wall_time_s
+            )
+        },
+    )
 }
 
 /// `v` (a JSON object) with a run's cost added: particle count, dt, steps, wall time,

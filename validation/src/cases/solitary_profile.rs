@@ -322,6 +322,7 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
             title: format!("Dynamic pressure p - rho g (h - y) at t = {mid_time:.2} s"),
             value_label: "p_dyn [Pa]".into(),
             range: None,
+            stacked: false,
             marker_size: 1.15 * l0,
             panels: vec![(
                 "refined, moving-particle walls".into(),

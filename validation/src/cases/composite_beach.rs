@@ -1,0 +1,1115 @@
+//! The composite beach of Briggs et al. (NTHMP benchmark 5; VALIDATION.md section 6; the
+//! paper's section 3.3, Figs. 14-17): a solitary wave shoals over 1:53, 1:150 and 1:13
+//! slopes to a vertical wall, without breaking in data case B (the paper's case 1) and
+//! breaking in case C (case 2). The only test of the paper with measured time series.
+//!
+//! The scenes (`validation/scenes/composite_beach_{b,c}.toml`) shorten the flat part
+//! from 15.04 m to 4.00 m ([`SHORTENING`]); the model's and the measurement's clocks are
+//! aligned where the incident crests meet at G4 (the offset is in the metrics). Two
+//! paddles: the paper's fitted tanh motion (Table 2), the headline because it is the
+//! paper's configuration, and the measured trajectory (`fdbk3abc.txt`), which separates
+//! the paddle fit's error from the model's. SPS turbulence is on in both scenes.
+//!
+//! Per run: the seven gauges G4-G10 sampled every 0.01 s, the wall run-up (tip and film
+//! measures of docs/runup-measures.md), and for each gauge the incident crest's height
+//! and arrival error, the normalised RMS error and Willmott's skill over the incident
+//! window and over the compared record, the gauge pair between which the crest first
+//! falls by more than [`BREAK_DROP`], the fastest particle, the wall corrections,
+//! collisions and CG iterations, fluid behind the walls at the end, and snapshots of
+//! the breaking case coloured by turbulent kinetic energy at the phases of Fig. 16.
+//!
+//! The measured data are read from `$MPS_REFERENCE_DATA/composite-beach-briggs1995/`
+//! (by default `../shared/reference-data` beside the workspace); without them the case
+//! is not run and fails, saying so.
+
+use std::ops::ControlFlow;
+use std::path::PathBuf;
+
+use mps_core::wavemaker::{PaddleMotion, TanhPaddle};
+use mps_core::{ParticleKind, Vec2};
+use mps_scene::format::{DomainSpec, PaddleSpec};
+use mps_scene::Scene;
+use serde::{Deserialize, Serialize};
+use serde_json::json;
+
+use crate::cases::runup::with_cost;
+use crate::cases::{fnv1a, run_concurrently, CaseError, Context, Scheduled};
+use crate::probes::{runup_film, runup_tip, surface_elevation_in};
+use crate::report::{
+    CaseReport, Check, Curve, CurveStyle, Figure, Limit, Panel, SummaryRow, Table,
+};
+use crate::runner::{pool, run_controlled, RunStats};
+use crate::series::{clipped_at, normalised_rms, paired, peak, willmott};
+use crate::tier::Tier;
+
+/// Case name.
+pub const NAME: &str = "composite_beach";
+/// Scene of case B.
+pub const SCENE_B: &str = include_str!("../../scenes/composite_beach_b.toml");
+/// Scene of case C.
+pub const SCENE_C: &str = include_str!("../../scenes/composite_beach_c.toml");
+
+/// How much shorter the model's flat part is than the flume's (15.04 m -> 4.00 m): model
+/// x = laboratory x - 11.04 m.
+pub const SHORTENING: f64 = 11.04;
+/// Still depth over the flat part, m.
+pub const DEPTH: f64 = 0.218;
+/// The wall's model x, m.
+pub const WALL_X: f64 = 12.19;
+/// The bed at the wall's foot, m above the flat bed.
+const WALL_FOOT: f64 = 0.171028;
+/// Top of the wall in the scenes, m.
+const WALL_TOP: f64 = 1.0;
+/// The gauges with data, in order along the flume.
+pub const GAUGES: [&str; 7] = ["G4", "G5", "G6", "G7", "G8", "G9", "G10"];
+/// Laboratory x of G5-G10 (G4 depends on the case), m.
+const GAUGE_LAB_X: [f64; 6] = [15.04, 17.22, 19.40, 20.86, 22.33, 22.80];
+/// The compared record on the laboratory clock: from the first measured sample to
+/// 284 s, when the wave reflected by the wall has passed G4 (its crest is there at
+/// 282.9 s in B, 280.35 s in C) and before the model's shorter flume returns the wave
+/// reflected by its paddle.
+pub const RECORD: (f64, f64) = (265.05, 284.0);
+/// The incident-wave window of a gauge: from this long before its measured incident
+/// crest...
+pub const INCIDENT_BEFORE: f64 = 1.5;
+/// ...to this long after it (the crest's elevation falls to a tenth within about 0.55 s
+/// at H/d = 0.26; at G9 and G10 the wall's reflection follows within a second).
+pub const INCIDENT_AFTER: f64 = 0.75;
+/// The crest "breaks" between two gauges where its height falls by more than this
+/// fraction (measured, case C: -46% from G7 to G8, at most -7% between earlier gauges).
+pub const BREAK_DROP: f64 = 0.2;
+/// The part of the tanh paddle's motion skipped at the start: at t = 1.5 s it has
+/// moved 1.1e-5 m (B) and 4.4e-6 m (C); the model starts there.
+pub const TANH_SKIP: f64 = 1.5;
+/// The measured trajectory is replayed from this laboratory time (the paddle starts
+/// moving at about 260.2 s in both cases).
+pub const TRAJECTORY_FROM: f64 = 260.0;
+/// Half-width of the model gauges' strip over l0 (the scenes' `half_width_over_l0`): a
+/// strip of l0/2 (METHOD.md section 9's default) missed the top particle by 1-2.5 l0 at
+/// times in the smoke tier's flume.
+pub const GAUGE_HALF_WIDTH: f64 = 1.0;
+/// Sampling interval of the model's gauges, s.
+const SAMPLE: f64 = 0.01;
+
+/// The data case.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub enum Wave {
+    /// Case B (the paper's case 1): target H/d 0.3, measured 0.264; no breaking.
+    B,
+    /// Case C (the paper's case 2): target H/d 0.7, measured 0.696; breaks.
+    C,
+}
+
+impl Wave {
+    /// `"B"` or `"C"`.
+    pub fn key(self) -> &'static str {
+        match self {
+            Wave::B => "B",
+            Wave::C => "C",
+        }
+    }
+
+    fn scene(self) -> &'static str {
+        match self {
+            Wave::B => SCENE_B,
+            Wave::C => SCENE_C,
+        }
+    }
+
+    fn data_file(self) -> &'static str {
+        match self {
+            Wave::B => "ts3b.txt",
+            Wave::C => "ts3c.txt",
+        }
+    }
+
+    /// Column of the paddle file (`Time, Case A, Case B, Case C`).
+    fn paddle_column(self) -> usize {
+        match self {
+            Wave::B => 2,
+            Wave::C => 3,
+        }
+    }
+
+    /// Laboratory x of G4, m.
+    pub fn g4_lab_x(self) -> f64 {
+        match self {
+            Wave::B => 14.06,
+            Wave::C => 14.40,
+        }
+    }
+
+    /// Correction added to the measured G4 record (BP2: G4 in case C was not
+    /// calibrated; subtract 0.001524 m).
+    fn g4_correction(self) -> f64 {
+        match self {
+            Wave::B => 0.0,
+            Wave::C => -0.001524,
+        }
+    }
+
+    /// Measured maximum run-up on the wall over d (`run3abc.txt`).
+    pub fn measured_runup(self) -> f64 {
+        match self {
+            Wave::B => 2.10,
+            Wave::C => 1.26,
+        }
+    }
+
+    /// Target H/d.
+    pub fn target(self) -> f64 {
+        match self {
+            Wave::B => 0.3,
+            Wave::C => 0.7,
+        }
+    }
+
+    /// Whether the case's checks judge the breaking location.
+    fn breaks(self) -> bool {
+        self == Wave::C
+    }
+}
+
+/// The wave maker.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub enum Paddle {
+    /// The paper's fitted tanh motion (eq. 23, Table 2): the headline.
+    Tanh,
+    /// The measured trajectory (`fdbk3abc.txt`), replayed.
+    Measured,
+}
+
+impl Paddle {
+    /// Short label.
+    pub fn key(self) -> &'static str {
+        match self {
+            Paddle::Tanh => "tanh",
+            Paddle::Measured => "measured",
+        }
+    }
+}
+
+/// One run.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Spec {
+    /// Data case.
+    pub wave: Wave,
+    /// Wave maker.
+    pub paddle: Paddle,
+    /// Particle size, m.
+    pub l0: f64,
+}
+
+impl Spec {
+    /// Label, e.g. `B_tanh_l0_0.01`.
+    pub fn label(&self) -> String {
+        format!("{}_{}_l0_{}", self.wave.key(), self.paddle.key(), self.l0)
+    }
+}
+
+/// The runs of a tier. Tolerances are judged at the standard tier's size with the
+/// headline paddle ([`JUDGED_L0`]).
+pub fn specs(tier: Tier) -> Vec<Spec> {
+    let s = |wave, paddle, l0| Spec { wave, paddle, l0 };
+    use Paddle::*;
+    use Wave::*;
+    match tier {
+        Tier::Smoke => vec![s(B, Tanh, 0.04), s(C, Tanh, 0.04)],
+        Tier::Standard => vec![s(B, Tanh, 0.01), s(C, Tanh, 0.01), s(C, Tanh, 0.02)],
+        Tier::Paper => vec![
+            s(B, Tanh, 0.01),
+            s(C, Tanh, 0.01),
+            s(C, Tanh, 0.02),
+            s(B, Tanh, 0.005),
+            s(C, Tanh, 0.005),
+            s(B, Measured, 0.005),
+            s(C, Measured, 0.005),
+            s(B, Tanh, 0.0025),
+        ],
+    }
+}
+
+/// The particle size at which the tolerances of issue #11 are judged.
+pub const JUDGED_L0: f64 = 0.01;
+
+/// The measured records of one case.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Measured {
+    /// Data case.
+    pub wave: Wave,
+    /// Per gauge (G4-G10): (laboratory time, elevation) samples, 20 Hz.
+    pub gauges: Vec<Vec<(f64, f64)>>,
+    /// The paddle's displacement from rest, m, from [`TRAJECTORY_FROM`] on, against
+    /// laboratory time.
+    pub paddle: Vec<(f64, f64)>,
+}
+
+/// The folder of the measured data: `$MPS_REFERENCE_DATA`, else
+/// `../shared/reference-data` beside the workspace.
+pub fn reference_dir() -> PathBuf {
+    match std::env::var_os("MPS_REFERENCE_DATA") {
+        Some(d) => PathBuf::from(d),
+        None => PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../shared/reference-data"),
+    }
+}
+
+fn numbers(line: &str) -> Option<Vec<f64>> {
+    let v: Result<Vec<f64>, _> = line.split_whitespace().map(str::parse).collect();
+    v.ok().filter(|v| !v.is_empty())
+}
+
+impl Measured {
+    /// Reads case `wave` from `dir/composite-beach-briggs1995/`. Errors name the file
+    /// and the line.
+    pub fn load(dir: &std::path::Path, wave: Wave) -> Result<Measured, String> {
+        let folder = dir.join("composite-beach-briggs1995");
+        let read = |name: &str| {
+            let path = folder.join(name);
+            std::fs::read_to_string(&path).map_err(|e| format!("{}: {e}", path.display()))
+        };
+        let text = read(wave.data_file())?;
+        let mut gauges = vec![Vec::new(); GAUGES.len()];
+        for (k, line) in text.lines().enumerate() {
+            let Some(v) = numbers(line) else { continue };
+            if v.len() != 1 + GAUGES.len() {
+                return Err(format!(
+                    "{} line {}: {} numbers, expected {}",
+                    wave.data_file(),
+                    k + 1,
+                    v.len(),
+                    1 + GAUGES.len()
+                ));
+            }
+            for (g, series) in gauges.iter_mut().enumerate() {
+                let correction = if g == 0 { wave.g4_correction() } else { 0.0 };
+                series.push((v[0], v[1 + g] + correction));
+            }
+        }
+        if gauges[0].len() < 100 {
+            return Err(format!(
+                "{}: only {} samples",
+                wave.data_file(),
+                gauges[0].len()
+            ));
+        }
+        let text = read("fdbk3abc.txt")?;
+        let mut raw = Vec::new();
+        for (k, line) in text.lines().enumerate() {
+            let Some(v) = numbers(line) else { continue };
+            if v.len() != 4 {
+                return Err(format!(
+                    "fdbk3abc.txt line {}: {} numbers, expected 4",
+                    k + 1,
+                    v.len()
+                ));
+            }
+            raw.push((v[0], v[wave.paddle_column()]));
+        }
+        let rest: Vec<f64> = raw
+            .iter()
+            .filter(|s| s.0 <= TRAJECTORY_FROM)
+            .map(|s| s.1)
+            .collect();
+        if rest.is_empty() {
+            return Err(format!(
+                "fdbk3abc.txt: no sample before {TRAJECTORY_FROM} s"
+            ));
+        }
+        let rest = rest.iter().sum::<f64>() / rest.len() as f64;
+        let paddle = raw
+            .iter()
+            .filter(|s| s.0 >= TRAJECTORY_FROM)
+            .map(|&(t, cm)| (t, (cm - rest) / 100.0))
+            .collect();
+        Ok(Measured {
+            wave,
+            gauges,
+            paddle,
+        })
+    }
+
+    /// The measured incident crest at a gauge: (time, elevation). The window runs from
+    /// the record's start to 2 s past the G4 crest's arrival scaled by the distance (the
+    /// first crest of more than half the G4 crest's height).
+    pub fn incident_crest(&self, gauge: usize) -> (f64, f64) {
+        let s = &self.gauges[gauge];
+        let (t4, e4) = peak(&self.gauges[0], RECORD.0, RECORD.0 + 8.0).expect("G4 has data");
+        // The first sample above half the G4 crest opens the crest's window.
+        let start = s
+            .iter()
+            .find(|p| p.0 > t4 - 1.0 && p.1 > 0.5 * e4)
+            .map_or(t4, |p| p.0);
+        peak(s, start - 0.5, start + 1.0).expect("the window holds samples")
+    }
+}
+
+/// One frame of the particles (fluid only, right of [`FRAME_FROM_X`]).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Frame {
+    /// What the frame shows.
+    pub phase: String,
+    /// Model time, s.
+    pub t: f64,
+    /// Positions, m.
+    pub x: Vec<f32>,
+    /// Positions, m.
+    pub y: Vec<f32>,
+    /// Turbulent kinetic energy, m^2/s^2.
+    pub k: Vec<f32>,
+}
+
+/// Frames show the flume right of this model x (laboratory 17.0 m, before G6).
+pub const FRAME_FROM_X: f64 = 17.0 - SHORTENING;
+
+/// One run's results.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RunResult {
+    /// Data case.
+    pub wave: Wave,
+    /// Wave maker.
+    pub paddle: Paddle,
+    /// Particle size.
+    pub l0: f64,
+    /// The model's still level (top particle layer plus l0/2), m.
+    pub still_level: f64,
+    /// Every [`SAMPLE`] s: model time, the seven gauges' elevations, the wall run-up
+    /// (tip, then film) above the still level, m (NaN where a probe sees no water).
+    pub samples: Vec<Vec<f64>>,
+    /// Laboratory time minus model time, from the G4 crests.
+    pub clock_offset: f64,
+    /// Fastest fluid particle over the run, m/s.
+    pub max_speed: f64,
+    /// Particles put back by the wall guard, summed over the steps.
+    pub wall_corrections: u64,
+    /// Collisions, summed over the steps.
+    pub collisions: u64,
+    /// Particles of small stranded clusters solved as free surface, summed.
+    pub stranded_released: u64,
+    /// Fluid particles behind the flume's walls or the paddle at the end.
+    pub outside: usize,
+    /// Largest eddy viscosity seen, m^2/s.
+    pub max_eddy_viscosity: f64,
+    /// Frames at the phases of the paper's Fig. 16 (the breaking case only).
+    pub frames: Vec<Frame>,
+    /// Cost.
+    pub stats: RunStats,
+}
+
+/// The scene of a run: the case's scene at this size with `dt = 0.1 l0` and the paddle
+/// asked for.
+pub fn scene_of(spec: &Spec, measured: &Measured) -> Result<Scene, String> {
+    let mut scene = Scene::from_toml(spec.wave.scene()).map_err(|e| format!("scene: {e}"))?;
+    let l0 = spec.l0;
+    scene.particles.size = l0;
+    scene.time.dt = Some(0.1 * l0);
+    // Long enough for any run: the case stops at the end of the compared record.
+    scene.time.end = 40.0;
+    scene.domain = Some(DomainSpec {
+        min: [-0.6, -0.5 * l0],
+        max: [WALL_X + 0.5 * l0, 2.0],
+    });
+    let motion = scene.walls[0]
+        .motion
+        .as_mut()
+        .ok_or("the scene's flume has no paddle")?;
+    motion.paddle = match (spec.paddle, &motion.paddle) {
+        (Paddle::Tanh, &PaddleSpec::Tanh { a1, a2, a3, a4 }) => {
+            // The same motion from t = TANH_SKIP on, less its displacement there.
+            let a3 = a3 - a2 * TANH_SKIP;
+            let at0 = TanhPaddle { a1, a2, a3, a4 }.at(0.0).position * 100.0;
+            PaddleSpec::Tanh {
+                a1,
+                a2,
+                a3,
+                a4: a4 + at0,
+            }
+        }
+        (Paddle::Tanh, other) => return Err(format!("the scene's paddle is not tanh: {other:?}")),
+        (Paddle::Measured, _) => PaddleSpec::Trajectory {
+            times: measured.paddle.iter().map(|p| p.0 - TRAJECTORY_FROM).collect(),
+            positions: measured.paddle.iter().map(|p| p.1).collect(),
+        },
+    };
+    Ok(scene)
+}
+
+/// Runs one spec on `threads` solver threads, to the end of the compared record.
+pub fn run_one(spec: &Spec, measured: &Measured, threads: usize) -> Result<RunResult, String> {
+    let l0 = spec.l0;
+    let scene = scene_of(spec, measured)?;
+    let sim = scene.build().map_err(|e| e.to_string())?;
+    let still = sim.still_level.ok_or("the scene has no still water")?;
+    let mut state = sim.state.clone();
+    let mut solver = sim.solver().map_err(|e| e.to_string())?;
+    let dt = 0.1 * l0;
+    let every = ((SAMPLE / dt).round() as u64).max(1);
+    let mut gauge_x = vec![spec.wave.g4_lab_x() - SHORTENING];
+    gauge_x.extend(GAUGE_LAB_X.iter().map(|x| x - SHORTENING));
+    let line = [Vec2::new(WALL_X, WALL_TOP), Vec2::new(WALL_X, WALL_FOOT)];
+    let resting: Vec<Vec2> = sim.scene.walls[0].points[1..]
+        .iter()
+        .map(|p| Vec2::new(p[0], p[1]))
+        .collect();
+    let (t4_lab, e4) = measured.incident_crest(0);
+    let mut samples: Vec<Vec<f64>> = Vec::new();
+    let mut g4_max = f64::NEG_INFINITY;
+    let mut offset: Option<f64> = None;
+    let (mut max_speed, mut corrections, mut collisions, mut released) = (0.0f64, 0u64, 0u64, 0u64);
+    let mut max_nu = 0.0f64;
+    let mut stored: Vec<Frame> = Vec::new();
+    let frames_every = ((0.1 / dt).round() as u64).max(1);
+    let keep_frames = spec.wave.breaks() && spec.paddle == Paddle::Tanh;
+    let stats = pool(threads).install(|| {
+        run_controlled(
+            &mut solver,
+            &mut state,
+            scene.time.end,
+            |s, t| sim.prepare(s, t),
+            |s, report| {
+                max_speed = max_speed.max(report.max_speed);
+                corrections += report.wall_corrections as u64;
+                collisions += report.collisions as u64;
+                released += report.pressure.released as u64;
+                let p = &s.particles;
+                if keep_frames && s.steps % frames_every == 0 && offset.is_some() {
+                    let (mut x, mut y, mut k) = (Vec::new(), Vec::new(), Vec::new());
+                    for i in p.indices_of(ParticleKind::Fluid) {
+                        if p.position[i].x >= FRAME_FROM_X {
+                            x.push(p.position[i].x as f32);
+                            y.push(p.position[i].y as f32);
+                            k.push(p.turbulent_energy[i] as f32);
+                        }
+                    }
+                    stored.push(Frame {
+                        phase: String::new(),
+                        t: s.time,
+                        x,
+                        y,
+                        k,
+                    });
+                }
+                if s.steps % every != 0 {
+                    return ControlFlow::Continue(());
+                }
+                let mut row = vec![s.time];
+                row.extend(gauge_x.iter().map(|&x| {
+                    surface_elevation_in(p, x, GAUGE_HALF_WIDTH * l0, l0, still).unwrap_or(f64::NAN)
+                }));
+                let (band, link, body) = (1.5 * l0, 1.5 * l0, 0.5 * (still + WALL_FOOT));
+                let to_runup = |y: Option<f64>| y.map_or(f64::NAN, |y| y + 0.5 * l0 - still);
+                row.push(to_runup(runup_tip(p, &line, band, link, body)));
+                row.push(to_runup(runup_film(p, &line, band, link, body, l0)));
+                let g4 = row[1];
+                samples.push(row);
+                max_nu = p
+                    .eddy_viscosity
+                    .iter()
+                    .zip(&p.kind)
+                    .filter(|(_, &k)| k == ParticleKind::Fluid)
+                    .fold(max_nu, |m, (v, _)| m.max(*v));
+                // The G4 crest has passed once the elevation there is back below half
+                // its maximum, a maximum of at least half the measured crest.
+                if g4.is_finite() {
+                    g4_max = g4_max.max(g4);
+                }
+                if offset.is_none() && g4_max > 0.5 * e4 && g4 < 0.5 * g4_max {
+                    let g4_series: Vec<(f64, f64)> = samples.iter().map(|r| (r[0], r[1])).collect();
+                    if let Some((t4, _)) = peak(&g4_series, 0.0, s.time) {
+                        offset = Some(t4_lab - t4);
+                    }
+                }
+                match offset {
+                    Some(o) if s.time + o >= RECORD.1 + 0.05 => ControlFlow::Break(()),
+                    _ => ControlFlow::Continue(()),
+                }
+            },
+        )
+    });
+    let stats = stats.map_err(|e| e.to_string())?;
+    let clock_offset = offset.ok_or_else(|| {
+        format!(
+            "the wave never reached half the measured crest height at G4 by t = {:.2} s",
+            state.time
+        )
+    })?;
+    let p = &state.particles;
+    let paddle_x = state.walls.first().map_or(0.0, |w| w.polyline[1].x);
+    let outside = p
+        .indices_of(ParticleKind::Fluid)
+        .filter(|&i| {
+            let x = p.position[i];
+            x.x < paddle_x
+                || matches!(mps_core::geometry::signed_distance(&resting, x), Some(d) if d < 0.0)
+        })
+        .count();
+    let mut result = RunResult {
+        wave: spec.wave,
+        paddle: spec.paddle,
+        l0,
+        still_level: still,
+        samples,
+        clock_offset,
+        max_speed,
+        wall_corrections: corrections,
+        collisions,
+        stranded_released: released,
+        outside,
+        max_eddy_viscosity: max_nu,
+        frames: Vec::new(),
+        stats,
+    };
+    if keep_frames {
+        result.frames = fig16_frames(&result, measured, stored);
+    }
+    Ok(result)
+}
+
+/// The model's series of one column (1-7 gauges, 8 tip, 9 film) on the laboratory clock.
+pub fn lab_series(r: &RunResult, column: usize) -> Vec<(f64, f64)> {
+    r.samples
+        .iter()
+        .map(|row| (row[0] + r.clock_offset, row[column]))
+        .collect()
+}
+
+/// The phases of the paper's Fig. 16 on the model clock: the incident crest at G6 (the
+/// paper's gauge 2, steepening), G7 (breaking starts), G8 (the paper's gauge 3, broken),
+/// G10 (its gauge 4), the wall run-up's maximum, and one second after it (the
+/// reflected wave).
+fn fig16_frames(r: &RunResult, m: &Measured, stored: Vec<Frame>) -> Vec<Frame> {
+    let mut phases: Vec<(String, f64)> = Vec::new();
+    for (g, name) in [(2, "crest at G6"), (3, "crest at G7"), (4, "crest at G8"), (6, "crest at G10")] {
+        let (t, _) = m.incident_crest(g);
+        if let Some((tm, _)) = peak(
+            &lab_series(r, 1 + g),
+            t - INCIDENT_BEFORE,
+            t + INCIDENT_AFTER,
+        ) {
+            phases.push((name.into(), tm - r.clock_offset));
+        }
+    }
+    let tip = lab_series(r, 8);
+    if let Some((t, _)) = peak(&tip, RECORD.0, RECORD.1) {
+        let t = t - r.clock_offset;
+        phases.push(("largest wall run-up".into(), t));
+        phases.push(("1 s after it".into(), t + 1.0));
+    }
+    phases
+        .into_iter()
+        .filter_map(|(phase, t)| {
+            let f = stored
+                .iter()
+                .min_by(|a, b| (a.t - t).abs().total_cmp(&(b.t - t).abs()))?;
+            ((f.t - t).abs() <= 0.051).then(|| Frame {
+                phase,
+                ..f.clone()
+            })
+        })
+        .collect()
+}
+
+/// One gauge's figures.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct GaugeMetrics {
+    /// Gauge name.
+    pub gauge: &'static str,
+    /// Measured incident crest: laboratory time, elevation (m).
+    pub measured_crest: (f64, f64),
+    /// Model incident crest in the incident window: laboratory time, elevation (m).
+    pub model_crest: (f64, f64),
+    /// (model - measured) / measured crest elevation.
+    pub peak_error: f64,
+    /// Whether the measured record is clipped at its crest (three or more equal samples
+    /// at the maximum: case B's G10 holds 0.05334 m for 0.2 s, twice): the measured
+    /// crest is then only a lower bound.
+    pub measured_clipped: bool,
+    /// Model minus measured crest arrival, s (0 at G4 by the clock alignment).
+    pub arrival_error_s: f64,
+    /// RMS of model - measured over the incident window, over the measured crest.
+    pub nrmse_incident: f64,
+    /// Willmott's skill over the incident window.
+    pub willmott_incident: f64,
+    /// RMS over the compared record, over the measured crest.
+    pub nrmse_record: f64,
+    /// Willmott's skill over the compared record.
+    pub willmott_record: f64,
+}
+
+/// Every gauge's figures for a run.
+pub fn gauge_metrics(r: &RunResult, m: &Measured) -> Vec<GaugeMetrics> {
+    (0..GAUGES.len())
+        .map(|g| {
+            let measured_crest = m.incident_crest(g);
+            let (t, e) = measured_crest;
+            let window = (t - INCIDENT_BEFORE, t + INCIDENT_AFTER);
+            let model = lab_series(r, 1 + g);
+            let model_crest = peak(&model, window.0, window.1).unwrap_or((f64::NAN, f64::NAN));
+            let inc = paired(&model, &m.gauges[g], window.0, window.1);
+            let rec = paired(&model, &m.gauges[g], RECORD.0, RECORD.1);
+            GaugeMetrics {
+                gauge: GAUGES[g],
+                measured_crest,
+                model_crest,
+                peak_error: (model_crest.1 - e) / e,
+                measured_clipped: clipped_at(&m.gauges[g], e),
+                arrival_error_s: model_crest.0 - t,
+                nrmse_incident: normalised_rms(&inc, e),
+                willmott_incident: willmott(&inc),
+                nrmse_record: normalised_rms(&rec, e),
+                willmott_record: willmott(&rec),
+            }
+        })
+        .collect()
+}
+
+/// The first pair of consecutive gauges between which the crest falls by more than
+/// [`BREAK_DROP`], as indices into [`GAUGES`] (of the first).
+pub fn breaking_pair(crests: &[f64]) -> Option<usize> {
+    (0..crests.len().saturating_sub(1)).find(|&i| crests[i + 1] < (1.0 - BREAK_DROP) * crests[i])
+}
+
+fn pair_name(i: Option<usize>) -> String {
+    i.map_or("none".into(), |i| format!("{}-{}", GAUGES[i], GAUGES[i + 1]))
+}
+
+/// The largest tip run-up over d in the compared record, and that of the film.
+pub fn wall_runup(r: &RunResult) -> (f64, f64) {
+    let max = |c: usize| {
+        r.samples
+            .iter()
+            .map(|row| row[c])
+            .filter(|v| v.is_finite())
+            .fold(f64::NEG_INFINITY, f64::max)
+            / DEPTH
+    };
+    (max(8), max(9))
+}
+
+/// Runs the case.
+pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
+    let tier = ctx.tier;
+    let fail = |message: String| CaseError {
+        case: NAME,
+        message,
+    };
+    let dir = reference_dir();
+    let mut data = Vec::new();
+    for wave in [Wave::B, Wave::C] {
+        data.push(Measured::load(&dir, wave).map_err(|e| {
+            fail(format!(
+                "NOT RUN: the measured data are missing ({e}); set MPS_REFERENCE_DATA to the \
+                 folder that holds composite-beach-briggs1995/"
+            ))
+        })?);
+    }
+    let measured = |w: Wave| &data[if w == Wave::B { 0 } else { 1 }];
+    let list = specs(tier);
+    let scheduled: Vec<Scheduled<Spec>> = list
+        .iter()
+        .map(|spec| Scheduled {
+            spec,
+            key: format!("{}_scene{:016x}", spec.label(), fnv1a(spec.wave.scene())),
+            label: spec.label(),
+            // Particles times steps.
+            cost: spec.l0.powi(-3),
+        })
+        .collect();
+    let (results, concurrent, per_run) = run_concurrently(
+        NAME,
+        &scheduled,
+        ctx.store,
+        |spec, threads| run_one(spec, measured(spec.wave), threads),
+        |r: &RunResult| {
+            format!(
+                "wall R/d = {:.2} in {:.0} s",
+                wall_runup(r).0,
+                r.stats.wall_time_s
+            )
+        },
+    );
+    let results = results
+        .into_iter()
+        .zip(&list)
+        .map(|(r, s)| r.map_err(|e| fail(format!("{}: {e}", s.label()))))
+        .collect::<Result<Vec<_>, _>>()?;
+
+    let mut checks = Vec::new();
+    let mut snapshot = Vec::new();
+    let mut summary = Vec::new();
+    let mut tables = Vec::new();
+    let mut runs_json = Vec::new();
+    // Measured records as tables (one per case), with the G4 correction applied.
+    for m in &data {
+        let mut t = Table::new(format!("measured_{}", m.wave.key()), &["t [s]"]);
+        t.columns.extend(GAUGES.iter().map(|g| g.to_string()));
+        t.rows = (0..m.gauges[0].len())
+            .map(|k| {
+                let mut row = vec![m.gauges[0][k].0];
+                row.extend(m.gauges.iter().map(|g| g[k].1));
+                row
+            })
+            .collect();
+        tables.push(t);
+        let mut t = Table::new(format!("measured_runup_{}", m.wave.key()), &["t [s]", "R [m]"]);
+        let r = m.wave.measured_runup() * DEPTH;
+        t.rows = vec![vec![RECORD.0, r], vec![RECORD.1, r]];
+        tables.push(t);
+    }
+    for (r, spec) in results.iter().zip(&list) {
+        let m = measured(r.wave);
+        let key = spec.label();
+        let gauges = gauge_metrics(r, m);
+        let (runup, film) = wall_runup(r);
+        let runup_error = runup / r.wave.measured_runup() - 1.0;
+        let crests_model: Vec<f64> = gauges.iter().map(|g| g.model_crest.1).collect();
+        let crests_measured: Vec<f64> = gauges.iter().map(|g| g.measured_crest.1).collect();
+        let (pair_model, pair_measured) = (breaking_pair(&crests_model), breaking_pair(&crests_measured));
+        let steps = r.stats.steps.max(1) as f64;
+        let crest_speed = (9.81 * DEPTH * (1.0 + r.wave.target())).sqrt();
+        runs_json.push(with_cost(
+            json!({
+                "case": r.wave.key(), "paddle": r.paddle.key(), "l0": r.l0,
+                "model_still_level_m": r.still_level,
+                "clock_offset_s": r.clock_offset,
+                "clock_note": "laboratory time = model time + clock_offset_s, from the G4 crests; the model's flat is 11.04 m shorter",
+                "gauges": gauges,
+                "wall_runup_over_d": runup, "wall_film_runup_over_d": film,
+                "measured_wall_runup_over_d": r.wave.measured_runup(),
+                "wall_runup_error": runup_error,
+                "breaking_pair_model": pair_name(pair_model),
+                "breaking_pair_measured": pair_name(pair_measured),
+                "max_speed_m_per_s": r.max_speed,
+                "max_eddy_viscosity_m2_per_s": r.max_eddy_viscosity,
+                "wall_corrections_per_step": r.wall_corrections as f64 / steps,
+                "collisions_per_step": r.collisions as f64 / steps,
+                "stranded_cluster_particles_released": r.stranded_released,
+                "fluid_behind_walls": r.outside,
+            }),
+            &r.stats,
+        ));
+        // Stability, every run.
+        checks.push(Check::new(
+            format!("runs[{key}].fluid_behind_walls"),
+            r.outside as f64,
+            Limit::AtMost(0.0),
+            "issue #11 section 3: no fluid particle through a wall",
+        ));
+        checks.push(Check::new(
+            format!("runs[{key}].max_speed_m_per_s"),
+            r.max_speed,
+            Limit::AtMost(3.0 * crest_speed),
+            "no particle thrown off: 3 times the crest speed sqrt(g d (1 + H/d))",
+        ));
+        snapshot.push((format!("{key}.fluid_behind_walls"), r.outside as f64, 0));
+        for g in &gauges {
+            snapshot.push((format!("{key}.{}.peak_error", g.gauge), g.peak_error, 2));
+        }
+        snapshot.push((format!("{key}.wall_runup_over_d"), runup, 1));
+        if r.l0 == JUDGED_L0 && r.paddle == Paddle::Tanh {
+            judge(&mut checks, &key, r.wave, &gauges, runup_error, pair_model, pair_measured);
+        }
+        let peak_mean = gauges.iter().map(|g| g.peak_error.abs()).sum::<f64>() / gauges.len() as f64;
+        summary.push(SummaryRow::of_run(
+            &r.stats,
+            format!("case {} {} paddle l0={}", r.wave.key(), r.paddle.key(), r.l0),
+            vec![
+                ("mean |gauge crest error|".into(), peak_mean),
+                ("wall_runup_error".into(), runup_error),
+            ],
+        ));
+        let mut t = Table::new(format!("model_{key}"), &["t [s]"]);
+        t.columns.extend(GAUGES.iter().map(|g| g.to_string()));
+        t.columns.push("R tip [m]".into());
+        t.columns.push("R film [m]".into());
+        t.rows = r
+            .samples
+            .iter()
+            .map(|row| {
+                let mut v = row.clone();
+                v[0] += r.clock_offset;
+                v
+            })
+            .collect();
+        tables.push(t);
+        for (k, f) in r.frames.iter().enumerate() {
+            let mut t = Table::new(format!("frame_{key}_{k}"), &["x [m]", "y [m]", "k [m2/s2]"]);
+            t.rows = (0..f.x.len())
+                .map(|i| vec![f.x[i] as f64 + SHORTENING, f.y[i] as f64, f.k[i] as f64])
+                .collect();
+            tables.push(t);
+        }
+    }
+    let figures = figures(&results, &list);
+    let metrics = json!({
+        "case": NAME, "tier": tier.name(),
+        "model": "refined_2019, moving-particle walls, SPS turbulence (Cs 0.1, C_I 0.0066)",
+        "flume": {"flat_shortened_by_m": SHORTENING, "model_flat_m": 4.0, "depth_m": DEPTH,
+                  "wall_lab_x_m": WALL_X + SHORTENING},
+        "compared_record_lab_s": [RECORD.0, RECORD.1],
+        "incident_window_s": {"before_crest": INCIDENT_BEFORE, "after_crest": INCIDENT_AFTER},
+        "break_drop": BREAK_DROP,
+        "headline_paddle": "tanh (the paper's Table 2 fit): the paper's configuration; the measured trajectory runs in the paper tier",
+        "paper_fig14_gauges": {"gauge 1": "G4 (flat)", "gauge 2": "G6 (1:53)", "gauge 3": "G8 (1:150)", "gauge 4": "G10 (1:13)"},
+        "runs": runs_json, "concurrent_runs": concurrent, "threads_per_run": per_run,
+    });
+    Ok(CaseReport {
+        case: NAME.into(),
+        metrics,
+        checks,
+        tables,
+        figures,
+        snapshot,
+        summary,
+    })
+}
+
+/// The tolerances of issue #11 at the judged size.
+fn judge(
+    checks: &mut Vec<Check>,
+    key: &str,
+    wave: Wave,
+    gauges: &[GaugeMetrics],
+    runup_error: f64,
+    pair_model: Option<usize>,
+    pair_measured: Option<usize>,
+) {
+    match wave {
+        Wave::B => {
+            for g in gauges {
+                let at = |what: &str| format!("runs[{key}].gauges[{}].{what}", g.gauge);
+                checks.push(if g.measured_clipped {
+                    Check::new(
+                        at("peak_error"),
+                        g.peak_error,
+                        Limit::AtLeast(-0.10),
+                        "issue #11's 10% band, one-sided: the record is clipped at its crest (gauge range), so the measured crest is a lower bound",
+                    )
+                } else {
+                    Check::new(
+                        at("peak_error"),
+                        g.peak_error,
+                        Limit::AbsAtMost(0.10),
+                        "issue #11: NTHMP's laboratory band, incident crest within 10%",
+                    )
+                });
+                checks.push(Check::new(
+                    at("arrival_error_s"),
+                    g.arrival_error_s,
+                    Limit::AbsAtMost(0.2),
+                    "issue #11: arrival within 0.2 s",
+                ));
+                checks.push(Check::new(
+                    at("willmott_incident"),
+                    g.willmott_incident,
+                    Limit::AtLeast(0.9),
+                    "issue #11: Willmott skill over the incident window at least 0.9",
+                ));
+            }
+            checks.push(Check::new(
+                format!("runs[{key}].wall_runup_error"),
+                runup_error,
+                Limit::AbsAtMost(0.15),
+                "issue #11: wall run-up within 15% of the measured R/d = 2.10",
+            ));
+        }
+        Wave::C => {
+            // Gauges before the measured breaking pair's second gauge.
+            let before = pair_measured.map_or(gauges.len(), |i| i + 1);
+            for g in &gauges[..before] {
+                checks.push(Check::new(
+                    format!("runs[{key}].gauges[{}].peak_error", g.gauge),
+                    g.peak_error,
+                    Limit::AbsAtMost(0.15),
+                    "issue #11: incident crest within 15% before breaking",
+                ));
+            }
+            let same = pair_model.is_some() && pair_model == pair_measured;
+            checks.push(Check::new(
+                format!(
+                    "runs[{key}].breaking_pair ({} model, {} measured)",
+                    pair_name(pair_model),
+                    pair_name(pair_measured)
+                ),
+                f64::from(u8::from(same)),
+                Limit::AtLeast(1.0),
+                "issue #11: breaks between the same gauges as measured (1 = same pair)",
+            ));
+            checks.push(Check::new(
+                format!("runs[{key}].wall_runup_error"),
+                runup_error,
+                Limit::AbsAtMost(0.25),
+                "issue #11: wall run-up within 25% of the measured R/d = 1.26",
+            ));
+        }
+    }
+}
+
+fn figures(results: &[RunResult], list: &[Spec]) -> Vec<Figure> {
+    let mut figures = Vec::new();
+    for wave in [Wave::B, Wave::C] {
+        let runs: Vec<(&RunResult, &Spec)> = results
+            .iter()
+            .zip(list)
+            .filter(|(r, _)| r.wave == wave)
+            .collect();
+        if runs.is_empty() {
+            continue;
+        }
+        let panel = |g: usize| {
+            let mut curves: Vec<Curve> = runs
+                .iter()
+                .map(|(r, s)| Curve {
+                    label: format!("MPS, {} paddle, l0 = {} m", r.paddle.key(), r.l0),
+                    table: format!("model_{}", s.label()),
+                    x: "t [s]".into(),
+                    y: GAUGES[g].into(),
+                    style: CurveStyle::Line,
+                })
+                .collect();
+            curves.push(Curve {
+                label: "measured".into(),
+                table: format!("measured_{}", wave.key()),
+                x: "t [s]".into(),
+                y: GAUGES[g].into(),
+                style: CurveStyle::Points,
+            });
+            let x = if g == 0 { wave.g4_lab_x() } else { GAUGE_LAB_X[g - 1] };
+            Panel {
+                title: format!("{} (x = {x} m)", GAUGES[g]),
+                y_label: "eta [m]".into(),
+                curves,
+            }
+        };
+        let mut panels: Vec<Panel> = (0..GAUGES.len()).map(panel).collect();
+        panels.push(Panel {
+            title: format!(
+                "wall run-up (measured maximum R = {:.3} m)",
+                wave.measured_runup() * DEPTH
+            ),
+            y_label: "R [m]".into(),
+            curves: runs
+                .iter()
+                .map(|(r, s)| Curve {
+                    label: format!("MPS tip, {} paddle, l0 = {} m", r.paddle.key(), r.l0),
+                    table: format!("model_{}", s.label()),
+                    x: "t [s]".into(),
+                    y: "R tip [m]".into(),
+                    style: CurveStyle::Line,
+                })
+                .chain(std::iter::once(Curve {
+                    label: "measured maximum".into(),
+                    table: format!("measured_runup_{}", wave.key()),
+                    x: "t [s]".into(),
+                    y: "R [m]".into(),
+                    style: CurveStyle::Dashed,
+                }))
+                .collect(),
+        });
+        let name = wave.key().to_lowercase();
+        let fig = if wave == Wave::B { 15 } else { 17 };
+        figures.push(Figure::Grid {
+            name: format!("gauges_{name}"),
+            title: format!(
+                "Composite beach, case {} (paper's Fig. {fig} style; laboratory clock, model aligned at the G4 crest)",
+                wave.key()
+            ),
+            columns: 2,
+            x_label: "t [s]".into(),
+            x_range: Some((RECORD.0, RECORD.1)),
+            panels: panels.clone(),
+        });
+        figures.push(Figure::Grid {
+            name: format!("paper_fig14_gauges_{name}"),
+            title: format!(
+                "Case {}: the paper's gauges 1-4 = G4 (flat), G6 (1:53), G8 (1:150), G10 (1:13)",
+                wave.key()
+            ),
+            columns: 2,
+            x_label: "t [s]".into(),
+            x_range: Some((RECORD.0, RECORD.1)),
+            panels: [0, 2, 4, 6].iter().map(|&g| panels[g].clone()).collect(),
+        });
+    }
+    for (r, s) in results.iter().zip(list) {
+        if r.frames.is_empty() {
+            continue;
+        }
+        let key = s.label();
+        figures.push(Figure::Fields {
+            name: format!("breaking_tke_{key}"),
+            title: format!(
+                "Case {} breaking, coloured by SPS turbulent kinetic energy (paper's Fig. 16 phases; l0 = {} m)",
+                r.wave.key(),
+                r.l0
+            ),
+            value_label: "k [m2/s2]".into(),
+            // To the 99th percentile of the frames' k, so that a few particles at the
+            // impact do not wash out the breaking front.
+            range: Some((0.0, percentile(r.frames.iter().flat_map(|f| f.k.iter().map(|&k| k as f64)), 0.99))),
+            marker_size: 1.15 * r.l0,
+            panels: r
+                .frames
+                .iter()
+                .enumerate()
+                .map(|(k, f)| {
+                    (
+                        format!("{}: lab t = {:.2} s", f.phase, f.t + r.clock_offset),
+                        format!("frame_{key}_{k}"),
+                        "k [m2/s2]".into(),
+                    )
+                })
+                .collect(),
+            stacked: true,
+        });
+    }
+    figures
+}
+
+/// The `q` quantile of the values (0 for none; a positive floor so the range is valid).
+fn percentile(values: impl Iterator<Item = f64>, q: f64) -> f64 {
+    let mut v: Vec<f64> = values.filter(|v| v.is_finite()).collect();
+    if v.is_empty() {
+        return 1e-12;
+    }
+    v.sort_by(f64::total_cmp);
+    v[((v.len() - 1) as f64 * q).round() as usize].max(1e-12)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn breaking_is_the_first_drop_beyond_the_threshold() {
+        // Case C's measured crests (G4 corrected): G7 -> G8 is the break.
+        let c = [0.1485, 0.1387, 0.1292, 0.1585, 0.0853, 0.1049, 0.1530];
+        assert_eq!(breaking_pair(&c), Some(3));
+        assert_eq!(pair_name(breaking_pair(&c)), "G7-G8");
+        assert_eq!(breaking_pair(&[0.1, 0.11, 0.12]), None);
+    }
+
+    #[test]
+    fn the_tanh_paddle_starts_at_rest_and_keeps_the_paper_stroke() {
+        let m = Measured {
+            wave: Wave::B,
+            gauges: Vec::new(),
+            paddle: Vec::new(),
+        };
+        for wave in [Wave::B, Wave::C] {
+            let spec = Spec {
+                wave,
+                paddle: Paddle::Tanh,
+                l0: 0.02,
+            };
+            let scene = scene_of(&spec, &m).unwrap();
+            let PaddleSpec::Tanh { a1, a2, a3, a4 } = scene.walls[0].motion.as_ref().unwrap().paddle.clone() else {
+                panic!("not tanh")
+            };
+            let p = TanhPaddle { a1, a2, a3, a4 };
+            assert!(p.at(0.0).position.abs() < 1e-15);
+            // Table 2: the stroke is 2 A1, less the skipped start (< 2e-5 m).
+            let stroke = p.at(30.0).position;
+            assert!((stroke - 2.0 * a1 / 100.0).abs() < 2e-5, "{stroke}");
+        }
+    }
+}
