@@ -74,3 +74,21 @@ fn wall_treatment() {
 fn shoreline() {
     check("shoreline");
 }
+
+#[test]
+fn composite_beach() {
+    use validation::cases::composite_beach::{reference_dir, Measured, Wave};
+    // Without the measured data the case is not run, and says so: it fails rather than
+    // passes, and this test holds it to that (loudly) instead of skipping.
+    if Measured::load(&reference_dir(), Wave::B).is_err() {
+        let e = (find("composite_beach").unwrap().run)(&Context::new(Tier::Smoke))
+            .expect_err("the case must not pass without its data");
+        assert!(e.message.contains("NOT RUN"), "{e}");
+        eprintln!(
+            "WARNING: composite_beach NOT RUN: no measured data in {} (set MPS_REFERENCE_DATA)",
+            reference_dir().display()
+        );
+        return;
+    }
+    check("composite_beach");
+}

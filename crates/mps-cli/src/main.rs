@@ -31,7 +31,7 @@ enum Command {
         /// The scene file (not needed with --restart).
         #[arg(required_unless_present = "restart")]
         scene: Option<PathBuf>,
-        /// Output folder (default: the scene's output.dir, else out/<name>).
+        /// Output folder (default: the scene's output.dir, else out/<name>; for --restart, the checkpoint's folder).
         #[arg(long)]
         out: Option<PathBuf>,
         /// Worker threads (default: every core). Results do not depend on it.
@@ -40,7 +40,7 @@ enum Command {
         /// Write checkpoint.ckpt every this many simulated seconds.
         #[arg(long, value_name = "SECONDS")]
         checkpoint_every: Option<f64>,
-        /// Continue from a checkpoint (its scene is inside it).
+        /// Continue from a checkpoint (its scene is inside it), in the checkpoint's folder unless --out names another.
         #[arg(long, value_name = "CHECKPOINT", conflicts_with = "scene")]
         restart: Option<PathBuf>,
         /// Stop at this simulated time instead of the scene's end time.

@@ -24,6 +24,7 @@ use std::time::{Duration, Instant};
 use mps_core::solver::State;
 use mps_core::ParticleKind;
 use mps_scene::runner::{pool, run_controlled, RunError};
+use mps_scene::format::EncodingSpec;
 use mps_scene::Simulation;
 use serde_json::json;
 
@@ -70,7 +71,7 @@ pub enum Start {
 /// Options of a run.
 #[derive(Clone, Debug)]
 pub struct RunOptions {
-    /// Output folder; default: the scene's `output.dir`, else `out/<name>`.
+    /// Output folder; default: the scene's `output.dir`, else `out/<name>`; for a restart, the checkpoint's folder.
     pub out: Option<PathBuf>,
     /// Worker threads (0: every core).
     pub threads: usize,
@@ -176,6 +177,8 @@ struct Writer<'a> {
     book: Bookkeeping,
     rows: Vec<Vec<f64>>,
     scene_text: String,
+    /// Seconds spent writing particle frames.
+    write_time: f64,
 }
 
 impl Writer<'_> {
@@ -183,10 +186,20 @@ impl Writer<'_> {
         let k = self.book.next_snapshot;
         let file = format!("particles_{k:06}.vtu");
         let fields = &self.sim.scene.snapshot_fields();
+        let encoding = match self.sim.scene.output.encoding {
+            EncodingSpec::Ascii => vtk::Encoding::Ascii,
+            EncodingSpec::Binary => vtk::Encoding::Binary,
+            EncodingSpec::Auto if state.particles.len() > vtk::BINARY_ABOVE => {
+                vtk::Encoding::Binary
+            }
+            EncodingSpec::Auto => vtk::Encoding::Ascii,
+        };
+        let t = std::time::Instant::now();
         write_atomic(
             &self.out.join(&file),
-            vtk::particles_vtu(&state.particles, fields, state.time).as_bytes(),
+            vtk::particles_vtu(&state.particles, fields, state.time, encoding).as_bytes(),
         )?;
+        self.write_time += t.elapsed().as_secs_f64();
         self.book.frames.push(Frame {
             time: state.time,
             part: 0,
@@ -312,10 +325,16 @@ fn due(t: f64, dt: f64, every: f64) -> bool {
 pub fn run(start: Start, options: &RunOptions) -> Result<Outcome, CliError> {
     let (sim, scene_text, checkpoint) = load(&start)?;
     let restarted = matches!(start, Start::Restart(_));
-    let out = match (&options.out, &sim.scene.output.dir) {
-        (Some(dir), _) => dir.clone(),
-        (None, Some(dir)) => PathBuf::from(dir),
-        (None, None) => PathBuf::from("out").join(&sim.scene.name),
+    // A restart continues where its run lives: the checkpoint's folder, unless `--out`
+    // says otherwise.
+    let out = match (&options.out, &start, &sim.scene.output.dir) {
+        (Some(dir), _, _) => dir.clone(),
+        (None, Start::Restart(checkpoint), _) => checkpoint
+            .parent()
+            .filter(|p| !p.as_os_str().is_empty())
+            .map_or_else(|| PathBuf::from("."), Path::to_path_buf),
+        (None, _, Some(dir)) => PathBuf::from(dir),
+        (None, _, None) => PathBuf::from("out").join(&sim.scene.name),
     };
     std::fs::create_dir_all(&out).map_err(|e| CliError::Io {
         path: out.clone(),
@@ -342,12 +361,17 @@ pub fn run(start: Start, options: &RunOptions) -> Result<Outcome, CliError> {
         error: e,
     })?;
     let mut state = checkpoint.state.clone();
+    let mut book = checkpoint.bookkeeping.clone();
+    // The collection lists only frames that exist beside it: a restart into another
+    // folder starts its series there (the earlier frames stay in the earlier folder).
+    book.frames.retain(|f| out.join(&f.file).is_file());
     let mut writer = Writer {
         out: &out,
         sim: &sim,
-        book: checkpoint.bookkeeping.clone(),
+        book,
         rows: checkpoint.probe_rows.clone(),
         scene_text: scene_text.clone(),
+        write_time: 0.0,
     };
     if !restarted {
         write_atomic(&out.join("scene.toml"), scene_text.as_bytes())?;
@@ -507,9 +531,13 @@ pub fn run(start: Start, options: &RunOptions) -> Result<Outcome, CliError> {
                 last_good: ckpt,
             })
         }
-        Ok(_) => {
+        Ok(stats) => {
             writer.snapshot(&state)?;
             summary["snapshots"] = json!(writer.book.next_snapshot);
+            summary["frame_write_s"] = json!(writer.write_time);
+            let [n, p, o, a, s, c] = stats.stage_share;
+            summary["stage_share"] = json!({"neighbours": n, "predictor": p, "operators": o,
+                "assembly": a, "solve": s, "correction": c});
             let status = if interrupted {
                 writer.checkpoint(&state, "interrupted.ckpt")?;
                 summary["status"] = json!("interrupted");

@@ -2,8 +2,11 @@
 //! collection that orders them in time.
 //!
 //! Particles are vertices (cell type 1) with point data; walls are poly-lines (cell type 4).
-//! Values are ASCII, each float in Rust's shortest round-trip form, so a file is exact
-//! and readable by people as well as by ParaView.
+//! Two encodings, both exact: ASCII, each float in Rust's shortest round-trip form,
+//! readable by people as well as by ParaView; and inline binary (`format="binary"`:
+//! base64 of a UInt64 byte count and the little-endian values, as VTK writes it),
+//! about 3 times smaller and an order of magnitude faster to write, the default for
+//! scenes above [`BINARY_ABOVE`] particles (`output.encoding` in the scene format).
 
 use std::fmt::Write;
 
@@ -21,22 +24,75 @@ pub fn kind_code(kind: ParticleKind) -> i32 {
     }
 }
 
-fn array<T: std::fmt::Display>(
+/// How the arrays of a VTU file are written.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Encoding {
+    /// Text.
+    Ascii,
+    /// Inline base64 binary.
+    Binary,
+}
+
+/// Scenes with more particles than this write binary frames unless they ask for ASCII.
+pub const BINARY_ABOVE: usize = 4000;
+
+/// A value of a data array: its text and its little-endian bytes.
+trait Value: std::fmt::Display {
+    fn put_le(&self, out: &mut Vec<u8>);
+}
+
+impl Value for F {
+    fn put_le(&self, out: &mut Vec<u8>) {
+        out.extend_from_slice(&self.0.to_le_bytes());
+    }
+}
+
+macro_rules! value {
+    ($($t:ty),*) => {$(
+        impl Value for $t {
+            fn put_le(&self, out: &mut Vec<u8>) {
+                out.extend_from_slice(&self.to_le_bytes());
+            }
+        }
+    )*};
+}
+value!(i32, i64, u8);
+
+fn array<T: Value>(
     out: &mut String,
+    encoding: Encoding,
     name: &str,
     ty: &str,
     components: usize,
     values: impl Iterator<Item = T>,
 ) {
+    let format = match encoding {
+        Encoding::Ascii => "ascii",
+        Encoding::Binary => "binary",
+    };
     let _ = write!(
         out,
-        "        <DataArray type=\"{ty}\" Name=\"{name}\" NumberOfComponents=\"{components}\" format=\"ascii\">\n          "
+        "        <DataArray type=\"{ty}\" Name=\"{name}\" NumberOfComponents=\"{components}\" format=\"{format}\">\n          "
     );
-    for (k, v) in values.enumerate() {
-        if k > 0 {
-            out.push(if k % (6 * components) == 0 { '\n' } else { ' ' });
+    match encoding {
+        Encoding::Ascii => {
+            for (k, v) in values.enumerate() {
+                if k > 0 {
+                    out.push(if k % (6 * components) == 0 { '\n' } else { ' ' });
+                }
+                let _ = write!(out, "{v}");
+            }
         }
-        let _ = write!(out, "{v}");
+        Encoding::Binary => {
+            use base64::Engine as _;
+            let mut bytes = vec![0u8; 8];
+            for v in values {
+                v.put_le(&mut bytes);
+            }
+            let len = (bytes.len() - 8) as u64;
+            bytes[..8].copy_from_slice(&len.to_le_bytes());
+            base64::engine::general_purpose::STANDARD.encode_string(&bytes, out);
+        }
     }
     out.push_str("\n        </DataArray>\n");
 }
@@ -58,7 +114,7 @@ impl std::fmt::Display for F {
 
 /// The particles as a VTU document, with the chosen fields and the simulated time as
 /// field data (`TimeValue`).
-pub fn particles_vtu(p: &Particles, fields: &[Field], time: f64) -> String {
+pub fn particles_vtu(p: &Particles, fields: &[Field], time: f64, encoding: Encoding) -> String {
     let n = p.len();
     let mut out = String::with_capacity(64 * n + 1024);
     out.push_str("<?xml version=\"1.0\"?>\n<VTKFile type=\"UnstructuredGrid\" version=\"1.0\" byte_order=\"LittleEndian\" header_type=\"UInt64\">\n  <UnstructuredGrid>\n");
@@ -76,6 +132,7 @@ pub fn particles_vtu(p: &Particles, fields: &[Field], time: f64) -> String {
         match field {
             Field::Pressure => array(
                 &mut out,
+                encoding,
                 "pressure",
                 "Float64",
                 1,
@@ -83,6 +140,7 @@ pub fn particles_vtu(p: &Particles, fields: &[Field], time: f64) -> String {
             ),
             Field::Velocity => array(
                 &mut out,
+                encoding,
                 "velocity",
                 "Float64",
                 3,
@@ -90,6 +148,7 @@ pub fn particles_vtu(p: &Particles, fields: &[Field], time: f64) -> String {
             ),
             Field::Kind => array(
                 &mut out,
+                encoding,
                 "kind",
                 "Int32",
                 1,
@@ -97,6 +156,7 @@ pub fn particles_vtu(p: &Particles, fields: &[Field], time: f64) -> String {
             ),
             Field::FreeSurface => array(
                 &mut out,
+                encoding,
                 "free_surface",
                 "UInt8",
                 1,
@@ -104,6 +164,7 @@ pub fn particles_vtu(p: &Particles, fields: &[Field], time: f64) -> String {
             ),
             Field::NumberDensity => array(
                 &mut out,
+                encoding,
                 "number_density",
                 "Float64",
                 1,
@@ -111,6 +172,7 @@ pub fn particles_vtu(p: &Particles, fields: &[Field], time: f64) -> String {
             ),
             Field::TurbulentEnergy => array(
                 &mut out,
+                encoding,
                 "turbulent_energy",
                 "Float64",
                 1,
@@ -118,6 +180,7 @@ pub fn particles_vtu(p: &Particles, fields: &[Field], time: f64) -> String {
             ),
             Field::EddyViscosity => array(
                 &mut out,
+                encoding,
                 "eddy_viscosity",
                 "Float64",
                 1,
@@ -128,21 +191,25 @@ pub fn particles_vtu(p: &Particles, fields: &[Field], time: f64) -> String {
     out.push_str("      </PointData>\n      <Points>\n");
     array(
         &mut out,
+        encoding,
         "Points",
         "Float64",
         3,
         p.position.iter().flat_map(|x| [F(x.x), F(x.y), F(0.0)]),
     );
     out.push_str("      </Points>\n      <Cells>\n");
-    array(&mut out, "connectivity", "Int64", 1, 0..n as i64);
-    array(&mut out, "offsets", "Int64", 1, 1..=n as i64);
-    array(&mut out, "types", "UInt8", 1, std::iter::repeat_n(1u8, n));
+    array(&mut out, encoding, "connectivity", "Int64", 1, 0..n as i64);
+    array(&mut out, encoding, "offsets", "Int64", 1, 1..=n as i64);
+    let types = std::iter::repeat_n(1u8, n);
+    array(&mut out, encoding, "types", "UInt8", 1, types);
     out.push_str("      </Cells>\n    </Piece>\n  </UnstructuredGrid>\n</VTKFile>\n");
     out
 }
 
 /// Moving-particle walls as poly-lines in a VTU document.
 pub fn walls_vtu(walls: &[MirrorWall]) -> String {
+    // A few points: always text.
+    let encoding = Encoding::Ascii;
     let points: Vec<_> = walls.iter().flat_map(|w| w.polyline.iter()).collect();
     let mut out = String::new();
     out.push_str("<?xml version=\"1.0\"?>\n<VTKFile type=\"UnstructuredGrid\" version=\"1.0\" byte_order=\"LittleEndian\" header_type=\"UInt64\">\n  <UnstructuredGrid>\n");
@@ -155,13 +222,14 @@ pub fn walls_vtu(walls: &[MirrorWall]) -> String {
     out.push_str("      <Points>\n");
     array(
         &mut out,
+        encoding,
         "Points",
         "Float64",
         3,
         points.iter().flat_map(|x| [F(x.x), F(x.y), F(0.0)]),
     );
     out.push_str("      </Points>\n      <Cells>\n");
-    array(&mut out, "connectivity", "Int64", 1, 0..points.len() as i64);
+    array(&mut out, encoding, "connectivity", "Int64", 1, 0..points.len() as i64);
     let mut end = 0i64;
     let offsets: Vec<i64> = walls
         .iter()
@@ -170,9 +238,10 @@ pub fn walls_vtu(walls: &[MirrorWall]) -> String {
             end
         })
         .collect();
-    array(&mut out, "offsets", "Int64", 1, offsets.into_iter());
+    array(&mut out, encoding, "offsets", "Int64", 1, offsets.into_iter());
     array(
         &mut out,
+        encoding,
         "types",
         "UInt8",
         1,

@@ -99,9 +99,17 @@ fn read_vtu(path: &Path) -> (Vec<(f64, f64)>, Vec<Array>, usize) {
 
 #[test]
 fn every_validation_scene_runs_and_its_files_read_back() {
-    for name in ["hydrostatic", "solitary_profile", "runup_vertical_wall"] {
-        let out = tmp(name);
-        let text = scene(name);
+    // (scene, extra [output] key, the encoding its frames must have)
+    for (name, extra, format) in [
+        ("hydrostatic", "", "ascii"),
+        ("hydrostatic", "encoding = \"binary\"", "binary"),
+        ("solitary_profile", "", "binary"),
+        ("runup_vertical_wall", "", "binary"),
+        ("runup_vertical_wall", "encoding = \"ascii\"", "ascii"),
+        ("composite_beach_c", "", "binary"),
+    ] {
+        let out = tmp(&format!("{name}{}", extra.len()));
+        let text = scene(name).replace("[output]", &format!("[output]\n{extra}"));
         let sim = mps_scene::load(&text).unwrap();
         let dt = match sim.params.time_step {
             mps_core::params::TimeStep::Fixed { dt } => dt,
@@ -121,6 +129,13 @@ fn every_validation_scene_runs_and_its_files_read_back() {
         let pvd = std::fs::read_to_string(out.join("particles.pvd")).unwrap();
         assert!(pvd.contains("particles_000000.vtu") && pvd.contains("particles_000001.vtu"));
         assert!(pvd.contains("walls_000001.vtu"));
+        let frame = std::fs::read_to_string(out.join("particles_000001.vtu")).unwrap();
+        // The arrays after the time value (one float, always text).
+        let frame = frame.split("</FieldData>").nth(1).unwrap();
+        assert!(
+            frame.contains(&format!("format=\"{format}\"")) && !frame.contains(if format == "ascii" { "format=\"binary\"" } else { "format=\"ascii\"" }),
+            "{name} {extra}: not {format}"
+        );
         let (points, arrays, cells) = read_vtu(&out.join("particles_000001.vtu"));
         let p = &outcome.state.particles;
         assert_eq!(points.len(), p.len());
@@ -129,16 +144,21 @@ fn every_validation_scene_runs_and_its_files_read_back() {
             assert_eq!((*x, *y), (p.position[k].x, p.position[k].y));
         }
         let names: Vec<&str> = arrays.iter().map(|a| a.0.as_str()).collect();
-        assert_eq!(
-            names,
-            [
-                "pressure",
-                "velocity",
-                "kind",
-                "free_surface",
-                "number_density"
-            ]
-        );
+        let mut expected = vec![
+            "pressure",
+            "velocity",
+            "kind",
+            "free_surface",
+            "number_density",
+        ];
+        if name.starts_with("composite_beach") {
+            // The SPS scenes add the turbulence fields.
+            expected.extend(["turbulent_energy", "eddy_viscosity"]);
+            assert_eq!(arrays[5].2, p.turbulent_energy);
+            assert_eq!(arrays[6].2, p.eddy_viscosity);
+            assert!(p.eddy_viscosity.iter().any(|&v| v > 0.0));
+        }
+        assert_eq!(names, expected);
         for (name, comps, values) in &arrays {
             assert_eq!(values.len(), comps * p.len(), "{name}");
         }
@@ -150,7 +170,8 @@ fn every_validation_scene_runs_and_its_files_read_back() {
         );
         let (wall_points, _, wall_cells) = read_vtu(&out.join("walls_000001.vtu"));
         assert_eq!(wall_cells, outcome.state.walls.len());
-        assert_eq!(wall_points.len(), 4);
+        let corners: usize = outcome.state.walls.iter().map(|w| w.polyline.len()).sum();
+        assert_eq!(wall_points.len(), corners);
         // Probes: a header and one row per reading.
         let csv = std::fs::read_to_string(out.join("probes.csv")).unwrap();
         let header = csv.lines().next().unwrap();
@@ -472,5 +493,73 @@ fn sigint_stops_the_program_cleanly() {
     assert!(c.state.steps > 0 && c.state.time < 3.0);
     let summary = std::fs::read_to_string(dir.join("summary.json")).unwrap();
     assert!(summary.contains("\"interrupted\""));
+    let _ = std::fs::remove_dir_all(dir);
+}
+
+/// The files a `.pvd` collection lists.
+fn pvd_files(path: &Path) -> Vec<String> {
+    let text = std::fs::read_to_string(path).unwrap();
+    text.split("file=\"")
+        .skip(1)
+        .map(|s| s.split('"').next().unwrap().to_string())
+        .collect()
+}
+
+#[test]
+fn a_restart_after_sigkill_continues_in_the_checkpoints_folder() {
+    let exe = env!("CARGO_BIN_EXE_mps");
+    let dir = tmp("sigkill");
+    let run_dir = dir.join("k9");
+    std::fs::create_dir_all(&dir).unwrap();
+    let mut child = std::process::Command::new(exe)
+        .args(["run", "--quiet", "--checkpoint-every", "0.3", "--out"])
+        .arg(&run_dir)
+        .arg(scene_path("hydrostatic"))
+        .spawn()
+        .unwrap();
+    let started = std::time::Instant::now();
+    while !run_dir.join("checkpoint.ckpt").exists() {
+        assert!(started.elapsed().as_secs() < 120, "no checkpoint was written");
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    std::thread::sleep(std::time::Duration::from_millis(200));
+    child.kill().unwrap(); // SIGKILL: no handler runs
+    child.wait().unwrap();
+    // Continue from another working directory, without --out.
+    let elsewhere = dir.join("elsewhere");
+    std::fs::create_dir_all(&elsewhere).unwrap();
+    let o = std::process::Command::new(exe)
+        .current_dir(&elsewhere)
+        .args(["run", "--quiet", "--end", "0.8", "--restart"])
+        .arg(run_dir.join("checkpoint.ckpt"))
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(
+        std::fs::read_dir(&elsewhere).unwrap().next().is_none(),
+        "the restart wrote into the working directory"
+    );
+    let summary = std::fs::read_to_string(run_dir.join("summary.json")).unwrap();
+    assert!(summary.contains("\"completed\"") && summary.contains("checkpoint.ckpt"), "{summary}");
+    let listed = pvd_files(&run_dir.join("particles.pvd"));
+    assert!(listed.len() > 2, "{listed:?}");
+    for f in &listed {
+        assert!(run_dir.join(f).is_file(), "particles.pvd lists {f}, which is not there");
+    }
+    // Into another folder with --out: only the frames written there are listed.
+    let other = dir.join("other");
+    let o = std::process::Command::new(exe)
+        .args(["run", "--quiet", "--end", "0.8", "--out"])
+        .arg(&other)
+        .arg("--restart")
+        .arg(run_dir.join("checkpoint.ckpt"))
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    let listed = pvd_files(&other.join("particles.pvd"));
+    assert!(!listed.is_empty());
+    for f in &listed {
+        assert!(other.join(f).is_file(), "particles.pvd lists {f}, which is not there");
+    }
     let _ = std::fs::remove_dir_all(dir);
 }

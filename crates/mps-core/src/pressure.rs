@@ -257,6 +257,8 @@ struct RowBlock {
     val: Vec<f64>,
     anchored: Vec<bool>,
     extra: Vec<f64>,
+    /// Whether the row has a ghost coupling (only such rows can be asymmetric).
+    ghosted: Vec<bool>,
 }
 
 /// Assembles the rows of the given unknowns; also returns, per row, whether the row
@@ -297,6 +299,7 @@ fn assemble_unknowns(
                 let p = hood.position[i];
                 entries.clear();
                 let (mut diag, mut anchored, mut extra) = (0.0, false, 0.0);
+                let mut ghosted = false;
                 for &j in hood.lists.of(i) {
                     let j = j as usize;
                     if hood.kind[j] == ParticleKind::Dummy {
@@ -310,6 +313,7 @@ fn assemble_unknowns(
                     let target = if hood.kind[j] == ParticleKind::Ghost {
                         let g = j - ghosts.first;
                         extra += w * ghosts.offset[g];
+                        ghosted = true;
                         ghosts.source[g] as usize
                     } else {
                         j
@@ -341,6 +345,7 @@ fn assemble_unknowns(
                 block.val.extend(entries.iter().map(|e| e.1));
                 block.anchored.push(anchored);
                 block.extra.push(extra);
+                block.ghosted.push(ghosted);
             }
             block
         })
@@ -350,6 +355,7 @@ fn assemble_unknowns(
     row_ptr.clear();
     let mut anchored = Vec::with_capacity(m);
     let mut extras = Vec::with_capacity(m);
+    let mut ghosted = Vec::with_capacity(m);
     row_ptr.push(0);
     for block in &blocks {
         for &len in &block.len {
@@ -358,6 +364,7 @@ fn assemble_unknowns(
         }
         anchored.extend_from_slice(&block.anchored);
         extras.extend_from_slice(&block.extra);
+        ghosted.extend_from_slice(&block.ghosted);
     }
     // The entries (most of the data) are copied block by block in parallel.
     let mut col_idx = std::mem::take(&mut workspace.col);
@@ -388,15 +395,24 @@ fn assemble_unknowns(
         // wherever both ghosts exist; near a corner that is not a right angle one of the
         // two may be cut by its feature region. Averaging with the transpose restores
         // exact symmetry there and changes nothing where the couplings already match.
-        let mut out = std::mem::take(&mut workspace.symmetric);
-        asymmetry = symmetrize_into(
-            &row_ptr,
-            &col_idx,
-            &values,
-            (&mut out.0, &mut out.1, &mut out.2),
-        );
-        workspace.symmetric = (row_ptr, col_idx, values);
-        (row_ptr, col_idx, values) = out;
+        // Rows without a ghost coupling are symmetric with each other already: only the
+        // pairs that touch a ghosted row are averaged, in place, unless an entry of
+        // `A^T` is missing from `A` (a coupling cut on one side), which needs the full
+        // merge. Both give every entry as `0.5 (a_ij + a_ji)`.
+        match symmetrize_ghosted_in_place(&row_ptr, &col_idx, &mut values, &ghosted) {
+            Some(a) => asymmetry = a,
+            None => {
+                let mut out = std::mem::take(&mut workspace.symmetric);
+                asymmetry = symmetrize_into(
+                    &row_ptr,
+                    &col_idx,
+                    &values,
+                    (&mut out.0, &mut out.1, &mut out.2),
+                );
+                workspace.symmetric = (row_ptr, col_idx, values);
+                (row_ptr, col_idx, values) = out;
+            }
+        }
     }
     let symbolic = SymbolicSparseRowMat::new_checked(m, m, row_ptr, None, col_idx);
     let matrix = SparseRowMat::new(symbolic, values);
@@ -422,6 +438,57 @@ fn assemble_unknowns(
         },
         anchored,
     ))
+}
+
+/// `(A + A^T) / 2` in place where only the `ghosted` rows can be asymmetric (a pair of
+/// rows neither of which has a ghost coupling holds the same `-w_ij` both ways), and the
+/// largest `|a_ij - a_ji|` relative to the largest diagonal entry; `None`, leaving
+/// `val` untouched, when an entry of a ghosted row has no transposed partner (then
+/// [`symmetrize_into`] inserts it). Each averaged entry is `0.5 (a_ij + a_ji)`, as in
+/// [`symmetrize_into`], and every other entry is left as it is, which is what
+/// `0.5 (a + a)` gives, so both produce the same bits.
+fn symmetrize_ghosted_in_place(
+    row_ptr: &[usize],
+    col: &[usize],
+    val: &mut [f64],
+    ghosted: &[bool],
+) -> Option<f64> {
+    let m = row_ptr.len() - 1;
+    let position = |r: usize, c: usize| {
+        let range = row_ptr[r]..row_ptr[r + 1];
+        col[range.clone()]
+            .binary_search(&c)
+            .ok()
+            .map(|k| range.start + k)
+    };
+    // Every pair (p, q) = (a_rc, a_cr) once: from the ghosted row of the two with the
+    // lower index, or from the only ghosted one.
+    let mut updates = Vec::new();
+    let mut worst = 0.0f64;
+    for r in (0..m).filter(|&r| ghosted[r]) {
+        for p in row_ptr[r]..row_ptr[r + 1] {
+            let c = col[p];
+            if c == r || (ghosted[c] && c < r) {
+                continue;
+            }
+            let q = position(c, r)?;
+            let (x, y) = (val[p], val[q]);
+            worst = worst.max((x - y).abs());
+            updates.push((p, q, 0.5 * (x + y)));
+        }
+    }
+    // A ghosted row's partner that lacks the transposed entry of an unghosted row's
+    // entry cannot exist (unghosted couplings are symmetric), so nothing is missing.
+    for (p, q, v) in updates {
+        val[p] = v;
+        val[q] = v;
+    }
+    let diag_max = (0..m)
+        .into_par_iter()
+        .with_min_len(ROW_BLOCK)
+        .map(|r| position(r, r).map_or(0.0, |p| val[p].abs()))
+        .reduce(|| 0.0, f64::max);
+    Some(if diag_max > 0.0 { worst / diag_max } else { 0.0 })
 }
 
 /// `(A + A^T) / 2` of a compressed-row matrix with sorted columns, written into `out`
@@ -1315,6 +1382,59 @@ mod tests {
             &mut Workspace::default(),
         )
         .unwrap()
+    }
+
+    #[test]
+    fn in_place_symmetrisation_of_ghosted_rows_equals_the_merge_bit_for_bit() {
+        // A symmetric matrix in which a few rows (ghosted) carry asymmetric entries; then
+        // one ghosted entry without its transpose, which the in-place pass must refuse.
+        let m = 2 * ROW_BLOCK + 31;
+        let mut state = 0x2545_f491_4f6c_dd1du64;
+        let mut next = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            state
+        };
+        let mut rows: Vec<std::collections::BTreeMap<usize, f64>> = vec![Default::default(); m];
+        let ghosted: Vec<bool> = (0..m).map(|r| r % 17 == 3 || r % 29 == 5).collect();
+        for r in 0..m {
+            rows[r].insert(r, 10.0 + (next() % 100) as f64 * 0.01);
+            for _ in 0..5 {
+                let c = (r + 1 + (next() % 40) as usize) % m;
+                let x = -((next() % 1000) as f64) * 1e-3;
+                rows[r].insert(c, x);
+                let y = if ghosted[r] || ghosted[c] { x * (1.0 + 1e-3) } else { x };
+                rows[c].insert(r, y);
+            }
+        }
+        let csr = |rows: &[std::collections::BTreeMap<usize, f64>]| {
+            let (mut ptr, mut col, mut val) = (vec![0], Vec::new(), Vec::new());
+            for row in rows {
+                col.extend(row.keys());
+                val.extend(row.values());
+                ptr.push(col.len());
+            }
+            (ptr, col, val)
+        };
+        let (ptr, col, val) = csr(&rows);
+        let mut out = (Vec::new(), Vec::new(), Vec::new());
+        let merged = symmetrize_into(&ptr, &col, &val, (&mut out.0, &mut out.1, &mut out.2));
+        assert!(merged > 0.0);
+        let mut in_place = val.clone();
+        let a = symmetrize_ghosted_in_place(&ptr, &col, &mut in_place, &ghosted).unwrap();
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert_eq!((&out.0, &out.1), (&ptr, &col));
+        assert_eq!(bits(&in_place), bits(&out.2));
+        assert_eq!(a.to_bits(), merged.to_bits());
+        // A ghost coupling cut on one side: refused, values untouched.
+        let r = 3;
+        let c = (r + 45) % m;
+        rows[r].insert(c, -0.5);
+        let (ptr, col, val) = csr(&rows);
+        let mut v = val.clone();
+        assert!(symmetrize_ghosted_in_place(&ptr, &col, &mut v, &ghosted).is_none());
+        assert_eq!(bits(&v), bits(&val));
     }
 
     #[test]

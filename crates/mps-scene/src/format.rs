@@ -526,6 +526,21 @@ pub struct OutputSpec {
     pub fields: Option<Vec<Field>>,
     /// Seconds between probe readings (0: every step).
     pub probe_every: f64,
+    /// How snapshot arrays are written (default `auto`: binary above 4000 particles).
+    pub encoding: EncodingSpec,
+}
+
+/// `output.encoding`: the VTU arrays' encoding.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EncodingSpec {
+    /// Binary for scenes above 4000 particles, ASCII below.
+    #[default]
+    Auto,
+    /// Text, exact (shortest round-trip floats).
+    Ascii,
+    /// Inline base64 binary, exact.
+    Binary,
 }
 
 impl Default for OutputSpec {
@@ -535,6 +550,7 @@ impl Default for OutputSpec {
             snapshot_every: 0.0,
             fields: None,
             probe_every: 0.0,
+            encoding: EncodingSpec::Auto,
         }
     }
 }
