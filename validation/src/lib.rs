@@ -14,9 +14,9 @@
 //! - [`cases`]: one module per paper test, and the registry of cases.
 
 pub mod analytic;
-pub mod series;
 pub mod cases;
 pub mod report;
+pub mod series;
 pub mod tier;
 
 pub use mps_scene::{probes, runner};

@@ -26,9 +26,7 @@ pub fn interpolate(samples: &[(f64, f64)], at: f64) -> Option<f64> {
 /// Whether the samples hold `value` at three or more consecutive samples: a record
 /// clipped at its gauge's range.
 pub fn clipped_at(samples: &[(f64, f64)], value: f64) -> bool {
-    samples
-        .windows(3)
-        .any(|w| w.iter().all(|s| s.1 == value))
+    samples.windows(3).any(|w| w.iter().all(|s| s.1 == value))
 }
 
 /// The highest sample within `[from, to]` and its time, refined by the parabola through
@@ -60,7 +58,12 @@ pub fn peak(samples: &[(f64, f64)], from: f64, to: f64) -> Option<(f64, f64)> {
 /// Pairs of (model, measured) over the measured samples within `[from, to]`, the model
 /// interpolated at each measured time; measured samples the model does not cover are
 /// left out.
-pub fn paired(model: &[(f64, f64)], measured: &[(f64, f64)], from: f64, to: f64) -> Vec<(f64, f64)> {
+pub fn paired(
+    model: &[(f64, f64)],
+    measured: &[(f64, f64)],
+    from: f64,
+    to: f64,
+) -> Vec<(f64, f64)> {
     measured
         .iter()
         .filter(|m| m.0 >= from && m.0 <= to && m.1.is_finite())
@@ -118,7 +121,10 @@ mod tests {
         // v = 2 - (t - 0.537)^2 sampled every 0.05 s.
         let s = sampled(|t| 2.0 - (t - 0.537).powi(2), 0.05, 30);
         let (t, v) = peak(&s, 0.0, 1.0).unwrap();
-        assert!((t - 0.537).abs() < 1e-12 && (v - 2.0).abs() < 1e-12, "{t} {v}");
+        assert!(
+            (t - 0.537).abs() < 1e-12 && (v - 2.0).abs() < 1e-12,
+            "{t} {v}"
+        );
         // A window that holds only the rising flank gives its last sample.
         assert_eq!(peak(&s, 0.0, 0.31).unwrap().0, s[6].0);
         assert!(peak(&s, 5.0, 6.0).is_none());

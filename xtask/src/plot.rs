@@ -593,7 +593,11 @@ pub fn line_grid(
     let mut ranges = Vec::new();
     for p in panels {
         if p.series.is_empty() {
-            bail!("line grid {}: panel {:?} has no series", path.display(), p.title);
+            bail!(
+                "line grid {}: panel {:?} has no series",
+                path.display(),
+                p.title
+            );
         }
         ranges.push(line_ranges(
             &format!("line grid {}, panel {:?}", path.display(), p.title),
@@ -870,7 +874,15 @@ pub fn field_panels(
     marker_size_m: f64,
     panels: &[FieldPanel],
 ) -> anyhow::Result<()> {
-    field_figure(path, title, value_label, range, marker_size_m, panels, false)
+    field_figure(
+        path,
+        title,
+        value_label,
+        range,
+        marker_size_m,
+        panels,
+        false,
+    )
 }
 
 /// [`field_panels`] one panel per row, every panel on one scale spanning
@@ -939,8 +951,8 @@ fn field_figure(
 
     if stacked {
         // Stacked panels may be long and thin (a flume): up to 1:20.
-        let union =
-            data_box_within(all_points().map(|p| (p.0, p.1)), marker_size_m, 20.0).expect("non-empty");
+        let union = data_box_within(all_points().map(|p| (p.0, p.1)), marker_size_m, 20.0)
+            .expect("non-empty");
         let boxes: Vec<DataBox> = panels
             .iter()
             .map(|p| {
@@ -948,7 +960,15 @@ fn field_figure(
                     .unwrap_or(union)
             })
             .collect();
-        return stacked_layout(path, title, value_label, (vmin, vmax), marker_size_m, panels, &boxes);
+        return stacked_layout(
+            path,
+            title,
+            value_label,
+            (vmin, vmax),
+            marker_size_m,
+            panels,
+            &boxes,
+        );
     }
     // Many panels get smaller boxes, so that the figure stays a sensible width.
     let shrink = (PANELS_TOTAL_W / panels.len() as f64 / PANEL_MAX_W).clamp(0.55, 1.0);

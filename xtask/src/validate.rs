@@ -45,6 +45,9 @@ pub struct Status {
     snapshot: Option<SnapshotOutcome>,
     summary: Vec<SummaryRecord>,
     wall_time_s: f64,
+    /// The case's figures, file names in its folder, in the order it declared them.
+    #[serde(default)]
+    figures: Vec<String>,
 }
 
 #[derive(Clone, Debug, Serialize, Deserialize)]
@@ -372,13 +375,198 @@ fn report(o: &ValidateOptions, launch_failed: &[String], wall: f64) -> Result<bo
             md.push_str(&format!("- {f}\n"));
         }
     }
+    let statuses: Vec<Status> = o
+        .cases
+        .iter()
+        .filter_map(|c| read_status(&o.out.join(c.name)))
+        .collect();
+    // Speed against error across the suite: a point per case, size and variant, the
+    // first (headline) error of each summary line.
+    let mut series = Vec::new();
+    md.push_str("\n## Speed against error\n\nEach case's headline error (the first of its key errors) against the run's wall time; one point per case, size and variant.\n\n| case | variant | headline error | abs | wall time [s] | particle-steps/s |\n|---|---|---|---:|---:|---:|\n");
+    for s in &statuses {
+        let mut points = Vec::new();
+        for r in &s.summary {
+            if let Some((name, v)) = r.errors.first() {
+                md.push_str(&format!(
+                    "| {} | {} | {name} | {:.4} | {:.1} | {:.0} |\n",
+                    s.case,
+                    r.variant,
+                    v.abs(),
+                    r.wall_time_s,
+                    r.particle_steps_per_s
+                ));
+                points.push((r.wall_time_s, v.abs()));
+            }
+        }
+        if !points.is_empty() {
+            series.push(crate::plot::Series {
+                label: s.case.clone(),
+                points,
+                style: crate::plot::SeriesStyle::Points,
+            });
+        }
+    }
+    let figure = "speed_vs_error.svg";
+    let drawn = !series.is_empty()
+        && crate::plot::line_chart(
+            &o.out.join(figure),
+            &format!("Wall time against headline error, {} tier", o.tier),
+            &crate::plot::Axis {
+                label: "wall time of the run [s]".into(),
+                log: true,
+                range: None,
+            },
+            &crate::plot::Axis {
+                label: "|headline error|".into(),
+                log: true,
+                range: None,
+            },
+            &series,
+        )
+        .map_err(|e| eprintln!("warning: the speed-against-error figure was not drawn: {e:#}"))
+        .is_ok();
+    if drawn {
+        md.push_str(&format!("\n![speed against error]({figure})\n"));
+    }
+    md.push_str("\n## Figures\n");
+    for s in &statuses {
+        if s.figures.is_empty() {
+            continue;
+        }
+        md.push_str(&format!("\n### {}\n\n", s.case));
+        for f in &s.figures {
+            md.push_str(&format!(
+                "![{}]({}/{f})\n\n",
+                f.trim_end_matches(".svg"),
+                s.case
+            ));
+        }
+    }
     let path = o.out.join("summary.md");
     output::write_atomic(&path, md.as_bytes())?;
+    let html = report_html(o.tier, &statuses, &failures, drawn.then_some(figure), wall);
+    output::write_atomic(&o.out.join("report.html"), html.as_bytes())?;
     println!("\nsummary: {}", path.display());
+    println!("report: {}", o.out.join("report.html").display());
     for f in &failures {
         eprintln!("FAILED {f}");
     }
     Ok(failures.is_empty())
+}
+
+fn escape(text: &str) -> String {
+    text.replace('&', "&amp;")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;")
+        .replace('"', "&quot;")
+}
+
+/// One page a browser opens as it is: per case its verdict, its summary lines, its
+/// checks and its figures inline (relative links to the SVG files beside it).
+fn report_html(
+    tier: Tier,
+    statuses: &[Status],
+    failures: &[String],
+    suite_figure: Option<&str>,
+    wall: f64,
+) -> String {
+    let mut h = String::new();
+    h.push_str(&format!(
+        "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>Validation report ({tier} tier)</title>\n\
+         <style>body{{font-family:sans-serif;max-width:1500px;margin:2em auto;padding:0 1em;color:#222}}\
+         table{{border-collapse:collapse;margin:0.5em 0 1.5em}}td,th{{border:1px solid #bbb;padding:3px 8px;font-size:14px}}\
+         th{{background:#eee}}td.num{{text-align:right}}.pass{{color:#1a7f37}}.fail{{color:#c00;font-weight:bold}}\
+         img{{max-width:100%;border:1px solid #ddd;margin:0.5em 0}}nav a{{margin-right:1em}}</style></head><body>\n"
+    ));
+    h.push_str(&format!(
+        "<h1>Validation report, {tier} tier</h1>\n<p>{} case(s), {:.0} s. {}</p>\n",
+        statuses.len(),
+        wall,
+        if failures.is_empty() {
+            "<span class=\"pass\">Every check passed.</span>".to_string()
+        } else {
+            format!(
+                "<span class=\"fail\">{} failure(s), listed at the end.</span>",
+                failures.len()
+            )
+        }
+    ));
+    h.push_str("<nav>");
+    for s in statuses {
+        h.push_str(&format!("<a href=\"#{0}\">{0}</a>", escape(&s.case)));
+    }
+    h.push_str("</nav>\n");
+    if let Some(f) = suite_figure {
+        h.push_str(&format!(
+            "<h2>Speed against error</h2>\n<img src=\"{f}\" alt=\"wall time against headline error\">\n"
+        ));
+    }
+    for s in statuses {
+        let verdict = if s.passed() {
+            "<span class=\"pass\">passed</span>"
+        } else {
+            "<span class=\"fail\">FAILED</span>"
+        };
+        h.push_str(&format!(
+            "<h2 id=\"{0}\">{0}: {verdict} ({1:.0} s)</h2>\n",
+            escape(&s.case),
+            s.wall_time_s
+        ));
+        if let Some(e) = &s.error {
+            h.push_str(&format!("<p class=\"fail\">{}</p>\n", escape(e)));
+        }
+        if !s.summary.is_empty() {
+            h.push_str("<table><tr><th>variant</th><th>key errors</th><th>wall time [s]</th><th>particle-steps/s</th><th>mean PPE iterations</th></tr>\n");
+            for r in &s.summary {
+                let errs: Vec<String> = r
+                    .errors
+                    .iter()
+                    .map(|(k, v)| format!("{k} = {v:.4}"))
+                    .collect();
+                h.push_str(&format!(
+                    "<tr><td>{}</td><td>{}</td><td class=\"num\">{:.1}</td><td class=\"num\">{:.0}</td><td class=\"num\">{:.1}</td></tr>\n",
+                    escape(&r.variant),
+                    escape(&errs.join(", ")),
+                    r.wall_time_s,
+                    r.particle_steps_per_s,
+                    r.mean_ppe_iterations
+                ));
+            }
+            h.push_str("</table>\n");
+        }
+        if !s.checks.is_empty() {
+            h.push_str("<table><tr><th>metric</th><th>value</th><th>tolerance</th><th>source</th><th>result</th></tr>\n");
+            for c in &s.checks {
+                h.push_str(&format!(
+                    "<tr><td>{}</td><td class=\"num\">{:.5}</td><td>{}</td><td>{}</td><td class=\"{}\">{}</td></tr>\n",
+                    escape(&c.metric),
+                    c.value,
+                    escape(&c.limit),
+                    escape(&c.source),
+                    if c.passed { "pass" } else { "fail" },
+                    if c.passed { "pass" } else { "FAIL" }
+                ));
+            }
+            h.push_str("</table>\n");
+        }
+        for f in &s.figures {
+            h.push_str(&format!(
+                "<img src=\"{0}/{1}\" alt=\"{1}\" loading=\"lazy\">\n",
+                escape(&s.case),
+                escape(f)
+            ));
+        }
+    }
+    if !failures.is_empty() {
+        h.push_str("<h2>Failures</h2>\n<ul>\n");
+        for f in failures {
+            h.push_str(&format!("<li>{}</li>\n", escape(f)));
+        }
+        h.push_str("</ul>\n");
+    }
+    h.push_str("</body></html>\n");
+    h
 }
 
 /// Runs one case in this process and writes its outputs; `Ok(false)` when it failed.
@@ -405,6 +593,7 @@ pub fn run_case(o: &RunCaseOptions) -> Result<bool> {
                 snapshot: None,
                 summary: Vec::new(),
                 wall_time_s: start.elapsed().as_secs_f64(),
+                figures: Vec::new(),
             }
         }
         Ok(report) => {
@@ -417,9 +606,13 @@ pub fn run_case(o: &RunCaseOptions) -> Result<bool> {
                 &dir.join("metrics.json"),
                 serde_json::to_string_pretty(&metrics)?.as_bytes(),
             )?;
+            let mut figures = Vec::new();
             for f in &report.figures {
                 let path = output::draw(&dir, &report, f)?;
                 println!("[{}] figure {}", o.case.name, path.display());
+                if let Some(name) = path.file_name().and_then(|n| n.to_str()) {
+                    figures.push(name.to_string());
+                }
             }
             let snapshot = output::assert_snapshot(
                 &workspace_root().join("validation/snapshots"),
@@ -446,6 +639,7 @@ pub fn run_case(o: &RunCaseOptions) -> Result<bool> {
                 snapshot: Some(snapshot),
                 summary: report.summary.iter().map(SummaryRecord::from).collect(),
                 wall_time_s: start.elapsed().as_secs_f64(),
+                figures,
             }
         }
     };

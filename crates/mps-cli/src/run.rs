@@ -23,8 +23,8 @@ use std::time::{Duration, Instant};
 
 use mps_core::solver::State;
 use mps_core::ParticleKind;
-use mps_scene::runner::{pool, run_controlled, RunError};
 use mps_scene::format::EncodingSpec;
+use mps_scene::runner::{pool, run_controlled, RunError};
 use mps_scene::Simulation;
 use serde_json::json;
 

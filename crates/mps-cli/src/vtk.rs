@@ -229,7 +229,14 @@ pub fn walls_vtu(walls: &[MirrorWall]) -> String {
         points.iter().flat_map(|x| [F(x.x), F(x.y), F(0.0)]),
     );
     out.push_str("      </Points>\n      <Cells>\n");
-    array(&mut out, encoding, "connectivity", "Int64", 1, 0..points.len() as i64);
+    array(
+        &mut out,
+        encoding,
+        "connectivity",
+        "Int64",
+        1,
+        0..points.len() as i64,
+    );
     let mut end = 0i64;
     let offsets: Vec<i64> = walls
         .iter()
@@ -238,7 +245,14 @@ pub fn walls_vtu(walls: &[MirrorWall]) -> String {
             end
         })
         .collect();
-    array(&mut out, encoding, "offsets", "Int64", 1, offsets.into_iter());
+    array(
+        &mut out,
+        encoding,
+        "offsets",
+        "Int64",
+        1,
+        offsets.into_iter(),
+    );
     array(
         &mut out,
         encoding,

@@ -133,7 +133,12 @@ fn every_validation_scene_runs_and_its_files_read_back() {
         // The arrays after the time value (one float, always text).
         let frame = frame.split("</FieldData>").nth(1).unwrap();
         assert!(
-            frame.contains(&format!("format=\"{format}\"")) && !frame.contains(if format == "ascii" { "format=\"binary\"" } else { "format=\"ascii\"" }),
+            frame.contains(&format!("format=\"{format}\""))
+                && !frame.contains(if format == "ascii" {
+                    "format=\"binary\""
+                } else {
+                    "format=\"ascii\""
+                }),
             "{name} {extra}: not {format}"
         );
         let (points, arrays, cells) = read_vtu(&out.join("particles_000001.vtu"));
@@ -519,7 +524,10 @@ fn a_restart_after_sigkill_continues_in_the_checkpoints_folder() {
         .unwrap();
     let started = std::time::Instant::now();
     while !run_dir.join("checkpoint.ckpt").exists() {
-        assert!(started.elapsed().as_secs() < 120, "no checkpoint was written");
+        assert!(
+            started.elapsed().as_secs() < 120,
+            "no checkpoint was written"
+        );
         std::thread::sleep(std::time::Duration::from_millis(20));
     }
     std::thread::sleep(std::time::Duration::from_millis(200));
@@ -534,17 +542,28 @@ fn a_restart_after_sigkill_continues_in_the_checkpoints_folder() {
         .arg(run_dir.join("checkpoint.ckpt"))
         .output()
         .unwrap();
-    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
     assert!(
         std::fs::read_dir(&elsewhere).unwrap().next().is_none(),
         "the restart wrote into the working directory"
     );
     let summary = std::fs::read_to_string(run_dir.join("summary.json")).unwrap();
-    assert!(summary.contains("\"completed\"") && summary.contains("checkpoint.ckpt"), "{summary}");
+    assert!(
+        summary.contains("\"completed\"") && summary.contains("checkpoint.ckpt"),
+        "{summary}"
+    );
     let listed = pvd_files(&run_dir.join("particles.pvd"));
     assert!(listed.len() > 2, "{listed:?}");
     for f in &listed {
-        assert!(run_dir.join(f).is_file(), "particles.pvd lists {f}, which is not there");
+        assert!(
+            run_dir.join(f).is_file(),
+            "particles.pvd lists {f}, which is not there"
+        );
     }
     // Into another folder with --out: only the frames written there are listed.
     let other = dir.join("other");
@@ -555,11 +574,19 @@ fn a_restart_after_sigkill_continues_in_the_checkpoints_folder() {
         .arg(run_dir.join("checkpoint.ckpt"))
         .output()
         .unwrap();
-    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
     let listed = pvd_files(&other.join("particles.pvd"));
     assert!(!listed.is_empty());
     for f in &listed {
-        assert!(other.join(f).is_file(), "particles.pvd lists {f}, which is not there");
+        assert!(
+            other.join(f).is_file(),
+            "particles.pvd lists {f}, which is not there"
+        );
     }
     let _ = std::fs::remove_dir_all(dir);
 }

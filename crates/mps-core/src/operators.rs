@@ -526,7 +526,10 @@ mod tests {
         for corrected in [false, true] {
             let (nu, k, tau, _) = sps_at_centre(|r| Vec2::new(gamma * r.y, 0.0), corrected);
             let expected = (0.1 * L0) * (0.1 * L0) * gamma;
-            assert!((nu - expected).abs() < 1e-12 * expected, "{nu} vs {expected}");
+            assert!(
+                (nu - expected).abs() < 1e-12 * expected,
+                "{nu} vs {expected}"
+            );
             let k_expected = 0.0066 * L0 * L0 * gamma * gamma;
             assert!((k - k_expected).abs() < 1e-12 * k_expected, "{k}");
             assert!((tau[(0, 1)] - nu * gamma).abs() < 1e-12 * nu * gamma);

@@ -488,7 +488,11 @@ fn symmetrize_ghosted_in_place(
         .with_min_len(ROW_BLOCK)
         .map(|r| position(r, r).map_or(0.0, |p| val[p].abs()))
         .reduce(|| 0.0, f64::max);
-    Some(if diag_max > 0.0 { worst / diag_max } else { 0.0 })
+    Some(if diag_max > 0.0 {
+        worst / diag_max
+    } else {
+        0.0
+    })
 }
 
 /// `(A + A^T) / 2` of a compressed-row matrix with sorted columns, written into `out`
@@ -1404,7 +1408,11 @@ mod tests {
                 let c = (r + 1 + (next() % 40) as usize) % m;
                 let x = -((next() % 1000) as f64) * 1e-3;
                 rows[r].insert(c, x);
-                let y = if ghosted[r] || ghosted[c] { x * (1.0 + 1e-3) } else { x };
+                let y = if ghosted[r] || ghosted[c] {
+                    x * (1.0 + 1e-3)
+                } else {
+                    x
+                };
                 rows[c].insert(r, y);
             }
         }

@@ -1190,7 +1190,10 @@ mod tests {
         assert!(fluid.iter().any(|&i| p.eddy_viscosity[i] > 0.0));
         assert!(fluid.iter().all(|&i| p.turbulent_energy[i] >= 0.0));
         // nu_t = (Cs l0)^2 |S| with |S| of order 0.05 m/s over l0: about 5e-7 m^2/s.
-        let nu_max = fluid.iter().map(|&i| p.eddy_viscosity[i]).fold(0.0, f64::max);
+        let nu_max = fluid
+            .iter()
+            .map(|&i| p.eddy_viscosity[i])
+            .fold(0.0, f64::max);
         assert!(nu_max > 1e-8 && nu_max < 1e-4, "{nu_max}");
         assert!(laminar.particles.eddy_viscosity.iter().all(|&v| v == 0.0));
         assert_ne!(laminar.particles.velocity, turbulent.particles.velocity);

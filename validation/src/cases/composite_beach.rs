@@ -426,7 +426,11 @@ pub fn scene_of(spec: &Spec, measured: &Measured) -> Result<Scene, String> {
         }
         (Paddle::Tanh, other) => return Err(format!("the scene's paddle is not tanh: {other:?}")),
         (Paddle::Measured, _) => PaddleSpec::Trajectory {
-            times: measured.paddle.iter().map(|p| p.0 - TRAJECTORY_FROM).collect(),
+            times: measured
+                .paddle
+                .iter()
+                .map(|p| p.0 - TRAJECTORY_FROM)
+                .collect(),
             positions: measured.paddle.iter().map(|p| p.1).collect(),
         },
     };
@@ -578,7 +582,12 @@ pub fn lab_series(r: &RunResult, column: usize) -> Vec<(f64, f64)> {
 /// reflected wave).
 fn fig16_frames(r: &RunResult, m: &Measured, stored: Vec<Frame>) -> Vec<Frame> {
     let mut phases: Vec<(String, f64)> = Vec::new();
-    for (g, name) in [(2, "crest at G6"), (3, "crest at G7"), (4, "crest at G8"), (6, "crest at G10")] {
+    for (g, name) in [
+        (2, "crest at G6"),
+        (3, "crest at G7"),
+        (4, "crest at G8"),
+        (6, "crest at G10"),
+    ] {
         let (t, _) = m.incident_crest(g);
         if let Some((tm, _)) = peak(
             &lab_series(r, 1 + g),
@@ -600,10 +609,7 @@ fn fig16_frames(r: &RunResult, m: &Measured, stored: Vec<Frame>) -> Vec<Frame> {
             let f = stored
                 .iter()
                 .min_by(|a, b| (a.t - t).abs().total_cmp(&(b.t - t).abs()))?;
-            ((f.t - t).abs() <= 0.051).then(|| Frame {
-                phase,
-                ..f.clone()
-            })
+            ((f.t - t).abs() <= 0.051).then(|| Frame { phase, ..f.clone() })
         })
         .collect()
 }
@@ -669,7 +675,9 @@ pub fn breaking_pair(crests: &[f64]) -> Option<usize> {
 }
 
 fn pair_name(i: Option<usize>) -> String {
-    i.map_or("none".into(), |i| format!("{}-{}", GAUGES[i], GAUGES[i + 1]))
+    i.map_or("none".into(), |i| {
+        format!("{}-{}", GAUGES[i], GAUGES[i + 1])
+    })
 }
 
 /// The largest tip run-up over d in the compared record, and that of the film.
@@ -750,7 +758,10 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
             })
             .collect();
         tables.push(t);
-        let mut t = Table::new(format!("measured_runup_{}", m.wave.key()), &["t [s]", "R [m]"]);
+        let mut t = Table::new(
+            format!("measured_runup_{}", m.wave.key()),
+            &["t [s]", "R [m]"],
+        );
         let r = m.wave.measured_runup() * DEPTH;
         t.rows = vec![vec![RECORD.0, r], vec![RECORD.1, r]];
         tables.push(t);
@@ -763,7 +774,10 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
         let runup_error = runup / r.wave.measured_runup() - 1.0;
         let crests_model: Vec<f64> = gauges.iter().map(|g| g.model_crest.1).collect();
         let crests_measured: Vec<f64> = gauges.iter().map(|g| g.measured_crest.1).collect();
-        let (pair_model, pair_measured) = (breaking_pair(&crests_model), breaking_pair(&crests_measured));
+        let (pair_model, pair_measured) = (
+            breaking_pair(&crests_model),
+            breaking_pair(&crests_measured),
+        );
         let steps = r.stats.steps.max(1) as f64;
         let crest_speed = (9.81 * DEPTH * (1.0 + r.wave.target())).sqrt();
         runs_json.push(with_cost(
@@ -806,12 +820,26 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
         }
         snapshot.push((format!("{key}.wall_runup_over_d"), runup, 1));
         if r.l0 == JUDGED_L0 && r.paddle == Paddle::Tanh {
-            judge(&mut checks, &key, r.wave, &gauges, runup_error, pair_model, pair_measured);
+            judge(
+                &mut checks,
+                &key,
+                r.wave,
+                &gauges,
+                runup_error,
+                pair_model,
+                pair_measured,
+            );
         }
-        let peak_mean = gauges.iter().map(|g| g.peak_error.abs()).sum::<f64>() / gauges.len() as f64;
+        let peak_mean =
+            gauges.iter().map(|g| g.peak_error.abs()).sum::<f64>() / gauges.len() as f64;
         summary.push(SummaryRow::of_run(
             &r.stats,
-            format!("case {} {} paddle l0={}", r.wave.key(), r.paddle.key(), r.l0),
+            format!(
+                "case {} {} paddle l0={}",
+                r.wave.key(),
+                r.paddle.key(),
+                r.l0
+            ),
             vec![
                 ("mean |gauge crest error|".into(), peak_mean),
                 ("wall_runup_error".into(), runup_error),
@@ -973,7 +1001,11 @@ fn figures(results: &[RunResult], list: &[Spec]) -> Vec<Figure> {
                 y: GAUGES[g].into(),
                 style: CurveStyle::Points,
             });
-            let x = if g == 0 { wave.g4_lab_x() } else { GAUGE_LAB_X[g - 1] };
+            let x = if g == 0 {
+                wave.g4_lab_x()
+            } else {
+                GAUGE_LAB_X[g - 1]
+            };
             Panel {
                 title: format!("{} (x = {x} m)", GAUGES[g]),
                 y_label: "eta [m]".into(),
@@ -1102,7 +1134,9 @@ mod tests {
                 l0: 0.02,
             };
             let scene = scene_of(&spec, &m).unwrap();
-            let PaddleSpec::Tanh { a1, a2, a3, a4 } = scene.walls[0].motion.as_ref().unwrap().paddle.clone() else {
+            let PaddleSpec::Tanh { a1, a2, a3, a4 } =
+                scene.walls[0].motion.as_ref().unwrap().paddle.clone()
+            else {
                 panic!("not tanh")
             };
             let p = TanhPaddle { a1, a2, a3, a4 };

@@ -10,7 +10,7 @@
 //! particle against the crest speed (kinematic breaking), the fluid behind a wall at the
 //! end, and the cost.
 
-use mps_core::params::{Params, Preconditioner};
+use mps_core::params::{Params, Preconditioner, SpsModel, TurbulenceModel};
 use mps_core::wavemaker::{GoringPiston, SolitaryTheory};
 use mps_core::{ParticleKind, Vec2};
 use mps_scene::format::{DomainSpec, PaddleSpec, Theory, WallTreatment};
@@ -55,6 +55,9 @@ pub enum Member {
     TightTolerance,
     /// The Jacobi preconditioner instead of IC(0).
     Jacobi,
+    /// Not a round-off member: the same run with SPS turbulence on (issue #11: what SPS
+    /// does where it should do nothing). Never part of an [`Ensemble`].
+    Sps,
 }
 
 impl Member {
@@ -67,6 +70,7 @@ impl Member {
             Member::Default => "default",
             Member::TightTolerance => "tol_1e-6",
             Member::Jacobi => "jacobi",
+            Member::Sps => "sps",
         }
     }
 
@@ -75,6 +79,7 @@ impl Member {
             Member::Default => {}
             Member::TightTolerance => params.pressure_solver.relative_tolerance *= 0.1,
             Member::Jacobi => params.pressure_solver.preconditioner = Preconditioner::Jacobi,
+            Member::Sps => params.turbulence = TurbulenceModel::Sps(SpsModel::PAPER),
         }
     }
 }
@@ -478,7 +483,9 @@ impl Ensemble {
     pub fn of(results: &[RunResult], of: &RunResult) -> Ensemble {
         let same: Vec<&RunResult> = results
             .iter()
-            .filter(|r| r.eps == of.eps && r.l0 == of.l0 && r.walls == of.walls)
+            .filter(|r| {
+                r.eps == of.eps && r.l0 == of.l0 && r.walls == of.walls && r.member != Member::Sps
+            })
             .collect();
         let stats = |f: fn(&RunResult) -> f64| {
             let v: Vec<f64> = same.iter().map(|r| f(r)).collect();

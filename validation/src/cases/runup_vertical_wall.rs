@@ -78,8 +78,10 @@ pub fn runs(tier: Tier) -> Vec<(f64, f64)> {
     }
 }
 
-/// Every run of a tier: [`runs`], and the round-off ensemble's other members for H/h =
-/// 0.2 and 0.3 at l0 = 0.005 m (standard and paper tiers).
+/// Every run of a tier: [`runs`], the round-off ensemble's other members for H/h =
+/// 0.2 and 0.3 at l0 = 0.005 m (standard and paper tiers), and H/h = 0.3 at 0.005 m with
+/// SPS on (issue #11: a non-breaking wave should not change by more than its round-off
+/// spread).
 pub fn specs(tier: Tier) -> Vec<RunSpec> {
     let mut v: Vec<RunSpec> = runs(tier)
         .into_iter()
@@ -91,6 +93,7 @@ pub fn specs(tier: Tier) -> Vec<RunSpec> {
                 v.push(RunSpec::mirror(eps, 0.005).as_member(*m));
             }
         }
+        v.push(RunSpec::mirror(0.3, 0.005).as_member(Member::Sps));
     }
     v
 }
@@ -259,6 +262,33 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
             }
         }
     }
+    // SPS where it should do nothing: the same run with SPS on, against the default run
+    // and the round-off ensemble's spread.
+    let mut sps = Vec::<Value>::new();
+    for t in all.iter().filter(|r| r.member == Member::Sps) {
+        let Some(r) = results.iter().find(|r| r.eps == t.eps && r.l0 == t.l0) else {
+            continue;
+        };
+        let e = Ensemble::of(&all, r);
+        let (change, spread) = (t.runup - r.runup, e.tip.2 - e.tip.1);
+        let key = format!("eps{}_l0_{}", t.eps, t.l0);
+        sps.push(runup::with_cost(
+            json!({"target_h_over_h": t.eps, "l0": t.l0, "runup_over_h_sps": t.runup,
+                "runup_over_h_laminar": r.runup, "film_runup_over_h_sps": t.runup_film,
+                "generated_h_over_h_sps": t.generated, "generated_h_over_h_laminar": r.generated,
+                "change": change, "round_off_spread": spread, "round_off_members": e.members}),
+            &t.stats,
+        ));
+        snapshot.push((format!("sps.{key}.runup_over_h"), t.runup, 2));
+        if e.members > 1 {
+            checks.push(Check::new(
+                format!("sps[{key}].change"),
+                change,
+                Limit::AbsAtMost(spread),
+                "issue #11: SPS on a non-breaking wave changes R/h by no more than the round-off ensemble's spread",
+            ));
+        }
+    }
     let mut conv = Vec::<Value>::new();
     for &eps in &HEIGHTS {
         let mut rs: Vec<&RunResult> = results
@@ -380,7 +410,7 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
         });
     }
     let metrics = json!({"case": NAME, "tier": tier.name(), "runs": runs_json, "convergence": conv,
-        "ensembles": ensembles,
+        "ensembles": ensembles, "sps_on": sps,
         "ensemble_members": Member::ALL.iter().map(|m| m.key()).collect::<Vec<_>>(),
         "judged_measure": "tip (METHOD.md section 9; docs/runup-measures.md)",
         "concurrent_runs": concurrent, "threads_per_run": per_run,

@@ -40,6 +40,9 @@ const RHO: f64 = 1000.0;
 /// The scene file (the geometry, the wave and the standard-tier setup).
 pub const SCENE: &str = include_str!("../../scenes/solitary_profile.toml");
 
+/// Start of the measurement window, s.
+const WINDOW_START: f64 = 1.3;
+
 /// Tolerances at the standard and paper tiers (issue #3): crest height within 5%, crest
 /// speed within 3%.
 const TOL_HEIGHT: f64 = 0.05;
@@ -84,9 +87,21 @@ fn crest(profile: &[(f64, f64)]) -> (f64, f64) {
     (profile[k].0 + s * h, b - 0.25 * (a - c) * s)
 }
 
-/// Runs the case.
-pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
-    let tier = ctx.tier;
+/// One run's measurements.
+struct Wave {
+    samples: Vec<Sample>,
+    pressure_field: Table,
+    stats: crate::runner::RunStats,
+    params: mps_core::params::Params,
+    piston: mps_core::wavemaker::GoringPiston,
+    mean_height: f64,
+    slope: f64,
+    shape3: f64,
+    shape1: f64,
+}
+
+/// Runs the wave at a tier's size, with SPS turbulence on or off, and measures it.
+fn run_wave(tier: Tier, sps: bool) -> Result<Wave, CaseError> {
     let err = |message: String| CaseError {
         case: NAME,
         message,
@@ -98,6 +113,9 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
     scene.particles.size = l0;
     scene.time.dt = Some(dt);
     scene.time.end = end;
+    if sps {
+        scene.model.turbulence = mps_scene::format::TurbulenceSpec::Sps;
+    }
     scene.domain = Some(DomainSpec {
         min: [-0.5, -0.5 * l0],
         max: [LENGTH + 0.5 * l0, 1.0],
@@ -116,8 +134,8 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
     };
 
     let third = SolitaryThirdOrder::new(DEPTH, height, G);
+    let window_start = WINDOW_START;
     let first = SolitaryFirstOrder::new(DEPTH, height, G);
-    let window_start = 1.3;
     let every = (0.05 / dt).round() as u64;
     let gauges: Vec<f64> = (0..(LENGTH / l0) as usize)
         .map(|i| (i as f64 + 0.5) * l0)
@@ -177,9 +195,6 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
         .map(|s| (s.time - tm) * (s.crest_x - xm))
         .sum::<f64>()
         / samples.iter().map(|s| (s.time - tm).powi(2)).sum::<f64>();
-    let crest_height_rel_error = (mean_height - height) / height;
-    let crest_speed_rel_error = (slope - third.celerity) / third.celerity;
-    let crest_speed_rel_error_first = (slope - first.celerity) / first.celerity;
 
     // Shape, averaged over the window's samples.
     let reach = 2.0 / first.wave_number;
@@ -200,6 +215,59 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
         e1 += (d1 / n1).sqrt();
     }
     let (shape3, shape1) = (e3 / n, e1 / n);
+    Ok(Wave {
+        samples,
+        pressure_field,
+        stats,
+        params,
+        piston,
+        mean_height,
+        slope,
+        shape3,
+        shape1,
+    })
+}
+
+/// Runs the case.
+pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
+    let tier = ctx.tier;
+    let (l0, _, end) = setup(tier);
+    let height = EPS * DEPTH;
+    let third = SolitaryThirdOrder::new(DEPTH, height, G);
+    let first = SolitaryFirstOrder::new(DEPTH, height, G);
+    let reach = 2.0 / first.wave_number;
+    let window_start = WINDOW_START;
+    let mid_time = 0.5 * (window_start + end);
+    let Wave {
+        samples,
+        pressure_field,
+        stats,
+        params,
+        piston,
+        mean_height,
+        slope,
+        shape3,
+        shape1,
+    } = run_wave(tier, false)?;
+    let crest_height_rel_error = (mean_height - height) / height;
+    let crest_speed_rel_error = (slope - third.celerity) / third.celerity;
+    let crest_speed_rel_error_first = (slope - first.celerity) / first.celerity;
+    // SPS where it should do nothing (issue #11): the same wave with SPS on, at the
+    // standard and paper tiers.
+    let sps = if tier == Tier::Smoke {
+        None
+    } else {
+        let w = run_wave(tier, true)?;
+        Some(json!({
+            "crest_height_rel_error": (w.mean_height - height) / height,
+            "crest_speed_rel_error": (w.slope - third.celerity) / third.celerity,
+            "shape_l2_rel_error": w.shape3,
+            "crest_height_change_m": w.mean_height - mean_height,
+            "crest_speed_change_m_per_s": w.slope - slope,
+            "wall_time_s": w.stats.wall_time_s,
+            "particle_steps_per_s": w.stats.particle_steps_per_s,
+        }))
+    };
 
     let mid = &samples[samples.len() / 2];
     let mut profile = Table::new(
@@ -265,6 +333,7 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
         "particle_steps_per_s": stats.particle_steps_per_s,
         "mean_ppe_iterations": stats.mean_ppe_iterations,
         "max_ppe_iterations": stats.max_ppe_iterations,
+        "sps_on": sps,
         "paddle": {"theory": "boussinesq", "stroke_m": piston.stroke(), "duration_s": piston.duration()},
         "model": serde_json::to_value(params).expect("parameters serialise"),
     });
