@@ -56,6 +56,8 @@ pub struct NeighbourLists {
     cell_start: Vec<u32>,
     cell_particles: Vec<u32>,
     cell_of: Vec<u32>,
+    /// Each target's neighbours before packing, in slots sized by its block of cells.
+    scratch: Vec<u32>,
 }
 
 /// Limit on cells per particle before the search calls the domain a blow-up (beyond a
@@ -170,16 +172,41 @@ impl NeighbourLists {
             cell_start: &self.cell_start,
             cell_particles: &self.cell_particles,
         };
-        // Two passes over the particles, in parallel: count, then fill each particle's
-        // slot of one shared array (no per-thread copies of the lists).
-        let counts: Vec<u32> = (0..n)
+        // One distance pass: each target's slot of a scratch array is sized by the
+        // particles of its 3x3 block of cells (an upper bound, without distances), filled
+        // in parallel, then the found neighbours are packed into the lists in the same
+        // order. (Counting first and filling second took two distance passes.)
+        let bounds: Vec<u32> = (0..n)
             .into_par_iter()
-            .map(|i| {
-                let mut c = 0u32;
-                if is_target(i) {
-                    grid.visit(positions, i, |_| c += 1);
+            .map(|i| if is_target(i) { grid.block_size(positions, i) } else { 0 })
+            .collect();
+        let mut starts = Vec::with_capacity(n + 1);
+        starts.push(0usize);
+        for &b in &bounds {
+            let last = *starts.last().unwrap();
+            starts.push(last + b as usize);
+        }
+        self.scratch.clear();
+        self.scratch.resize(*starts.last().unwrap(), 0);
+        let mut slots: Vec<&mut [u32]> = Vec::with_capacity(n);
+        let mut rest = &mut self.scratch[..];
+        for &b in &bounds {
+            let (head, tail) = rest.split_at_mut(b as usize);
+            slots.push(head);
+            rest = tail;
+        }
+        let counts: Vec<u32> = slots
+            .into_par_iter()
+            .enumerate()
+            .map(|(i, out)| {
+                let mut k = 0;
+                if !out.is_empty() {
+                    grid.visit(positions, i, |j| {
+                        out[k] = j;
+                        k += 1;
+                    });
                 }
-                c
+                k as u32
             })
             .collect();
         self.offsets.clear();
@@ -191,22 +218,19 @@ impl NeighbourLists {
         }
         self.indices.clear();
         self.indices.resize(*self.offsets.last().unwrap(), 0);
-        let mut slices: Vec<&mut [u32]> = Vec::with_capacity(n);
+        let mut lists: Vec<&mut [u32]> = Vec::with_capacity(n);
         let mut rest = &mut self.indices[..];
         for &c in &counts {
             let (head, tail) = rest.split_at_mut(c as usize);
-            slices.push(head);
+            lists.push(head);
             rest = tail;
         }
-        slices.into_par_iter().enumerate().for_each(|(i, out)| {
-            if !out.is_empty() {
-                let mut k = 0;
-                grid.visit(positions, i, |j| {
-                    out[k] = j;
-                    k += 1;
-                });
-            }
-        });
+        let scratch = &self.scratch;
+        lists
+            .into_par_iter()
+            .with_min_len(1024)
+            .enumerate()
+            .for_each(|(i, out)| out.copy_from_slice(&scratch[starts[i]..starts[i] + out.len()]));
         Ok(())
     }
 }
@@ -222,6 +246,22 @@ struct Grid<'a> {
 }
 
 impl Grid<'_> {
+    /// The number of particles in the 3x3 block of cells around `i` (including `i`):
+    /// an upper bound on its neighbours.
+    #[inline]
+    fn block_size(&self, positions: &[Vec2], i: usize) -> u32 {
+        let p = positions[i];
+        let cx = (((p.x - self.lo.x) / self.radius) as usize).min(self.nx - 1);
+        let cy = (((p.y - self.lo.y) / self.radius) as usize).min(self.ny - 1);
+        let mut total = 0;
+        for yy in cy.saturating_sub(1)..=(cy + 1).min(self.ny - 1) {
+            let row = yy * self.nx;
+            let (a, b) = (row + cx.saturating_sub(1), row + (cx + 1).min(self.nx - 1));
+            total += self.cell_start[b + 1] - self.cell_start[a];
+        }
+        total
+    }
+
     /// Calls `f(j)` for every particle `j != i` closer than the radius, cells visited
     /// row by row over the 3x3 block and particles in cell order.
     #[inline]
