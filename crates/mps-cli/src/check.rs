@@ -35,7 +35,7 @@ pub fn check(path: &Path, text: &str) -> Result<String, CliError> {
     );
     let _ = writeln!(
         out,
-        "model: {} preset, {} walls; divergence {:?}, gradient {:?}",
+        "model: {} preset, {} walls; divergence {:?}, gradient {:?}, turbulence {:?}",
         match s.model.preset {
             Preset::PnuMps2011 => "pnu_mps_2011",
             Preset::Refined2019 => "refined_2019",
@@ -45,7 +45,8 @@ pub fn check(path: &Path, text: &str) -> Result<String, CliError> {
             WallTreatment::FixedParticles => "fixed-particle",
         },
         sim.params.divergence,
-        sim.params.gradient
+        sim.params.gradient,
+        sim.params.turbulence
     );
     match sim.params.time_step {
         TimeStep::Fixed { dt } => {
