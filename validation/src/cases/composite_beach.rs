@@ -72,9 +72,16 @@ pub const RECORD: (f64, f64) = (265.05, 284.0);
 /// The incident-wave window of a gauge: from this long before its measured incident
 /// crest...
 pub const INCIDENT_BEFORE: f64 = 1.5;
-/// ...to this long after it (the crest's elevation falls to a tenth within about 0.55 s
-/// at H/d = 0.26; at G9 and G10 the wall's reflection follows within a second).
-pub const INCIDENT_AFTER: f64 = 0.75;
+/// ...to this long after it (the crest's elevation falls to an eighth within 0.5 s at
+/// H/d = 0.26; at G10, 0.43 m from the wall, the measured record rises again with the
+/// reflected wave 0.6 s after its incident crest, so 0.75 s, the first choice, took the
+/// model's reflected crest for its incident one there).
+pub const INCIDENT_AFTER: f64 = 0.5;
+/// The model's gauges are averaged over this many samples (0.05 s, the measured records'
+/// sampling interval) before they are compared: a single particle lifted above the crest
+/// reads as a spike of about l0/2 for one 0.01-s sample (the first standard run's G5
+/// crest in case B read +25.8% with such a spike, +19.7% averaged).
+pub const GAUGE_SMOOTHING: usize = 5;
 /// The crest "breaks" between two gauges where its height falls by more than this
 /// fraction (measured, case C: -46% from G7 to G8, at most -7% between earlier gauges).
 pub const BREAK_DROP: f64 = 0.2;
@@ -568,11 +575,31 @@ pub fn run_one(spec: &Spec, measured: &Measured, threads: usize) -> Result<RunRe
     Ok(result)
 }
 
-/// The model's series of one column (1-7 gauges, 8 tip, 9 film) on the laboratory clock.
+/// The model's series of one column (1-7 gauges, 8 tip, 9 film) on the laboratory clock,
+/// as sampled.
 pub fn lab_series(r: &RunResult, column: usize) -> Vec<(f64, f64)> {
     r.samples
         .iter()
         .map(|row| (row[0] + r.clock_offset, row[column]))
+        .collect()
+}
+
+/// A gauge's series on the laboratory clock, averaged over [`GAUGE_SMOOTHING`] samples
+/// centred on each (fewer at the ends; NaN samples left out).
+pub fn gauge_series(r: &RunResult, gauge: usize) -> Vec<(f64, f64)> {
+    let raw = lab_series(r, 1 + gauge);
+    let half = GAUGE_SMOOTHING / 2;
+    (0..raw.len())
+        .map(|k| {
+            let window = &raw[k.saturating_sub(half)..(k + half + 1).min(raw.len())];
+            let finite: Vec<f64> = window.iter().map(|s| s.1).filter(|v| v.is_finite()).collect();
+            let mean = if finite.is_empty() {
+                f64::NAN
+            } else {
+                finite.iter().sum::<f64>() / finite.len() as f64
+            };
+            (raw[k].0, mean)
+        })
         .collect()
 }
 
@@ -590,7 +617,7 @@ fn fig16_frames(r: &RunResult, m: &Measured, stored: Vec<Frame>) -> Vec<Frame> {
     ] {
         let (t, _) = m.incident_crest(g);
         if let Some((tm, _)) = peak(
-            &lab_series(r, 1 + g),
+            &gauge_series(r, g),
             t - INCIDENT_BEFORE,
             t + INCIDENT_AFTER,
         ) {
@@ -641,6 +668,15 @@ pub struct GaugeMetrics {
     pub willmott_record: f64,
 }
 
+/// The highest raw sample within a window (the value a clipped record holds).
+fn raw_max(samples: &[(f64, f64)], (from, to): (f64, f64)) -> Option<f64> {
+    samples
+        .iter()
+        .filter(|s| s.0 >= from && s.0 <= to)
+        .map(|s| s.1)
+        .reduce(f64::max)
+}
+
 /// Every gauge's figures for a run.
 pub fn gauge_metrics(r: &RunResult, m: &Measured) -> Vec<GaugeMetrics> {
     (0..GAUGES.len())
@@ -648,7 +684,7 @@ pub fn gauge_metrics(r: &RunResult, m: &Measured) -> Vec<GaugeMetrics> {
             let measured_crest = m.incident_crest(g);
             let (t, e) = measured_crest;
             let window = (t - INCIDENT_BEFORE, t + INCIDENT_AFTER);
-            let model = lab_series(r, 1 + g);
+            let model = gauge_series(r, g);
             let model_crest = peak(&model, window.0, window.1).unwrap_or((f64::NAN, f64::NAN));
             let inc = paired(&model, &m.gauges[g], window.0, window.1);
             let rec = paired(&model, &m.gauges[g], RECORD.0, RECORD.1);
@@ -657,7 +693,8 @@ pub fn gauge_metrics(r: &RunResult, m: &Measured) -> Vec<GaugeMetrics> {
                 measured_crest,
                 model_crest,
                 peak_error: (model_crest.1 - e) / e,
-                measured_clipped: clipped_at(&m.gauges[g], e),
+                measured_clipped: raw_max(&m.gauges[g], window)
+                    .is_some_and(|v| clipped_at(&m.gauges[g], v)),
                 arrival_error_s: model_crest.0 - t,
                 nrmse_incident: normalised_rms(&inc, e),
                 willmott_incident: willmott(&inc),
@@ -845,16 +882,20 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
                 ("wall_runup_error".into(), runup_error),
             ],
         ));
+        // Laboratory clock; the gauges as compared (averaged over 0.05 s), the run-up raw.
         let mut t = Table::new(format!("model_{key}"), &["t [s]"]);
         t.columns.extend(GAUGES.iter().map(|g| g.to_string()));
         t.columns.push("R tip [m]".into());
         t.columns.push("R film [m]".into());
+        let smoothed: Vec<Vec<(f64, f64)>> = (0..GAUGES.len()).map(|g| gauge_series(r, g)).collect();
         t.rows = r
             .samples
             .iter()
-            .map(|row| {
-                let mut v = row.clone();
-                v[0] += r.clock_offset;
+            .enumerate()
+            .map(|(k, row)| {
+                let mut v = vec![row[0] + r.clock_offset];
+                v.extend(smoothed.iter().map(|s| s[k].1));
+                v.extend_from_slice(&row[8..]);
                 v
             })
             .collect();
@@ -875,6 +916,7 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
                   "wall_lab_x_m": WALL_X + SHORTENING},
         "compared_record_lab_s": [RECORD.0, RECORD.1],
         "incident_window_s": {"before_crest": INCIDENT_BEFORE, "after_crest": INCIDENT_AFTER},
+        "model_gauges": {"strip_half_width_over_l0": GAUGE_HALF_WIDTH, "sampled_every_s": SAMPLE, "averaged_over_samples": GAUGE_SMOOTHING},
         "break_drop": BREAK_DROP,
         "headline_paddle": "tanh (the paper's Table 2 fit): the paper's configuration; the measured trajectory runs in the paper tier",
         "paper_fig14_gauges": {"gauge 1": "G4 (flat)", "gauge 2": "G6 (1:53)", "gauge 3": "G8 (1:150)", "gauge 4": "G10 (1:13)"},
@@ -924,7 +966,11 @@ fn judge(
                     at("arrival_error_s"),
                     g.arrival_error_s,
                     Limit::AbsAtMost(0.2),
-                    "issue #11: arrival within 0.2 s",
+                    if g.measured_clipped {
+                        "issue #11: arrival within 0.2 s (measured crest time: the start of the clipped plateau)"
+                    } else {
+                        "issue #11: arrival within 0.2 s"
+                    },
                 ));
                 checks.push(Check::new(
                     at("willmott_incident"),
