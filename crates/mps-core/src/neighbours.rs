@@ -178,7 +178,13 @@ impl NeighbourLists {
         // order. (Counting first and filling second took two distance passes.)
         let bounds: Vec<u32> = (0..n)
             .into_par_iter()
-            .map(|i| if is_target(i) { grid.block_size(positions, i) } else { 0 })
+            .map(|i| {
+                if is_target(i) {
+                    grid.block_size(positions, i)
+                } else {
+                    0
+                }
+            })
             .collect();
         let mut starts = Vec::with_capacity(n + 1);
         starts.push(0usize);

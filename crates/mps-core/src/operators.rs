@@ -540,8 +540,7 @@ mod tests {
     #[test]
     fn sps_stress_divergence_of_a_linear_shear_vanishes_in_the_interior() {
         for corrected in [false, true] {
-            let (_, _, tau, div) =
-                sps_at_centre(|r| Vec2::new(3.0 * r.y + r.x, -r.y), corrected);
+            let (_, _, tau, div) = sps_at_centre(|r| Vec2::new(3.0 * r.y + r.x, -r.y), corrected);
             // A stress of order nu_t * gamma: the divergence is zero to round-off.
             let scale = tau.norm() / L0;
             assert!(div.norm() < 1e-10 * scale, "{div:?} against {scale}");

@@ -592,7 +592,11 @@ pub fn gauge_series(r: &RunResult, gauge: usize) -> Vec<(f64, f64)> {
     (0..raw.len())
         .map(|k| {
             let window = &raw[k.saturating_sub(half)..(k + half + 1).min(raw.len())];
-            let finite: Vec<f64> = window.iter().map(|s| s.1).filter(|v| v.is_finite()).collect();
+            let finite: Vec<f64> = window
+                .iter()
+                .map(|s| s.1)
+                .filter(|v| v.is_finite())
+                .collect();
             let mean = if finite.is_empty() {
                 f64::NAN
             } else {
@@ -616,11 +620,7 @@ fn fig16_frames(r: &RunResult, m: &Measured, stored: Vec<Frame>) -> Vec<Frame> {
         (6, "crest at G10"),
     ] {
         let (t, _) = m.incident_crest(g);
-        if let Some((tm, _)) = peak(
-            &gauge_series(r, g),
-            t - INCIDENT_BEFORE,
-            t + INCIDENT_AFTER,
-        ) {
+        if let Some((tm, _)) = peak(&gauge_series(r, g), t - INCIDENT_BEFORE, t + INCIDENT_AFTER) {
             phases.push((name.into(), tm - r.clock_offset));
         }
     }
@@ -887,7 +887,8 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
         t.columns.extend(GAUGES.iter().map(|g| g.to_string()));
         t.columns.push("R tip [m]".into());
         t.columns.push("R film [m]".into());
-        let smoothed: Vec<Vec<(f64, f64)>> = (0..GAUGES.len()).map(|g| gauge_series(r, g)).collect();
+        let smoothed: Vec<Vec<(f64, f64)>> =
+            (0..GAUGES.len()).map(|g| gauge_series(r, g)).collect();
         t.rows = r
             .samples
             .iter()
