@@ -501,13 +501,36 @@ fn sigint_stops_the_program_cleanly() {
     let _ = std::fs::remove_dir_all(dir);
 }
 
-/// The files a `.pvd` collection lists.
-fn pvd_files(path: &Path) -> Vec<String> {
-    let text = std::fs::read_to_string(path).unwrap();
-    text.split("file=\"")
+/// The files the `.pvd` collection in `dir` lists, each checked to exist beside it.
+fn pvd_files(dir: &Path) -> Vec<String> {
+    let text = std::fs::read_to_string(dir.join("particles.pvd")).unwrap();
+    let listed: Vec<String> = text
+        .split("file=\"")
         .skip(1)
         .map(|s| s.split('"').next().unwrap().to_string())
-        .collect()
+        .collect();
+    for f in &listed {
+        assert!(
+            dir.join(f).is_file(),
+            "particles.pvd lists {f}, which is not there"
+        );
+    }
+    listed
+}
+
+/// Runs `mps` in `cwd` with `args`, asserting a zero exit status.
+fn mps_ok(cwd: &Path, args: &[&std::ffi::OsStr]) {
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_mps"))
+        .current_dir(cwd)
+        .args(args)
+        .output()
+        .unwrap();
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
 }
 
 #[test]
@@ -536,17 +559,18 @@ fn a_restart_after_sigkill_continues_in_the_checkpoints_folder() {
     // Continue from another working directory, without --out.
     let elsewhere = dir.join("elsewhere");
     std::fs::create_dir_all(&elsewhere).unwrap();
-    let o = std::process::Command::new(exe)
-        .current_dir(&elsewhere)
-        .args(["run", "--quiet", "--end", "0.8", "--restart"])
-        .arg(run_dir.join("checkpoint.ckpt"))
-        .output()
-        .unwrap();
-    assert_eq!(
-        o.status.code(),
-        Some(0),
-        "{}",
-        String::from_utf8_lossy(&o.stderr)
+    let ckpt = run_dir.join("checkpoint.ckpt");
+    let arg = |s: &'static str| std::ffi::OsStr::new(s);
+    mps_ok(
+        &elsewhere,
+        &[
+            arg("run"),
+            arg("--quiet"),
+            arg("--end"),
+            arg("0.8"),
+            arg("--restart"),
+            ckpt.as_os_str(),
+        ],
     );
     assert!(
         std::fs::read_dir(&elsewhere).unwrap().next().is_none(),
@@ -557,36 +581,23 @@ fn a_restart_after_sigkill_continues_in_the_checkpoints_folder() {
         summary.contains("\"completed\"") && summary.contains("checkpoint.ckpt"),
         "{summary}"
     );
-    let listed = pvd_files(&run_dir.join("particles.pvd"));
+    let listed = pvd_files(&run_dir);
     assert!(listed.len() > 2, "{listed:?}");
-    for f in &listed {
-        assert!(
-            run_dir.join(f).is_file(),
-            "particles.pvd lists {f}, which is not there"
-        );
-    }
     // Into another folder with --out: only the frames written there are listed.
     let other = dir.join("other");
-    let o = std::process::Command::new(exe)
-        .args(["run", "--quiet", "--end", "0.8", "--out"])
-        .arg(&other)
-        .arg("--restart")
-        .arg(run_dir.join("checkpoint.ckpt"))
-        .output()
-        .unwrap();
-    assert_eq!(
-        o.status.code(),
-        Some(0),
-        "{}",
-        String::from_utf8_lossy(&o.stderr)
+    mps_ok(
+        &dir,
+        &[
+            arg("run"),
+            arg("--quiet"),
+            arg("--end"),
+            arg("0.8"),
+            arg("--out"),
+            other.as_os_str(),
+            arg("--restart"),
+            ckpt.as_os_str(),
+        ],
     );
-    let listed = pvd_files(&other.join("particles.pvd"));
-    assert!(!listed.is_empty());
-    for f in &listed {
-        assert!(
-            other.join(f).is_file(),
-            "particles.pvd lists {f}, which is not there"
-        );
-    }
+    assert!(!pvd_files(&other).is_empty());
     let _ = std::fs::remove_dir_all(dir);
 }

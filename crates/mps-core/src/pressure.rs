@@ -1388,18 +1388,22 @@ mod tests {
         .unwrap()
     }
 
+    /// A xorshift generator (deterministic test data).
+    fn xorshift(mut state: u64) -> impl FnMut() -> u64 {
+        move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            state
+        }
+    }
+
     #[test]
     fn in_place_symmetrisation_of_ghosted_rows_equals_the_merge_bit_for_bit() {
         // A symmetric matrix in which a few rows (ghosted) carry asymmetric entries; then
         // one ghosted entry without its transpose, which the in-place pass must refuse.
         let m = 2 * ROW_BLOCK + 31;
-        let mut state = 0x2545_f491_4f6c_dd1du64;
-        let mut next = move || {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            state
-        };
+        let mut next = xorshift(0x2545_f491_4f6c_dd1du64);
         let mut rows: Vec<std::collections::BTreeMap<usize, f64>> = vec![Default::default(); m];
         let ghosted: Vec<bool> = (0..m).map(|r| r % 17 == 3 || r % 29 == 5).collect();
         for r in 0..m {
@@ -1450,13 +1454,7 @@ mod tests {
         // Rows with the diagonal and random off-diagonal columns: some pairs match, some
         // differ, some lack their transpose; over several row blocks.
         let m = 3 * ROW_BLOCK + 77;
-        let mut state = 0x9e37_79b9_7f4a_7c15u64;
-        let mut next = move || {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            state
-        };
+        let mut next = xorshift(0x9e37_79b9_7f4a_7c15u64);
         let mut rows: Vec<std::collections::BTreeMap<usize, f64>> = vec![Default::default(); m];
         for r in 0..m {
             rows[r].insert(r, 10.0 + (next() % 100) as f64 * 0.01);
