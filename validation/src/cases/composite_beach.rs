@@ -221,7 +221,8 @@ pub fn specs(tier: Tier) -> Vec<Spec> {
     use Paddle::*;
     use Wave::*;
     match tier {
-        Tier::Smoke => vec![s(B, Tanh, 0.04), s(C, Tanh, 0.04)],
+        // The measured paddle at the smoke size too, so that its replay is exercised.
+        Tier::Smoke => vec![s(B, Tanh, 0.04), s(C, Tanh, 0.04), s(B, Measured, 0.04)],
         Tier::Standard => vec![s(B, Tanh, 0.01), s(C, Tanh, 0.01), s(C, Tanh, 0.02)],
         Tier::Paper => vec![
             s(B, Tanh, 0.01),
@@ -444,12 +445,24 @@ pub fn scene_of(spec: &Spec, measured: &Measured) -> Result<Scene, String> {
     Ok(scene)
 }
 
+/// The model's still level (METHOD.md section 9): the top of the initial particle layer
+/// plus l0/2. The lattice rounds the depth: 0.22 m at l0 = 0.01 and 0.005 m, 0.20 m at
+/// 0.04 m, against the flume's 0.218 m.
+pub fn model_still_level(sim: &mps_scene::Simulation, l0: f64) -> Result<f64, String> {
+    let p = &sim.state.particles;
+    p.indices_of(ParticleKind::Fluid)
+        .map(|i| p.position[i].y)
+        .reduce(f64::max)
+        .map(|top| top + 0.5 * l0)
+        .ok_or_else(|| "the scene has no water".into())
+}
+
 /// Runs one spec on `threads` solver threads, to the end of the compared record.
 pub fn run_one(spec: &Spec, measured: &Measured, threads: usize) -> Result<RunResult, String> {
     let l0 = spec.l0;
     let scene = scene_of(spec, measured)?;
     let sim = scene.build().map_err(|e| e.to_string())?;
-    let still = sim.still_level.ok_or("the scene has no still water")?;
+    let still = model_still_level(&sim, l0)?;
     let mut state = sim.state.clone();
     let mut solver = sim.solver().map_err(|e| e.to_string())?;
     let dt = 0.1 * l0;
@@ -772,11 +785,26 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
             )
         },
     );
-    let results = results
+    let mut results = results
         .into_iter()
         .zip(&list)
         .map(|(r, s)| r.map_err(|e| fail(format!("{}: {e}", s.label()))))
         .collect::<Result<Vec<_>, _>>()?;
+    // Every elevation relative to the model's own still level (runs stored before session
+    // 6's correction recorded them against the scene's 0.218 m).
+    for (r, spec) in results.iter_mut().zip(&list) {
+        let sim = scene_of(spec, measured(spec.wave))
+            .and_then(|s| s.build().map_err(|e| e.to_string()))
+            .map_err(|e| fail(format!("{}: {e}", spec.label())))?;
+        let datum = model_still_level(&sim, spec.l0).map_err(|e| fail(e))?;
+        let shift = r.still_level - datum;
+        if shift != 0.0 {
+            for row in &mut r.samples {
+                row[1..].iter_mut().for_each(|v| *v += shift);
+            }
+            r.still_level = datum;
+        }
+    }
 
     let mut checks = Vec::new();
     let mut snapshot = Vec::new();
