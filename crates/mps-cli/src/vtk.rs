@@ -4,9 +4,10 @@
 //! Particles are vertices (cell type 1) with point data; walls are poly-lines (cell type 4).
 //! Two encodings, both exact: ASCII, each float in Rust's shortest round-trip form,
 //! readable by people as well as by ParaView; and inline binary (`format="binary"`:
-//! base64 of a UInt64 byte count and the little-endian values, as VTK writes it),
-//! about 3 times smaller and an order of magnitude faster to write, the default for
-//! scenes above [`BINARY_ABOVE`] particles (`output.encoding` in the scene format).
+//! base64 of a UInt64 byte count and the little-endian values, as VTK writes it), the
+//! default for scenes above [`BINARY_ABOVE`] particles (`output.encoding` in the scene
+//! format). Measured on the composite beach at l0 = 0.005 m (83,573 particles, every
+//! field): 11.4 MB and 0.049 s per frame binary, 15.6 MB and 0.111 s ASCII.
 
 use std::fmt::Write;
 
