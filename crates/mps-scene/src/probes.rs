@@ -89,7 +89,33 @@ pub fn runup_film(
     body_below: f64,
     l0: f64,
 ) -> Option<f64> {
-    let near = connected_near_wall(p, wall, band, link, body_below)?;
+    film_of(
+        &connected_near_wall(p, wall, band, link, body_below)?,
+        wall,
+        l0,
+    )
+}
+
+/// [`runup_tip`] and [`runup_film`] from one search for the connected water: `(tip, film)`.
+pub fn runup_tip_and_film(
+    p: &Particles,
+    wall: &[Vec2],
+    band: f64,
+    link: f64,
+    body_below: f64,
+    l0: f64,
+) -> (Option<f64>, Option<f64>) {
+    match connected_near_wall(p, wall, band, link, body_below) {
+        Some(near) => (
+            near.iter().map(|x| x.y).reduce(f64::max),
+            film_of(&near, wall, l0),
+        ),
+        None => (None, None),
+    }
+}
+
+/// The film measure over the connected particles near the wall.
+fn film_of(near: &[Vec2], wall: &[Vec2], l0: f64) -> Option<f64> {
     // Arc length along the wall of each particle's foot point.
     let mut feet: Vec<(f64, f64)> = near
         .iter()

@@ -34,7 +34,7 @@ use serde_json::json;
 
 use crate::cases::runup::with_cost;
 use crate::cases::{fnv1a, run_concurrently, CaseError, Context, Scheduled};
-use crate::probes::{runup_film, runup_tip, surface_elevation_in};
+use crate::probes::{runup_tip_and_film, surface_elevation_in};
 use crate::report::{
     CaseReport, Check, Curve, CurveStyle, Figure, Limit, Panel, SummaryRow, Table,
 };
@@ -521,8 +521,9 @@ pub fn run_one(spec: &Spec, measured: &Measured, threads: usize) -> Result<RunRe
                 }));
                 let (band, link, body) = (1.5 * l0, 1.5 * l0, 0.5 * (still + WALL_FOOT));
                 let to_runup = |y: Option<f64>| y.map_or(f64::NAN, |y| y + 0.5 * l0 - still);
-                row.push(to_runup(runup_tip(p, &line, band, link, body)));
-                row.push(to_runup(runup_film(p, &line, band, link, body, l0)));
+                let (tip, film) = runup_tip_and_film(p, &line, band, link, body, l0);
+                row.push(to_runup(tip));
+                row.push(to_runup(film));
                 let g4 = row[1];
                 samples.push(row);
                 max_nu = p
@@ -796,7 +797,7 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
         let sim = scene_of(spec, measured(spec.wave))
             .and_then(|s| s.build().map_err(|e| e.to_string()))
             .map_err(|e| fail(format!("{}: {e}", spec.label())))?;
-        let datum = model_still_level(&sim, spec.l0).map_err(|e| fail(e))?;
+        let datum = model_still_level(&sim, spec.l0).map_err(&fail)?;
         let shift = r.still_level - datum;
         if shift != 0.0 {
             for row in &mut r.samples {

@@ -18,7 +18,7 @@ use mps_scene::Scene;
 use serde::{Deserialize, Serialize};
 
 use crate::cases::{fnv1a, run_concurrently, RunStore, Scheduled};
-use crate::probes::{runup_film, runup_tip, surface_elevation};
+use crate::probes::{runup_tip_and_film, surface_elevation};
 use crate::runner::{run_prepared_with_threads, RunStats};
 
 /// The still depth of every run-up tank, m.
@@ -287,8 +287,7 @@ pub fn run_one(tank: &Tank, spec: &RunSpec, threads: usize) -> Result<RunResult,
             if s.steps % every == 0 {
                 // Band and links 1.5 l0; the body is the lower half of the water.
                 let (band, link, body) = (1.5 * l0, 1.5 * l0, 0.5 * DEPTH);
-                let tip = runup_tip(p, &line, band, link, body);
-                let top = runup_film(p, &line, band, link, body, l0);
+                let (tip, top) = runup_tip_and_film(p, &line, band, link, body, l0);
                 let to_h = |y: f64| (y + 0.5 * l0 - DEPTH) / DEPTH;
                 if let Some(tip) = tip {
                     if to_h(tip) > runup {
