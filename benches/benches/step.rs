@@ -1,6 +1,6 @@
-//! Criterion benchmarks: one full refined time step, and the pressure solve alone
-//! (assembly plus conjugate gradient), on hydrostatic tanks of about 1.6k, 10k and 40k
-//! fluid particles, on 1 and 2 threads.
+//! Criterion benchmarks: one full refined time step with each preconditioner, and the
+//! pressure solve alone (assembly plus conjugate gradient), on hydrostatic tanks of about
+//! 1.6k, 10k, 40k and 160k fluid particles, on 1 and 2 threads.
 //!
 //! `cargo bench -p mps-benches` runs them; `cargo run --release -p mps-benches --example
 //! step_profile` prints iterations, stage shares and memory beside the timings.
@@ -11,7 +11,12 @@ use mps_core::params::Preconditioner;
 use mps_core::pressure;
 use mps_core::ParticleKind;
 
-const SIDES: [usize; 3] = [40, 100, 200];
+const SIDES: [usize; 4] = [40, 100, 200, 400];
+const PRECONDITIONERS: [Preconditioner; 3] = [
+    Preconditioner::Jacobi,
+    Preconditioner::IncompleteCholesky,
+    Preconditioner::Amg,
+];
 
 fn pool(threads: usize) -> rayon::ThreadPool {
     rayon::ThreadPoolBuilder::new()
@@ -24,26 +29,22 @@ fn step(c: &mut Criterion) {
     let mut g = c.benchmark_group("step_refined");
     g.sample_size(10);
     for side in SIDES {
-        for threads in [1, 2] {
-            let pool = pool(threads);
-            let (mut solver, state) = pool.install(|| {
-                settled_tank(
-                    side,
-                    Variant::Refined,
-                    Preconditioner::IncompleteCholesky,
-                    20,
-                )
-            });
-            let fluid = state.particles.count(ParticleKind::Fluid);
-            g.throughput(Throughput::Elements(fluid as u64));
-            g.bench_with_input(
-                BenchmarkId::new(format!("threads{threads}"), fluid),
-                &fluid,
-                |b, _| {
-                    let mut s = state.clone();
-                    b.iter(|| pool.install(|| solver.step(&mut s).unwrap()));
-                },
-            );
+        for preconditioner in [Preconditioner::IncompleteCholesky, Preconditioner::Amg] {
+            for threads in [1, 2] {
+                let pool = pool(threads);
+                let (mut solver, state) =
+                    pool.install(|| settled_tank(side, Variant::Refined, preconditioner, 20));
+                let fluid = state.particles.count(ParticleKind::Fluid);
+                g.throughput(Throughput::Elements(fluid as u64));
+                g.bench_with_input(
+                    BenchmarkId::new(format!("{preconditioner:?}/threads{threads}"), fluid),
+                    &fluid,
+                    |b, _| {
+                        let mut s = state.clone();
+                        b.iter(|| pool.install(|| solver.step(&mut s).unwrap()));
+                    },
+                );
+            }
         }
     }
     g.finish();
@@ -53,7 +54,7 @@ fn ppe(c: &mut Criterion) {
     let mut g = c.benchmark_group("ppe_solve");
     g.sample_size(10);
     for side in SIDES {
-        for preconditioner in [Preconditioner::Jacobi, Preconditioner::IncompleteCholesky] {
+        for preconditioner in PRECONDITIONERS {
             let pool = pool(2);
             let (solver, state) =
                 pool.install(|| settled_tank(side, Variant::Refined, preconditioner, 20));

@@ -28,22 +28,35 @@ fn main() {
         .map_or(20, |s| s.parse().expect("STEPS is a number"));
     println!("| fluid particles | threads | preconditioner | ms/step | particle-steps/s | mean CG its | neighbours | predictor | operators | assembly | solve | correction | RSS B/particle |");
     println!("|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
-    // `PROFILE_SIDES=200 PROFILE_ONLY_IC=1` narrows the sweep (e.g. for a peak-memory reading).
+    // `PROFILE_SIDES=200 PROFILE_PRECONDITIONERS=amg PROFILE_THREADS=2` narrows the sweep
+    // (e.g. for a peak-memory reading).
     let sides: Vec<usize> = std::env::var("PROFILE_SIDES")
         .map(|s| {
             s.split(',')
                 .map(|v| v.parse().expect("PROFILE_SIDES is a list of numbers"))
                 .collect()
         })
-        .unwrap_or_else(|_| vec![40, 100, 200]);
-    let preconditioners = if std::env::var("PROFILE_ONLY_IC").is_ok() {
-        vec![Preconditioner::IncompleteCholesky]
-    } else {
-        vec![Preconditioner::Jacobi, Preconditioner::IncompleteCholesky]
-    };
+        .unwrap_or_else(|_| vec![40, 100, 200, 400]);
+    let preconditioners: Vec<Preconditioner> = std::env::var("PROFILE_PRECONDITIONERS")
+        .unwrap_or_else(|_| "jacobi,ic,amg".into())
+        .split(',')
+        .map(|s| match s {
+            "jacobi" => Preconditioner::Jacobi,
+            "ic" => Preconditioner::IncompleteCholesky,
+            "amg" => Preconditioner::Amg,
+            other => panic!("PROFILE_PRECONDITIONERS: unknown {other:?} (jacobi, ic, amg)"),
+        })
+        .collect();
+    let thread_counts: Vec<usize> = std::env::var("PROFILE_THREADS")
+        .map(|s| {
+            s.split(',')
+                .map(|v| v.parse().expect("PROFILE_THREADS is a list of numbers"))
+                .collect()
+        })
+        .unwrap_or_else(|_| vec![1, 2]);
     for &side in &sides {
         for &preconditioner in &preconditioners {
-            for threads in [1, 2] {
+            for &threads in &thread_counts {
                 let pool = rayon::ThreadPoolBuilder::new()
                     .num_threads(threads)
                     .build()

@@ -12,20 +12,19 @@
 //! - [`particles`]: the particle state as plain struct-of-arrays data.
 //! - [`geometry`]: filling polygons with a lattice and building fixed-particle walls.
 //! - [`walls`]: moving-particle (mirror-ghost) walls and their ghost particles.
-//! - [`walls`]: moving-particle (mirror-ghost) walls and their ghost particles.
 //! - [`neighbours`]: the cell-linked list and deterministic neighbour lists.
 //! - [`params`]: model switches, numerical parameters and their named presets.
 //! - [`operators`]: number density, Laplacian, gradients, divergences (eq. 4-11).
 //! - [`free_surface`]: the free-surface test (eq. 15-16).
 //! - [`collision`]: the anti-clustering collision model.
-//! - [`pressure`]: the pressure Poisson equation (eq. 8) and its conjugate-gradient solve.
+//! - [`pressure`]: the pressure Poisson equation (eq. 8) and its preconditioned conjugate-gradient
+//!   solve (Jacobi, IC(0) or algebraic multigrid).
 //! - [`solver`]: the two-stage time step that strings the stages together.
 //! - [`wavemaker`]: paddle motions: Goring piston, fitted tanh, measured trajectory.
 
 pub mod collision;
 pub mod free_surface;
 pub mod geometry;
-pub mod ichol;
 pub mod kernel;
 pub mod neighbours;
 pub mod operators;

@@ -190,6 +190,9 @@ pub enum Preconditioner {
     Jacobi,
     /// Incomplete Cholesky with no fill, IC(0), on the matrix pattern.
     IncompleteCholesky,
+    /// Smoothed-aggregation algebraic multigrid, one V-cycle per iteration (see
+    /// `pressure::amg`).
+    Amg,
 }
 
 /// The presets' largest stranded cluster solved as free surface: the particles of one
@@ -342,7 +345,10 @@ impl Params {
             pressure_solver: PressureSolver {
                 relative_tolerance: 1e-5,
                 max_iterations: 5000,
-                preconditioner: Preconditioner::IncompleteCholesky,
+                // The paper does not name its linear solver. AMG takes 3-5 iterations at any
+                // size and was as fast as IC(0) or faster at every size measured
+                // (docs/performance.md, session 7).
+                preconditioner: Preconditioner::Amg,
                 singular_clusters: SingularClusterPolicy::FreeSurface {
                     max_particles: STRANDED_AS_SURFACE,
                 },

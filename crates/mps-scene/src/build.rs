@@ -782,6 +782,7 @@ pub fn build(scene: &Scene) -> Result<Simulation, SceneError> {
         params.pressure_solver.preconditioner = match p {
             PreconditionerSpec::Jacobi => Preconditioner::Jacobi,
             PreconditionerSpec::IncompleteCholesky => Preconditioner::IncompleteCholesky,
+            PreconditionerSpec::Amg => Preconditioner::Amg,
         };
     }
     params.blow_up.domain = Some(match &scene.domain {

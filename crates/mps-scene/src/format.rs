@@ -123,6 +123,8 @@ pub enum PreconditionerSpec {
     Jacobi,
     /// IC(0).
     IncompleteCholesky,
+    /// Smoothed-aggregation algebraic multigrid.
+    Amg,
 }
 
 /// `model.no_slip_scope`: where a no-slip mirror wall's reversed tangential ghost velocity
@@ -180,7 +182,7 @@ pub struct ModelSpec {
     /// Most CG iterations per step (preset: 5000).
     #[serde(default)]
     pub max_pressure_iterations: Option<usize>,
-    /// CG preconditioner (preset: IC(0)).
+    /// CG preconditioner (preset: algebraic multigrid).
     #[serde(default)]
     pub preconditioner: Option<PreconditionerSpec>,
     /// Flag fixed wall particles as free surface when either test of eq. 15-16 holds

@@ -53,7 +53,7 @@ pub enum Member {
     Default,
     /// The CG tolerance one decade tighter.
     TightTolerance,
-    /// The Jacobi preconditioner instead of IC(0).
+    /// The Jacobi preconditioner instead of the preset's (algebraic multigrid).
     Jacobi,
     /// Not a round-off member: the same run with SPS turbulence on (issue #11: what SPS
     /// does where it should do nothing). Never part of an [`Ensemble`].

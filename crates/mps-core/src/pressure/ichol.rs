@@ -21,7 +21,42 @@
 //! so the separator is a few lattice rows; where it is not (more than an eighth of the
 //! unknowns), the natural order is used.
 
+use super::krylov::{sparse_dot, Csr};
+use super::{Precondition, PressureError};
 use rayon::prelude::*;
+
+/// IC(0) as the solve's [`Precondition`]: the factor, refactorised in place every step.
+#[derive(Debug, Default)]
+pub(super) struct Ic0 {
+    factor: Option<IncompleteCholesky>,
+    scratch: Vec<f64>,
+}
+
+impl Precondition for Ic0 {
+    fn setup(&mut self, a: Csr) -> Result<(), PressureError> {
+        let factored = match self.factor.as_mut() {
+            Some(f) => f.refactor(a.row_ptr, a.col, a.val).is_some(),
+            None => {
+                self.factor = IncompleteCholesky::new(a.row_ptr, a.col, a.val);
+                self.factor.is_some()
+            }
+        };
+        if !factored {
+            self.factor = None;
+            return Err(PressureError::NotPositiveDefinite);
+        }
+        self.scratch.resize(a.n(), 0.0);
+        Ok(())
+    }
+
+    fn apply(&mut self, _a: Csr, r: &[f64], z: &mut [f64]) {
+        let factor = self
+            .factor
+            .as_ref()
+            .expect("apply follows a successful setup");
+        factor.apply(r, z, &mut self.scratch);
+    }
+}
 
 /// Number of index ranges of the separator ordering (the machine's core count; results
 /// do not depend on it being the pool's thread count).
@@ -30,49 +65,6 @@ pub const PARTS: usize = 2;
 /// Systems smaller than this use the natural order: there, waking a second thread costs
 /// more than the sweep.
 pub const MIN_PARALLEL_ROWS: usize = 8192;
-
-/// `sum_k val[k] x[col[k] - offset]` in four interleaved partial sums, combined as
-/// `(s0 + s1) + (s2 + s3)`: a fixed order (results do not depend on threads) whose
-/// dependency chains are a quarter as long as one running sum's. A row has about 30
-/// products and the data sits in cache, so with one accumulator the floating-point unit
-/// waits on its own latency.
-#[inline]
-pub fn sparse_dot<I: ColumnIndex>(val: &[f64], col: &[I], x: &[f64], offset: usize) -> f64 {
-    let (mut s0, mut s1, mut s2, mut s3) = (0.0, 0.0, 0.0, 0.0);
-    let (vc, cc) = (val.chunks_exact(4), col.chunks_exact(4));
-    let (vr, cr) = (vc.remainder(), cc.remainder());
-    for (v, c) in vc.zip(cc) {
-        s0 += v[0] * x[c[0].index() - offset];
-        s1 += v[1] * x[c[1].index() - offset];
-        s2 += v[2] * x[c[2].index() - offset];
-        s3 += v[3] * x[c[3].index() - offset];
-    }
-    for (v, &c) in vr.iter().zip(cr) {
-        s0 += v * x[c.index() - offset];
-    }
-    (s0 + s1) + (s2 + s3)
-}
-
-/// A column index of a compressed-row matrix: `usize` (faer's) or `u32` (a quarter less
-/// memory traffic per entry in the loops that stream the matrix).
-pub trait ColumnIndex: Copy + Send + Sync {
-    /// The index as `usize`.
-    fn index(self) -> usize;
-}
-
-impl ColumnIndex for usize {
-    #[inline]
-    fn index(self) -> usize {
-        self
-    }
-}
-
-impl ColumnIndex for u32 {
-    #[inline]
-    fn index(self) -> usize {
-        self as usize
-    }
-}
 
 /// A triangular factor stored by rows, in the permuted order.
 #[derive(Debug, Default)]

@@ -1,0 +1,297 @@
+//! The pressure Poisson equation (the paper's eq. 8) and its solution.
+//!
+//! The Laplacian (eq. 6) over fluid and wall neighbours within `re_lap` is negated into a
+//! symmetric positive-definite matrix,
+//!
+//! $$ A_{ii} = c \sum_{j} w_{ij}, \qquad A_{ij} = -c\, w_{ij}, \qquad c = \frac{2d}{\lambda n^0}, $$
+//!
+//! with one row per unknown (a fluid or wall particle that is not on the free surface).
+//! Free-surface particles are Dirichlet rows, `p = 0`: they add to the diagonal of their
+//! neighbours and vanish from the system. Dummies take no part.
+//!
+//! The files of this folder:
+//! - [`assembly`](assemble): the matrix, built row by row in parallel (equal to faer's
+//!   triplet assembly, which a test checks), the mirror walls' symmetrisation, and the
+//!   clusters that touch no free surface.
+//! - `krylov`: the conjugate gradient (the project's fused loop, and faer's as its
+//!   cross-check) over a row-parallel matrix-vector product.
+//! - one file per preconditioner behind the small [`Precondition`] trait: `jacobi`,
+//!   [`ichol`] (IC(0) with a separator ordering), `amg` (smoothed-aggregation algebraic
+//!   multigrid). Adding one is a file and an arm of [`preconditioner_for`].
+//!
+//! faer's sparse Cholesky is the exact reference ([`solve_direct`]).
+
+mod amg;
+mod assembly;
+pub mod ichol;
+mod jacobi;
+mod krylov;
+#[cfg(test)]
+mod tests;
+
+pub use assembly::assemble;
+use krylov::Csr;
+
+use crate::params::{CgImplementation, Preconditioner, PressureSolver};
+use crate::Vec2;
+use faer::sparse::SparseRowMat;
+/// Marks a particle that is not an unknown of the system.
+pub const NOT_UNKNOWN: u32 = u32::MAX;
+
+/// Why the pressure could not be solved.
+#[derive(Clone, Debug, PartialEq)]
+pub enum PressureError {
+    /// A connected cluster of unknowns touches no free surface, so its pressure is only
+    /// defined up to a constant and the matrix is singular.
+    SingularCluster {
+        /// Number of particles in the cluster.
+        particles: usize,
+        /// Lowest particle index in the cluster.
+        first_particle: usize,
+        /// That particle's position.
+        position: Vec2,
+    },
+    /// The conjugate gradient did not reach the tolerance.
+    NoConvergence {
+        /// Iterations run.
+        iterations: usize,
+        /// Relative residual reached.
+        relative_residual: f64,
+    },
+    /// The matrix or the preconditioner was found not to be positive definite.
+    NotPositiveDefinite,
+    /// The right-hand side holds a NaN or an infinity.
+    NonFiniteSource {
+        /// The particle whose source term is not finite.
+        particle: usize,
+    },
+}
+
+impl std::fmt::Display for PressureError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            PressureError::SingularCluster {
+                particles,
+                first_particle,
+                position,
+            } => write!(
+                f,
+                "singular pressure equation: a cluster of {particles} particles (first: particle \
+                 {first_particle} at ({:.4}, {:.4}) m) touches no free surface",
+                position.x, position.y
+            ),
+            PressureError::NoConvergence {
+                iterations,
+                relative_residual,
+            } => write!(
+                f,
+                "conjugate gradient did not converge: relative residual {relative_residual:.3e} \
+                 after {iterations} iterations"
+            ),
+            PressureError::NotPositiveDefinite => {
+                write!(
+                    f,
+                    "pressure matrix or preconditioner is not positive definite"
+                )
+            }
+            PressureError::NonFiniteSource { particle } => {
+                write!(f, "pressure source of particle {particle} is not finite")
+            }
+        }
+    }
+}
+
+impl std::error::Error for PressureError {}
+
+/// The assembled system `A p = b` and the map between particles and unknowns.
+#[derive(Clone, Debug)]
+pub struct PressureSystem {
+    /// Row of each particle, or [`NOT_UNKNOWN`].
+    pub row_of: Vec<u32>,
+    /// Particle of each row.
+    pub particle_of: Vec<u32>,
+    /// The matrix, symmetric positive definite, rows with sorted columns.
+    pub matrix: SparseRowMat<usize, f64>,
+    /// Right-hand side (the negated source).
+    pub rhs: Vec<f64>,
+    /// Number of particles pinned to zero by [`SingularClusterPolicy::PinFirstParticle`].
+    pub pinned: usize,
+    /// Number of particles of small stranded clusters set to `p = 0` as free surface by
+    /// [`SingularClusterPolicy::FreeSurface`].
+    pub released: usize,
+    /// Largest `|a_ij - a_ji|` before symmetrisation, over the largest diagonal entry
+    /// (zero without ghosts, and for ghosts of walls meeting at right angles).
+    pub asymmetry: f64,
+}
+
+/// How ghost particles (indices `first..`) map to the fluid particles they mirror.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct GhostMap<'a> {
+    /// Index of the first ghost in the particle arrays.
+    pub first: usize,
+    /// Source particle of each ghost.
+    pub source: &'a [u32],
+    /// `p_ghost - p_source` of each ghost.
+    pub offset: &'a [f64],
+}
+
+/// Statistics of one solve.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct SolveStats {
+    /// Number of unknowns.
+    pub unknowns: usize,
+    /// Conjugate-gradient iterations.
+    pub iterations: usize,
+    /// Final relative residual.
+    pub relative_residual: f64,
+    /// Particles of small stranded clusters solved as free surface
+    /// ([`SingularClusterPolicy::FreeSurface`]).
+    pub released: usize,
+}
+
+/// Buffers that the assembly and the solve keep from one step to the next: the matrix's
+/// arrays (given back by [`Workspace::recycle`]), the preconditioner, the conjugate
+/// gradient's vectors. Reusing them spares the page faults of fresh allocations, which
+/// on this machine cost about as much as the arithmetic they hold (docs/performance.md).
+/// A default workspace is empty; results never depend on what it held.
+#[derive(Debug, Default)]
+pub struct Workspace {
+    row_ptr: Vec<usize>,
+    col: Vec<usize>,
+    val: Vec<f64>,
+    /// The preconditioner of the last solve, kept for its buffers (and, where it can,
+    /// what it may reuse).
+    preconditioner: Option<(Preconditioner, Box<dyn Precondition>)>,
+    col32: Vec<u32>,
+    vectors: [Vec<f64>; 6],
+    /// The second set of matrix arrays that mirror-wall systems alternate with (the
+    /// assembled rows and their symmetrised copy).
+    symmetric: (Vec<usize>, Vec<usize>, Vec<f64>),
+}
+
+/// A clone starts empty: the buffers are a cache, not state.
+impl Clone for Workspace {
+    fn clone(&self) -> Workspace {
+        Workspace::default()
+    }
+}
+
+impl Workspace {
+    /// Takes back a system's matrix arrays for the next assembly.
+    pub fn recycle(&mut self, system: PressureSystem) {
+        let (symbolic, val) = system.matrix.into_parts();
+        let (_, _, row_ptr, _, col) = symbolic.into_parts();
+        (self.row_ptr, self.col, self.val) = (row_ptr, col, val);
+    }
+}
+
+/// A preconditioner of the conjugate gradient: an approximation `M` of the matrix, symmetric
+/// positive definite, whose inverse is cheap to apply. One object lives across steps in the
+/// [`Workspace`], so [`Precondition::setup`] may reuse its buffers (never its results: the
+/// output must depend only on the matrix).
+pub(crate) trait Precondition: Send + Sync + std::fmt::Debug {
+    /// Builds `M` for the matrix `a` (sorted columns, symmetric). Fails with
+    /// [`PressureError::NotPositiveDefinite`] when it cannot.
+    fn setup(&mut self, a: Csr) -> Result<(), PressureError>;
+    /// `z = M^-1 r` for the matrix `a` of the last setup, each entry computed in an order
+    /// that does not depend on the threads.
+    fn apply(&mut self, a: Csr, r: &[f64], z: &mut [f64]);
+}
+
+/// The preconditioner a [`Preconditioner`] names, empty until its first setup.
+fn preconditioner_for(kind: Preconditioner) -> Box<dyn Precondition> {
+    match kind {
+        Preconditioner::Jacobi => Box::<jacobi::Jacobi>::default(),
+        Preconditioner::IncompleteCholesky => Box::<ichol::Ic0>::default(),
+        Preconditioner::Amg => Box::<amg::Amg>::default(),
+    }
+}
+
+/// Solves the system by preconditioned conjugate gradient, starting from (and writing
+/// back into) `pressure`, indexed by particle: a warm start from the previous step.
+/// Non-unknown particles get `p = 0`.
+pub fn solve(
+    system: &PressureSystem,
+    params: &PressureSolver,
+    pressure: &mut [f64],
+) -> Result<SolveStats, PressureError> {
+    solve_in(system, params, pressure, &mut Workspace::default())
+}
+
+/// [`solve`] with the buffers of a [`Workspace`].
+pub fn solve_in(
+    system: &PressureSystem,
+    params: &PressureSolver,
+    pressure: &mut [f64],
+    workspace: &mut Workspace,
+) -> Result<SolveStats, PressureError> {
+    let m = system.particle_of.len();
+    let [mut x, v1, v2, v3, v4, scratch] = std::mem::take(&mut workspace.vectors);
+    let mut col32 = std::mem::take(&mut workspace.col32);
+    x.clear();
+    x.extend(system.particle_of.iter().map(|&i| pressure[i as usize]));
+    let mut cg = [v1, v2, v3, v4];
+    let a = Csr::of(&system.matrix);
+    let kind = params.preconditioner;
+    let slot = &mut workspace.preconditioner;
+    if slot.as_ref().is_none_or(|(k, _)| *k != kind) {
+        *slot = Some((kind, preconditioner_for(kind)));
+    }
+    let pc = &mut slot.as_mut().expect("set above").1;
+    let outcome = pc.setup(a).and_then(|()| match params.implementation {
+        CgImplementation::Fused => krylov::fused_pcg(
+            a,
+            &system.rhs,
+            &mut x,
+            params,
+            (&mut cg, &mut col32),
+            |r, z| pc.apply(a, r, z),
+        ),
+        CgImplementation::Faer => krylov::faer_pcg(a, &system.rhs, &mut x, params, &mut **pc),
+    });
+    if matches!(outcome, Err(PressureError::NotPositiveDefinite)) {
+        // A failed setup leaves nothing worth keeping.
+        workspace.preconditioner = None;
+    }
+    if outcome.is_ok() {
+        scatter(system, &x, pressure);
+    }
+    let [v1, v2, v3, v4] = cg;
+    workspace.vectors = [x, v1, v2, v3, v4, scratch];
+    workspace.col32 = col32;
+    let (iterations, relative_residual) = outcome?;
+    Ok(SolveStats {
+        unknowns: m,
+        iterations,
+        relative_residual,
+        released: system.released,
+    })
+}
+
+fn scatter(system: &PressureSystem, x: &[f64], pressure: &mut [f64]) {
+    pressure.iter_mut().for_each(|p| *p = 0.0);
+    for (r, &i) in system.particle_of.iter().enumerate() {
+        pressure[i as usize] = x[r];
+    }
+}
+
+/// Solves the system exactly by faer's sparse Cholesky factorisation (the reference the
+/// tests hold the conjugate gradient to). Writes the pressure by particle.
+pub fn solve_direct(system: &PressureSystem, pressure: &mut [f64]) -> Result<(), PressureError> {
+    use faer::linalg::solvers::Solve;
+    // The matrix is symmetric, so its transpose (a column-major view) is itself.
+    let llt = system
+        .matrix
+        .as_ref()
+        .transpose()
+        .sp_cholesky(faer::Side::Lower)
+        .map_err(|_| PressureError::NotPositiveDefinite)?;
+    let mut x = faer::Mat::<f64>::from_fn(system.rhs.len(), 1, |r, _| system.rhs[r]);
+    llt.solve_in_place(x.as_mut());
+    scatter(
+        system,
+        x.col(0).try_as_col_major().unwrap().as_slice(),
+        pressure,
+    );
+    Ok(())
+}
