@@ -22,6 +22,24 @@ pub fn weight(r: f64, re: f64) -> f64 {
     weight_sq(r * r, re * re)
 }
 
+/// The number density of a particle in the top row of a perfect square lattice filling
+/// the half plane below it: `sum w(|r_j|)` over the lattice points `(a, b) != 0` with
+/// `b <= 0`, for the radius `radius_over_l0` (in units of `l0`; the weight depends only on
+/// `r / re`).
+pub fn half_plane_number_density(radius_over_l0: f64) -> f64 {
+    let reach = radius_over_l0.ceil() as i64;
+    let re2 = radius_over_l0 * radius_over_l0;
+    let mut n = 0.0;
+    for j in -reach..=0 {
+        for i in -reach..=reach {
+            if i != 0 || j != 0 {
+                n += weight_sq((i * i + j * j) as f64, re2);
+            }
+        }
+    }
+    n
+}
+
 /// Reference constants of one interaction radius, summed over a perfect, infinite square
 /// lattice of spacing `l0` (METHOD.md section 1), not over the real initial particles.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -67,6 +85,18 @@ impl LatticeConstants {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn half_plane_number_density_sums_the_lower_half_lattice() {
+        // re = 2.1 l0: 3 neighbours at l0 (left, right, below), 2 at sqrt(2) l0 (below),
+        // 3 at 2 l0 (left, right, below); sqrt(5) l0 lies beyond the radius.
+        let w = |r: f64| weight(r, 2.1);
+        let expected = 3.0 * w(1.0) + 2.0 * w(2f64.sqrt()) + 3.0 * w(2.0);
+        assert!((half_plane_number_density(2.1) - expected).abs() < 1e-15);
+        let n0 = LatticeConstants::new(2.1, 1.0).number_density;
+        assert!(half_plane_number_density(2.1) > 0.5 * n0);
+        assert!(half_plane_number_density(2.1) < n0);
+    }
 
     fn check(radius: f64, n0: f64, lambda: f64, count: usize) {
         let l0 = 0.01;

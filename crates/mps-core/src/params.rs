@@ -276,6 +276,27 @@ pub struct BlowUpLimits {
     pub domain: Option<(Vec2, Vec2)>,
 }
 
+/// The pressure of the free-surface particles, the Dirichlet value of the pressure
+/// equation.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub enum SurfacePressure {
+    /// `p = 0` at the surface particles' centres (the paper's method). Their centres lie
+    /// half a spacing inside the water, so still water holds `p = rho g (eta - l0/2 - y)`
+    /// (docs/hydrostatic.md, section 1).
+    #[default]
+    Zero,
+    /// Zero pressure at the surface itself, a distance `d_s` outside the surface
+    /// particle: `p_s = d_s |grad p|`, with `grad p` the corrected gradient (reference
+    /// `p_i`, exact for linear fields) of the previous step's pressure at the predicted
+    /// positions, and `d_s = (l0 / 2) min(1, n_i / n_flat)` (`n_flat` the number density of
+    /// a particle in the top row of the square lattice). At a free surface `p` is constant
+    /// along it, so `grad p` is normal to it and `d_s |grad p|` extrapolates the
+    /// interior's pressure to zero at the surface, in still water `rho g l0 / 2`; in free
+    /// fall (a jet, a drop) the gradient and so `p_s` vanish, and in a sparse splash or
+    /// the tip of a thin sheet `d_s` shrinks with the number density.
+    SurfaceDistance,
+}
+
 /// Every numerical choice of the solver. Build one from a preset and change fields.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Params {
@@ -302,6 +323,10 @@ pub struct Params {
     pub collision: Option<CollisionModel>,
     /// Whether negative pressures are clipped to zero after the solve.
     pub clip_negative_pressure: bool,
+    /// The free-surface particles' pressure (absent in checkpoints before session 7: the
+    /// paper's zero).
+    #[serde(default)]
+    pub surface_pressure: SurfacePressure,
     /// Pressure solve.
     pub pressure_solver: PressureSolver,
     /// Time-step control.
@@ -342,12 +367,14 @@ impl Params {
                 restitution: 0.2,
             }),
             clip_negative_pressure: true,
+            surface_pressure: SurfacePressure::Zero,
             pressure_solver: PressureSolver {
                 relative_tolerance: 1e-5,
                 max_iterations: 5000,
                 // The paper does not name its linear solver. AMG takes 3-5 iterations at any
-                // size and was as fast as IC(0) or faster at every size measured
-                // (docs/performance.md, session 7).
+                // size; per step it is 1.25x-2.65x faster than IC(0) from 10k to 160k
+                // unknowns, 3-5% on the 5-20k validation scenes, and 13% slower on a 1.6k
+                // tank on two threads (docs/performance.md, session 7).
                 preconditioner: Preconditioner::Amg,
                 singular_clusters: SingularClusterPolicy::FreeSurface {
                     max_particles: STRANDED_AS_SURFACE,
@@ -375,6 +402,16 @@ impl Params {
                 min_neighbours: 4,
             },
             ..Params::pnu_mps_2011(particle_size, time_step)
+        }
+    }
+
+    /// This project's recommended model (beyond the paper, issue #13): the refined method
+    /// with the free-surface pressure set at the surface rather than at the surface
+    /// particles' centres ([`SurfacePressure::SurfaceDistance`]).
+    pub fn recommended(particle_size: f64, time_step: TimeStep) -> Params {
+        Params {
+            surface_pressure: SurfacePressure::SurfaceDistance,
+            ..Params::refined_2019(particle_size, time_step)
         }
     }
 

@@ -8,8 +8,8 @@ use crate::kernel::LatticeConstants;
 use crate::neighbours::{NeighbourError, NeighbourLists};
 use crate::operators::{self, Neighbourhood};
 use crate::params::{
-    DensityDeviationAt, DivergenceModel, GradientModel, Params, Physics, SpsModel, TimeStep,
-    TurbulenceModel, WallModel,
+    DensityDeviationAt, DivergenceModel, GradientModel, Params, Physics, SpsModel, SurfacePressure,
+    TimeStep, TurbulenceModel, WallModel,
 };
 use crate::particles::{ParticleKind, Particles};
 use crate::pressure::{self, GhostMap, PressureError, SolveStats};
@@ -154,6 +154,8 @@ pub struct Solver {
     params: Params,
     physics: Physics,
     density: LatticeConstants,
+    /// [`crate::kernel::half_plane_number_density`] at the number-density radius.
+    flat_density: f64,
     laplacian: LatticeConstants,
     lists: NeighbourLists,
     scratch: Scratch,
@@ -177,6 +179,10 @@ struct Scratch {
     start_density: Vec<f64>,
     start_count: Vec<u32>,
     surface_density: Vec<f64>,
+    /// The free-surface particles' Dirichlet values ([`SurfacePressure::SurfaceDistance`];
+    /// empty for the paper's zero) and the pressure gradient they come from.
+    surface_value: Vec<f64>,
+    surface_gradient: Vec<Vec2>,
     sps_stress: Vec<Mat2>,
     sps_matrices: Vec<Mat2>,
     sps_acceleration: Vec<Vec2>,
@@ -192,6 +198,7 @@ impl Solver {
         let l0 = params.particle_size;
         Ok(Solver {
             density: LatticeConstants::new(params.density_radius_over_l0, l0),
+            flat_density: crate::kernel::half_plane_number_density(params.density_radius_over_l0),
             laplacian: LatticeConstants::new(params.laplacian_radius_over_l0, l0),
             params,
             physics,
@@ -296,6 +303,7 @@ impl Solver {
             hood,
             ghosts,
             free_surface,
+            &self.scratch.surface_value,
             &self.scratch.source,
             k.radius,
             k.number_density,
@@ -364,6 +372,7 @@ impl Solver {
         let collisions = self.collide(w, dt);
         self.find_neighbours(w, n, walls)?;
         let (free_surface, gradient_fallbacks) = self.particle_state(w, dt);
+        self.surface_pressure(w);
         let pressure = self.solve_pressure(w, n)?;
         self.clip_pressure(w);
         self.update_ghost_pressure(w, n);
@@ -753,6 +762,37 @@ impl Solver {
         (surface, fallbacks)
     }
 
+    /// Stage 4b: the free-surface particles' pressure ([`SurfacePressure`]): nothing for the
+    /// paper's zero; otherwise `d_s |grad p|` from the previous step's pressure at `r*`.
+    fn surface_pressure(&mut self, p: &Particles) {
+        let t = Instant::now();
+        let s = &mut self.scratch;
+        s.surface_value.clear();
+        if self.params.surface_pressure == SurfacePressure::Zero {
+            return;
+        }
+        let d = self.density;
+        let correction = matches!(self.params.gradient, GradientModel::Corrected { .. })
+            .then_some(&s.matrices[..]);
+        let hood = Neighbourhood {
+            position: &p.position,
+            kind: &p.kind,
+            lists: &self.lists,
+        };
+        crate::free_surface::surface_distance_values(
+            hood,
+            &p.pressure,
+            &p.free_surface,
+            &p.number_density,
+            (d.radius, d.number_density, self.flat_density),
+            self.params.particle_size,
+            correction,
+            &mut s.surface_gradient,
+            &mut s.surface_value,
+        );
+        self.times.operators += t.elapsed();
+    }
+
     /// Stage 5: assemble and solve the pressure Poisson equation, warm-started from the
     /// previous pressure.
     fn solve_pressure(&mut self, p: &mut Particles, n: usize) -> Result<SolveStats, StepError> {
@@ -781,6 +821,12 @@ impl Solver {
             &mut workspace,
         )
         .map_err(StepError::Pressure);
+        // The surface particles are no unknowns: they hold their Dirichlet values.
+        for (i, &v) in self.scratch.surface_value.iter().enumerate() {
+            if v != 0.0 && system.row_of[i] == pressure::NOT_UNKNOWN && p.free_surface[i] {
+                p.pressure[i] = v;
+            }
+        }
         workspace.recycle(system);
         self.scratch.pressure = workspace;
         self.times.solve += t.elapsed();

@@ -6,7 +6,7 @@ use mps_core::geometry::{
 };
 use mps_core::params::{
     DivergenceModel, GradientModel, GradientReference, Params, Preconditioner,
-    SingularClusterPolicy, SpsModel, TimeStep, TurbulenceModel, WallModel,
+    SingularClusterPolicy, SpsModel, SurfacePressure, TimeStep, TurbulenceModel, WallModel,
 };
 use mps_core::solver::State;
 use mps_core::walls::MirrorWall;
@@ -680,6 +680,7 @@ pub fn build(scene: &Scene) -> Result<Simulation, SceneError> {
     let mut params = match scene.model.preset {
         Preset::PnuMps2011 => Params::pnu_mps_2011(l0, time_step),
         Preset::Refined2019 => Params::refined_2019(l0, time_step),
+        Preset::Recommended => Params::recommended(l0, time_step),
     };
     params.walls = wall_model;
     let m = &scene.model;
@@ -783,6 +784,12 @@ pub fn build(scene: &Scene) -> Result<Simulation, SceneError> {
             PreconditionerSpec::Jacobi => Preconditioner::Jacobi,
             PreconditionerSpec::IncompleteCholesky => Preconditioner::IncompleteCholesky,
             PreconditionerSpec::Amg => Preconditioner::Amg,
+        };
+    }
+    if let Some(s) = m.surface_pressure {
+        params.surface_pressure = match s {
+            SurfacePressureSpec::Zero => SurfacePressure::Zero,
+            SurfacePressureSpec::SurfaceDistance => SurfacePressure::SurfaceDistance,
         };
     }
     params.blow_up.domain = Some(match &scene.domain {

@@ -83,6 +83,10 @@ pub enum Preset {
     /// Refined PNU-MPS (Water 2019, 11(3), 462, doi:10.3390/w11030462): staggered divergence, corrected gradient.
     #[serde(rename = "refined_2019")]
     Refined2019,
+    /// This project's recommended model, beyond the paper: `refined_2019` with the
+    /// free-surface pressure at the surface (`surface_pressure = "surface_distance"`).
+    #[serde(rename = "recommended")]
+    Recommended,
 }
 
 /// Wall treatment of every wall of the scene.
@@ -203,6 +207,20 @@ pub struct ModelSpec {
     /// SPS isotropic constant `C_I` (default 0.0066).
     #[serde(default)]
     pub sps_isotropic: Option<f64>,
+    /// The free-surface particles' pressure, overriding the preset's (`zero`, the paper's,
+    /// in `refined_2019` and `pnu_mps_2011`; `surface_distance` in `recommended`).
+    #[serde(default)]
+    pub surface_pressure: Option<SurfacePressureSpec>,
+}
+
+/// `model.surface_pressure` (see `mps_core::params::SurfacePressure`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SurfacePressureSpec {
+    /// `p = 0` at the surface particles' centres.
+    Zero,
+    /// Zero at the surface, half a spacing outside: `p_s = d_s |grad p|`.
+    SurfaceDistance,
 }
 
 /// `model.turbulence`.
@@ -258,6 +276,7 @@ impl Default for ModelSpec {
             turbulence: TurbulenceSpec::None,
             sps_smagorinsky: None,
             sps_isotropic: None,
+            surface_pressure: None,
         }
     }
 }

@@ -359,3 +359,46 @@ fn sps_turbulence_is_a_model_switch_with_checked_constants() {
     .unwrap();
     assert_eq!(probed.measure(&probed.state.particles)[1..], [0.0, 0.0]);
 }
+
+#[test]
+fn the_recommended_preset_and_the_surface_pressure_and_preconditioner_keys() {
+    use mps_core::params::{Preconditioner, SurfacePressure};
+    let paper = load(HYDROSTATIC).unwrap();
+    assert_eq!(paper.params.surface_pressure, SurfacePressure::Zero);
+    assert_eq!(
+        paper.params.pressure_solver.preconditioner,
+        Preconditioner::Amg
+    );
+    let recommended = load(&hydrostatic_with(
+        "preset = \"refined_2019\"",
+        "preset = \"recommended\"",
+    ))
+    .unwrap();
+    assert_eq!(
+        recommended.params.surface_pressure,
+        SurfacePressure::SurfaceDistance
+    );
+    // Apart from the surface pressure, the recommended preset is the paper's.
+    let mut same = recommended.params;
+    same.surface_pressure = SurfacePressure::Zero;
+    assert_eq!(same, paper.params);
+    let switched = load(&hydrostatic_with(
+        "preset = \"refined_2019\"",
+        "preset = \"recommended\"\nsurface_pressure = \"zero\"\npreconditioner = \"incomplete_cholesky\"",
+    ))
+    .unwrap();
+    assert_eq!(switched.params.surface_pressure, SurfacePressure::Zero);
+    assert_eq!(
+        switched.params.pressure_solver.preconditioner,
+        Preconditioner::IncompleteCholesky
+    );
+    let e = error(&hydrostatic_with(
+        "preset = \"refined_2019\"",
+        "preset = \"refined_2019\"\nsurface_pressure = \"at_the_surface\"",
+    ));
+    // The error points at the line and lists the choices.
+    assert!(
+        e.to_string().contains("line 13") && e.to_string().contains("`surface_distance`"),
+        "{e}"
+    );
+}

@@ -56,6 +56,16 @@ const STUDY_JUDGED_FROM_L0: f64 = 0.005 + 1e-12;
 const TOL_P1_OSC: f64 = 0.02;
 const TOL_FIELD_RMS: f64 = 0.03;
 const TOL_SPURIOUS: f64 = 0.01;
+/// Issue #13's targets for the recommended preset (moving-particle walls, standard tier):
+/// `|P1 mean|`, P1 oscillation, field RMS (as fractions), bulk packing change, column-top
+/// drop (in `l0`).
+const TARGET_13: [(&str, f64); 5] = [
+    ("p1_mean_rel_error", 0.005),
+    ("p1_osc_rel_std", 0.005),
+    ("field_rms_rel_error", 0.01),
+    ("bulk_packing_change", 0.003),
+    ("column_top_drop_over_l0", 0.1),
+];
 
 /// The variants this case compares.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -67,6 +77,9 @@ pub enum Variant {
     Refined,
     /// Refined with moving-particle (mirror-ghost) walls: the paper's Figs. 4b and 5b.
     RefinedMirror,
+    /// This project's recommended preset (issue #13) with moving-particle walls: the
+    /// refined method with the surface particles' pressure set for zero at the surface.
+    Recommended,
 }
 
 impl Variant {
@@ -76,6 +89,7 @@ impl Variant {
             Variant::PnuMps => "pnu_mps",
             Variant::Refined => "refined",
             Variant::RefinedMirror => "refined_mirror",
+            Variant::Recommended => "recommended",
         }
     }
 
@@ -85,6 +99,9 @@ impl Variant {
             Variant::PnuMps => "PNU-MPS (fixed walls)",
             Variant::Refined => "refined (fixed walls)",
             Variant::RefinedMirror => "refined (moving-particle walls)",
+            Variant::Recommended => {
+                "recommended (moving-particle walls, zero pressure at the surface)"
+            }
         }
     }
 
@@ -100,6 +117,7 @@ impl Variant {
             Variant::PnuMps => (Preset::PnuMps2011, WallTreatment::FixedParticles),
             Variant::Refined => (Preset::Refined2019, WallTreatment::FixedParticles),
             Variant::RefinedMirror => (Preset::Refined2019, WallTreatment::Mirror),
+            Variant::Recommended => (Preset::Recommended, WallTreatment::Mirror),
         };
         // The tank's interior plus a margin: a particle outside has gone through a wall.
         scene.domain = Some(DomainSpec {
@@ -542,7 +560,12 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
         case: NAME,
         message,
     };
-    let variants = [Variant::PnuMps, Variant::Refined, Variant::RefinedMirror];
+    let variants = [
+        Variant::PnuMps,
+        Variant::Refined,
+        Variant::RefinedMirror,
+        Variant::Recommended,
+    ];
     let mut results = Vec::new();
     for v in variants {
         results.push(run_variant(v, setup).map_err(|e| err(format!("variant {}: {e}", v.key())))?);
@@ -576,7 +599,7 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
     let mut study_figure = None;
     if !study.is_empty() {
         for (v, r) in variants.iter().zip(&results) {
-            if *v != Variant::PnuMps {
+            if matches!(v, Variant::Refined | Variant::RefinedMirror) {
                 study.push(StudyRow::of(*v, setup.particle_size, r));
             }
         }
@@ -612,9 +635,31 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
             Variant::RefinedMirror => {
                 "issue #3, #13 / VALIDATION.md section 1 (refined, moving-particle walls)"
             }
+            Variant::Recommended => "issue #13 / VALIDATION.md section 1 (recommended preset)",
         };
         let prefix = format!("variants.{}", v.key());
-        if *v == Variant::RefinedMirror || setup.particle_size <= STUDY_JUDGED_FROM_L0 {
+        if *v == Variant::Recommended && tier != Tier::Smoke {
+            // Issue #13's targets, at the tiers that run the 3 s of the standard setup (the
+            // smoke run ends before the lattice rearranges).
+            for (key, target) in TARGET_13 {
+                let value = r.metrics[key].as_f64().unwrap_or(f64::NAN);
+                // A drop is one-sided (a column that rises is no compaction).
+                let limit = if key == "column_top_drop_over_l0" {
+                    Limit::AtMost(target)
+                } else {
+                    Limit::AbsAtMost(target)
+                };
+                checks.push(Check::new(
+                    format!("{prefix}.{key}"),
+                    value,
+                    limit,
+                    "issue #13 target for the recommended preset (moving-particle walls)",
+                ));
+            }
+        }
+        if matches!(v, Variant::RefinedMirror | Variant::Recommended)
+            || setup.particle_size <= STUDY_JUDGED_FROM_L0
+        {
             checks.push(Check::new(
                 format!("{prefix}.p1_mean_rel_error"),
                 r.p1_mean_rel_error,

@@ -12,7 +12,8 @@ use faer::sparse::{SparseRowMat, SymbolicSparseRowMat};
 use rayon::prelude::*;
 
 /// Assembles the pressure equation at the current positions. `dirichlet[i]` marks the
-/// free-surface particles; `source[i]` is the right-hand side of eq. 8 (the Laplacian of
+/// free-surface particles, whose pressure is `dirichlet_value[i]` (zero where the slice is
+/// empty or shorter: the paper's `p = 0`); `source[i]` is the right-hand side of eq. 8 (the Laplacian of
 /// the pressure), so `b = -source`. A ghost is no unknown: its coupling
 /// `c w (p_i - p_source - offset)` adds to the coefficient of its source particle, and its
 /// offset to the right-hand side.
@@ -23,6 +24,7 @@ pub fn assemble(
     hood: Neighbourhood,
     ghosts: GhostMap,
     dirichlet: &[bool],
+    dirichlet_value: &[f64],
     source: &[f64],
     re: f64,
     n0: f64,
@@ -38,6 +40,7 @@ pub fn assemble(
             hood,
             ghosts,
             &is_unknown,
+            dirichlet_value,
             source,
             (re, n0, lambda),
             workspace,
@@ -106,6 +109,7 @@ fn assemble_unknowns(
     hood: Neighbourhood,
     ghosts: GhostMap,
     is_unknown: &[bool],
+    dirichlet_value: &[f64],
     source: &[f64],
     (re, n0, lambda): (f64, f64, f64),
     workspace: &mut Workspace,
@@ -162,6 +166,11 @@ fn assemble_unknowns(
                         entries.push((row_of[target] as usize, -w));
                     } else {
                         anchored = true;
+                        // A known pressure moves to the right-hand side (through a ghost
+                        // too: its pressure is its source's plus the offset above).
+                        if let Some(&v) = dirichlet_value.get(target) {
+                            extra += w * v;
+                        }
                     }
                 }
                 entries.push((row, diag));
