@@ -39,7 +39,6 @@ pub fn check(path: &Path, text: &str) -> Result<String, CliError> {
         match s.model.preset {
             Preset::PnuMps2011 => "pnu_mps_2011",
             Preset::Refined2019 => "refined_2019",
-            Preset::Recommended => "recommended",
         },
         match s.model.walls {
             WallTreatment::Mirror => "moving-particle (mirror)",

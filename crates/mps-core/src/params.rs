@@ -405,16 +405,6 @@ impl Params {
         }
     }
 
-    /// This project's recommended model (beyond the paper, issue #13): the refined method
-    /// with the free-surface pressure set at the surface rather than at the surface
-    /// particles' centres ([`SurfacePressure::SurfaceDistance`]).
-    pub fn recommended(particle_size: f64, time_step: TimeStep) -> Params {
-        Params {
-            surface_pressure: SurfacePressure::SurfaceDistance,
-            ..Params::refined_2019(particle_size, time_step)
-        }
-    }
-
     /// Checks that the parameters make sense, naming the first that does not.
     pub fn validate(&self) -> Result<(), String> {
         let positive = |name: &str, v: f64| {

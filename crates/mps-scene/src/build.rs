@@ -680,7 +680,6 @@ pub fn build(scene: &Scene) -> Result<Simulation, SceneError> {
     let mut params = match scene.model.preset {
         Preset::PnuMps2011 => Params::pnu_mps_2011(l0, time_step),
         Preset::Refined2019 => Params::refined_2019(l0, time_step),
-        Preset::Recommended => Params::recommended(l0, time_step),
     };
     params.walls = wall_model;
     let m = &scene.model;

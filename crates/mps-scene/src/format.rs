@@ -83,10 +83,6 @@ pub enum Preset {
     /// Refined PNU-MPS (Water 2019, 11(3), 462, doi:10.3390/w11030462): staggered divergence, corrected gradient.
     #[serde(rename = "refined_2019")]
     Refined2019,
-    /// This project's recommended model, beyond the paper: `refined_2019` with the
-    /// free-surface pressure at the surface (`surface_pressure = "surface_distance"`).
-    #[serde(rename = "recommended")]
-    Recommended,
 }
 
 /// Wall treatment of every wall of the scene.
@@ -207,8 +203,7 @@ pub struct ModelSpec {
     /// SPS isotropic constant `C_I` (default 0.0066).
     #[serde(default)]
     pub sps_isotropic: Option<f64>,
-    /// The free-surface particles' pressure, overriding the preset's (`zero`, the paper's,
-    /// in `refined_2019` and `pnu_mps_2011`; `surface_distance` in `recommended`).
+    /// The free-surface particles' pressure, overriding the presets' (`zero`, the paper's).
     #[serde(default)]
     pub surface_pressure: Option<SurfacePressureSpec>,
 }

@@ -361,7 +361,7 @@ fn sps_turbulence_is_a_model_switch_with_checked_constants() {
 }
 
 #[test]
-fn the_recommended_preset_and_the_surface_pressure_and_preconditioner_keys() {
+fn the_surface_pressure_and_preconditioner_keys() {
     use mps_core::params::{Preconditioner, SurfacePressure};
     let paper = load(HYDROSTATIC).unwrap();
     assert_eq!(paper.params.surface_pressure, SurfacePressure::Zero);
@@ -369,29 +369,24 @@ fn the_recommended_preset_and_the_surface_pressure_and_preconditioner_keys() {
         paper.params.pressure_solver.preconditioner,
         Preconditioner::Amg
     );
-    let recommended = load(&hydrostatic_with(
+    let switched = load(&hydrostatic_with(
         "preset = \"refined_2019\"",
-        "preset = \"recommended\"",
+        "preset = \"refined_2019\"\nsurface_pressure = \"surface_distance\"\npreconditioner = \"incomplete_cholesky\"",
     ))
     .unwrap();
     assert_eq!(
-        recommended.params.surface_pressure,
+        switched.params.surface_pressure,
         SurfacePressure::SurfaceDistance
     );
-    // Apart from the surface pressure, the recommended preset is the paper's.
-    let mut same = recommended.params;
-    same.surface_pressure = SurfacePressure::Zero;
-    assert_eq!(same, paper.params);
-    let switched = load(&hydrostatic_with(
-        "preset = \"refined_2019\"",
-        "preset = \"recommended\"\nsurface_pressure = \"zero\"\npreconditioner = \"incomplete_cholesky\"",
-    ))
-    .unwrap();
-    assert_eq!(switched.params.surface_pressure, SurfacePressure::Zero);
     assert_eq!(
         switched.params.pressure_solver.preconditioner,
         Preconditioner::IncompleteCholesky
     );
+    // Nothing else moves.
+    let mut same = switched.params;
+    same.surface_pressure = SurfacePressure::Zero;
+    same.pressure_solver.preconditioner = Preconditioner::Amg;
+    assert_eq!(same, paper.params);
     let e = error(&hydrostatic_with(
         "preset = \"refined_2019\"",
         "preset = \"refined_2019\"\nsurface_pressure = \"at_the_surface\"",

@@ -25,7 +25,7 @@
 
 use mps_core::solver::State;
 use mps_core::{ParticleKind, Vec2};
-use mps_scene::format::{DomainSpec, Preset, WallTreatment};
+use mps_scene::format::{DomainSpec, Preset, SurfacePressureSpec, WallTreatment};
 use mps_scene::Scene;
 use serde_json::{json, Value};
 
@@ -56,9 +56,10 @@ const STUDY_JUDGED_FROM_L0: f64 = 0.005 + 1e-12;
 const TOL_P1_OSC: f64 = 0.02;
 const TOL_FIELD_RMS: f64 = 0.03;
 const TOL_SPURIOUS: f64 = 0.01;
-/// Issue #13's targets for the recommended preset (moving-particle walls, standard tier):
+/// Issue #13's targets for its recommended preset (moving-particle walls, standard tier):
 /// `|P1 mean|`, P1 oscillation, field RMS (as fractions), bulk packing change, column-top
-/// drop (in `l0`).
+/// drop (in `l0`). No preset exists yet: the surface-distance variant reports how far it
+/// gets (docs/recommended-model.md), unjudged.
 const TARGET_13: [(&str, f64); 5] = [
     ("p1_mean_rel_error", 0.005),
     ("p1_osc_rel_std", 0.005),
@@ -77,9 +78,9 @@ pub enum Variant {
     Refined,
     /// Refined with moving-particle (mirror-ghost) walls: the paper's Figs. 4b and 5b.
     RefinedMirror,
-    /// This project's recommended preset (issue #13) with moving-particle walls: the
-    /// refined method with the surface particles' pressure set for zero at the surface.
-    Recommended,
+    /// Refined with moving-particle walls and the surface particles' pressure set for zero
+    /// at the surface (`surface_pressure = "surface_distance"`, issue #13).
+    SurfaceDistance,
 }
 
 impl Variant {
@@ -89,7 +90,7 @@ impl Variant {
             Variant::PnuMps => "pnu_mps",
             Variant::Refined => "refined",
             Variant::RefinedMirror => "refined_mirror",
-            Variant::Recommended => "recommended",
+            Variant::SurfaceDistance => "surface_distance",
         }
     }
 
@@ -99,8 +100,8 @@ impl Variant {
             Variant::PnuMps => "PNU-MPS (fixed walls)",
             Variant::Refined => "refined (fixed walls)",
             Variant::RefinedMirror => "refined (moving-particle walls)",
-            Variant::Recommended => {
-                "recommended (moving-particle walls, zero pressure at the surface)"
+            Variant::SurfaceDistance => {
+                "refined (moving-particle walls), zero pressure at the surface"
             }
         }
     }
@@ -117,8 +118,11 @@ impl Variant {
             Variant::PnuMps => (Preset::PnuMps2011, WallTreatment::FixedParticles),
             Variant::Refined => (Preset::Refined2019, WallTreatment::FixedParticles),
             Variant::RefinedMirror => (Preset::Refined2019, WallTreatment::Mirror),
-            Variant::Recommended => (Preset::Recommended, WallTreatment::Mirror),
+            Variant::SurfaceDistance => (Preset::Refined2019, WallTreatment::Mirror),
         };
+        if self == Variant::SurfaceDistance {
+            scene.model.surface_pressure = Some(SurfacePressureSpec::SurfaceDistance);
+        }
         // The tank's interior plus a margin: a particle outside has gone through a wall.
         scene.domain = Some(DomainSpec {
             min: [-0.5 * l0, -0.5 * l0],
@@ -564,7 +568,7 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
         Variant::PnuMps,
         Variant::Refined,
         Variant::RefinedMirror,
-        Variant::Recommended,
+        Variant::SurfaceDistance,
     ];
     let mut results = Vec::new();
     for v in variants {
@@ -635,29 +639,33 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
             Variant::RefinedMirror => {
                 "issue #3, #13 / VALIDATION.md section 1 (refined, moving-particle walls)"
             }
-            Variant::Recommended => "issue #13 / VALIDATION.md section 1 (recommended preset)",
+            Variant::SurfaceDistance => {
+                "issue #13 / VALIDATION.md section 1 (refined, moving-particle walls, surface distance)"
+            }
         };
         let prefix = format!("variants.{}", v.key());
-        if *v == Variant::Recommended && tier != Tier::Smoke {
-            // Issue #13's targets, at the tiers that run the 3 s of the standard setup (the
-            // smoke run ends before the lattice rearranges).
+        if *v == Variant::SurfaceDistance && tier != Tier::Smoke {
+            // How far the option gets towards issue #13's targets for its preset, at the
+            // tiers that run the standard setup's 3 s (the smoke run ends before the
+            // lattice rearranges). Reported, not judged: no preset carries the option
+            // (it lowers the vertical-wall run-up; docs/recommended-model.md).
+            let mut targets = serde_json::Map::new();
             for (key, target) in TARGET_13 {
                 let value = r.metrics[key].as_f64().unwrap_or(f64::NAN);
                 // A drop is one-sided (a column that rises is no compaction).
-                let limit = if key == "column_top_drop_over_l0" {
-                    Limit::AtMost(target)
+                let met = if key == "column_top_drop_over_l0" {
+                    value <= target
                 } else {
-                    Limit::AbsAtMost(target)
+                    value.abs() <= target
                 };
-                checks.push(Check::new(
-                    format!("{prefix}.{key}"),
-                    value,
-                    limit,
-                    "issue #13 target for the recommended preset (moving-particle walls)",
-                ));
+                targets.insert(
+                    key.into(),
+                    json!({"value": value, "target": target, "met": met}),
+                );
             }
+            metrics["variants"][v.key()]["issue13_targets"] = targets.into();
         }
-        if matches!(v, Variant::RefinedMirror | Variant::Recommended)
+        if matches!(v, Variant::RefinedMirror | Variant::SurfaceDistance)
             || setup.particle_size <= STUDY_JUDGED_FROM_L0
         {
             checks.push(Check::new(

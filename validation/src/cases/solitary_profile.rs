@@ -100,8 +100,17 @@ struct Wave {
     shape1: f64,
 }
 
-/// Runs the wave at a tier's size, with SPS turbulence on or off, and measures it.
-fn run_wave(tier: Tier, sps: bool) -> Result<Wave, CaseError> {
+/// The model a wave runs with: the paper's (`refined_2019`, laminar), with SPS, or with
+/// the surface-distance free-surface pressure (issue #13).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum WaveModel {
+    Paper,
+    Sps,
+    SurfaceDistance,
+}
+
+/// Runs the wave at a tier's size with a model, and measures it.
+fn run_wave(tier: Tier, model: WaveModel) -> Result<Wave, CaseError> {
     let err = |message: String| CaseError {
         case: NAME,
         message,
@@ -113,8 +122,13 @@ fn run_wave(tier: Tier, sps: bool) -> Result<Wave, CaseError> {
     scene.particles.size = l0;
     scene.time.dt = Some(dt);
     scene.time.end = end;
-    if sps {
-        scene.model.turbulence = mps_scene::format::TurbulenceSpec::Sps;
+    match model {
+        WaveModel::Paper => {}
+        WaveModel::Sps => scene.model.turbulence = mps_scene::format::TurbulenceSpec::Sps,
+        WaveModel::SurfaceDistance => {
+            scene.model.surface_pressure =
+                Some(mps_scene::format::SurfacePressureSpec::SurfaceDistance)
+        }
     }
     scene.domain = Some(DomainSpec {
         min: [-0.5, -0.5 * l0],
@@ -248,17 +262,18 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
         slope,
         shape3,
         shape1,
-    } = run_wave(tier, false)?;
+    } = run_wave(tier, WaveModel::Paper)?;
     let crest_height_rel_error = (mean_height - height) / height;
     let crest_speed_rel_error = (slope - third.celerity) / third.celerity;
     let crest_speed_rel_error_first = (slope - first.celerity) / first.celerity;
     // SPS where it should do nothing (issue #11): the same wave with SPS on, at the
     // standard and paper tiers.
-    let sps = if tier == Tier::Smoke {
-        None
-    } else {
-        let w = run_wave(tier, true)?;
-        Some(json!({
+    let variant = |model| -> Result<Option<serde_json::Value>, CaseError> {
+        if tier == Tier::Smoke {
+            return Ok(None);
+        }
+        let w = run_wave(tier, model)?;
+        Ok(Some(json!({
             "crest_height_rel_error": (w.mean_height - height) / height,
             "crest_speed_rel_error": (w.slope - third.celerity) / third.celerity,
             "shape_l2_rel_error": w.shape3,
@@ -266,8 +281,13 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
             "crest_speed_change_m_per_s": w.slope - slope,
             "wall_time_s": w.stats.wall_time_s,
             "particle_steps_per_s": w.stats.particle_steps_per_s,
-        }))
+            "mean_ppe_iterations": w.stats.mean_ppe_iterations,
+        })))
     };
+    let sps = variant(WaveModel::Sps)?;
+    // The surface-distance condition (issue #13): the same wave; its errors are reported
+    // beside the paper's, not judged.
+    let surface_distance = variant(WaveModel::SurfaceDistance)?;
 
     let mid = &samples[samples.len() / 2];
     let mut profile = Table::new(
@@ -334,6 +354,7 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
         "mean_ppe_iterations": stats.mean_ppe_iterations,
         "max_ppe_iterations": stats.max_ppe_iterations,
         "sps_on": sps,
+        "surface_distance": surface_distance,
         "paddle": {"theory": "boussinesq", "stroke_m": piston.stroke(), "duration_s": piston.duration()},
         "model": serde_json::to_value(params).expect("parameters serialise"),
     });
@@ -400,7 +421,7 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
             )],
         },
     ];
-    let summary = vec![crate::report::SummaryRow::of_run(
+    let mut summary = vec![crate::report::SummaryRow::of_run(
         &stats,
         format!("refined_mirror l0={l0}"),
         vec![
@@ -409,6 +430,27 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
             ("shape_l2_rel_error".into(), shape3),
         ],
     )];
+    for (label, v) in [
+        ("refined_mirror + SPS", &sps),
+        ("refined_mirror + surface distance", &surface_distance),
+    ] {
+        let Some(v) = v else { continue };
+        let f = |k: &str| v[k].as_f64().unwrap_or(f64::NAN);
+        summary.push(crate::report::SummaryRow {
+            variant: format!("{label} l0={l0}"),
+            errors: [
+                "crest_height_rel_error",
+                "crest_speed_rel_error",
+                "shape_l2_rel_error",
+            ]
+            .iter()
+            .map(|k| (k.to_string(), f(k)))
+            .collect(),
+            wall_time_s: f("wall_time_s"),
+            particle_steps_per_s: f("particle_steps_per_s"),
+            mean_ppe_iterations: f("mean_ppe_iterations"),
+        });
+    }
     Ok(CaseReport {
         case: NAME.into(),
         metrics,
