@@ -199,6 +199,8 @@ pub struct Panel {
     pub title: String,
     /// Y-axis label.
     pub y_label: String,
+    /// Y range; `None` for the data range.
+    pub y_range: Option<(f64, f64)>,
     /// The curves.
     pub curves: Vec<Curve>,
 }

@@ -61,6 +61,11 @@ fn every_registered_case_has_a_smoke_test_here() {
 }
 
 #[test]
+fn ablation() {
+    check("ablation");
+}
+
+#[test]
 fn runup_slope() {
     check("runup_slope");
 }

@@ -24,12 +24,14 @@ const HELP: &str = "\
 cargo xtask <command>
 
 Commands:
-  validate [CASE ...] [options]   run validation cases (all when none are named)
+  validate [CASE ...] [options]   run validation cases (the suite when none are named)
       --tier smoke|standard|paper run tier (default: standard)
       --jobs N                    cases run in parallel processes (default: 1); each gets
                                   cores / N solver threads (MPS_THREADS overrides)
       --resume                    skip cases whose complete output for this tier exists
       --accept-snapshots          record changed or new metric snapshots instead of failing
+      --ablation                  run the ablation instead of the suite: each refinement off
+                                  alone from the recommended model, on the suite's scenes
       --out DIR                   output folder (default: target/validation)
   render RUN_DIR --time T --out FILE.svg [--field NAME] [--x-range A:B]
                                   draw one frame of an `mps run` output folder (fluid
@@ -53,7 +55,12 @@ fn main() -> ExitCode {
             .map(|()| true),
         Some("list") => {
             for c in validation::cases::CASES {
-                println!("{:<24} {}", c.name, c.summary);
+                let marker = if c.in_default_suite {
+                    ""
+                } else {
+                    " [not in the suite; --ablation]"
+                };
+                println!("{:<24} {}{marker}", c.name, c.summary);
             }
             Ok(true)
         }

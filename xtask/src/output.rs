@@ -146,7 +146,7 @@ pub fn draw(dir: &Path, report: &CaseReport, figure: &Figure) -> Result<PathBuf>
                     y: Axis {
                         label: p.y_label.clone(),
                         log: false,
-                        range: None,
+                        range: p.y_range,
                     },
                     series: series_of(report, &p.curves)?,
                 });

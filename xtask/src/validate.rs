@@ -135,6 +135,7 @@ pub fn parse(args: &[String]) -> Result<ValidateOptions> {
         accept: false,
         out: workspace_root().join("target/validation"),
     };
+    let mut ablation = false;
     let mut i = 0;
     while i < args.len() {
         match args[i].as_str() {
@@ -149,6 +150,7 @@ pub fn parse(args: &[String]) -> Result<ValidateOptions> {
             }
             "--resume" => o.resume = true,
             "--accept-snapshots" => o.accept = true,
+            "--ablation" => ablation = true,
             "--out" => o.out = PathBuf::from(value(args, &mut i, "--out")?),
             flag if flag.starts_with('-') => {
                 bail!("unknown option `{flag}`; see `cargo xtask help`")
@@ -157,8 +159,15 @@ pub fn parse(args: &[String]) -> Result<ValidateOptions> {
         }
         i += 1;
     }
+    if ablation {
+        // The ablation alone: it runs the suite's scenes itself.
+        if !o.cases.is_empty() {
+            bail!("--ablation runs the ablation case alone; name no other case with it");
+        }
+        o.cases.push(lookup(cases::ablation::NAME)?);
+    }
     if o.cases.is_empty() {
-        o.cases = cases::CASES.iter().collect();
+        o.cases = cases::CASES.iter().filter(|c| c.in_default_suite).collect();
     }
     Ok(o)
 }

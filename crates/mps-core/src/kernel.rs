@@ -40,6 +40,33 @@ pub fn half_plane_number_density(radius_over_l0: f64) -> f64 {
     n
 }
 
+/// The number density of a particle of a perfect hexagonal (triangular) lattice with the
+/// square lattice's particles per area, one per `l0^2` (spacing `l0 sqrt(2 / sqrt 3)`,
+/// about 1.0746 l0), for the radius `radius_over_l0`: `n = 2.4725` at `re = 2.1 l0`, 1.3%
+/// below the square lattice's `n0`. Water in an MPS run rearranges from the initial square
+/// lattice into a disordered, locally hexagonal packing within a fraction of a second
+/// (docs/hydrostatic.md, section 4), and this is the number density that packing has at
+/// the nominal particles per area: the reference of
+/// [`crate::params::ReferenceDensity::Relaxed`].
+pub fn hexagonal_number_density(radius_over_l0: f64) -> f64 {
+    let a = (2.0 / 3f64.sqrt()).sqrt();
+    let reach = (radius_over_l0 / a).ceil() as i64 + 1;
+    let re2 = radius_over_l0 * radius_over_l0;
+    let mut n = 0.0;
+    for j in -reach..=reach {
+        for i in -reach..=reach {
+            if i == 0 && j == 0 {
+                continue;
+            }
+            // Lattice vectors a (1, 0) and a (1/2, sqrt(3)/2).
+            let x = a * (i as f64 + 0.5 * j as f64);
+            let y = a * (0.75f64.sqrt() * j as f64);
+            n += weight_sq(x * x + y * y, re2);
+        }
+    }
+    n
+}
+
 /// Reference constants of one interaction radius, summed over a perfect, infinite square
 /// lattice of spacing `l0` (METHOD.md section 1), not over the real initial particles.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -127,5 +154,21 @@ mod tests {
         assert_eq!(weight(1.5, 1.0), 0.0);
         // (1 - 0.25)^3
         assert!((weight(0.5, 1.0) - 0.421875).abs() < 1e-15);
+    }
+
+    #[test]
+    fn the_hexagonal_lattice_of_equal_area_is_sparser_in_the_kernel_sense() {
+        // Six neighbours at a = sqrt(2/sqrt 3) and six at sqrt(3) a (1.861 l0); 2 a
+        // (2.149 l0) lies beyond re = 2.1 l0.
+        let a = (2.0 / 3f64.sqrt()).sqrt();
+        let w = |r: f64| weight(r, 2.1);
+        let expected = 6.0 * w(a) + 6.0 * w(3f64.sqrt() * a);
+        let hex = hexagonal_number_density(2.1);
+        assert!((hex - expected).abs() < 1e-14, "{hex} against {expected}");
+        assert!((hex - 2.4725).abs() < 5e-5, "{hex}");
+        let n0 = LatticeConstants::new(2.1, 1.0).number_density;
+        assert!(hex < n0 && hex > 0.98 * n0);
+        // At the Laplacian's radius too the hexagonal packing is the sparser.
+        assert!(hexagonal_number_density(3.1) < LatticeConstants::new(3.1, 1.0).number_density);
     }
 }

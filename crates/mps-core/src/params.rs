@@ -297,6 +297,24 @@ pub enum SurfacePressure {
     SurfaceDistance,
 }
 
+/// The reference number density of the pressure source's density-deviation term
+/// (`n0` in `gamma rho / dt^2 (n0 - n_i) / n0`, eq. 8). The operators' normalisations
+/// (the gradient's and divergence's `d / n0`, the Laplacian's `lambda`) and the free-surface
+/// test keep the square lattice's constants whichever is chosen.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub enum ReferenceDensity {
+    /// The perfect square lattice's `n0` (METHOD.md section 1; the paper's method). The
+    /// water rearranges into a disordered, locally hexagonal packing, which has this
+    /// number density only when about 1% denser, so still water compacts by about 1% of
+    /// its area (docs/hydrostatic.md, section 4).
+    #[default]
+    SquareLattice,
+    /// The number density of the hexagonal lattice with the same particles per area
+    /// ([`crate::kernel::hexagonal_number_density`]: 1.3% below the square lattice's at
+    /// `re = 2.1 l0`): the packing the water relaxes to holds its nominal density.
+    Relaxed,
+}
+
 /// Every numerical choice of the solver. Build one from a preset and change fields.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Params {
@@ -327,6 +345,10 @@ pub struct Params {
     /// paper's zero).
     #[serde(default)]
     pub surface_pressure: SurfacePressure,
+    /// The reference density of the pressure source's density term (absent in
+    /// checkpoints before session 8: the square lattice's).
+    #[serde(default)]
+    pub reference_density: ReferenceDensity,
     /// Pressure solve.
     pub pressure_solver: PressureSolver,
     /// Time-step control.
@@ -368,6 +390,7 @@ impl Params {
             }),
             clip_negative_pressure: true,
             surface_pressure: SurfacePressure::Zero,
+            reference_density: ReferenceDensity::SquareLattice,
             pressure_solver: PressureSolver {
                 relative_tolerance: 1e-5,
                 max_iterations: 5000,

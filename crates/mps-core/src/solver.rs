@@ -8,8 +8,8 @@ use crate::kernel::LatticeConstants;
 use crate::neighbours::{NeighbourError, NeighbourLists};
 use crate::operators::{self, Neighbourhood};
 use crate::params::{
-    DensityDeviationAt, DivergenceModel, GradientModel, Params, Physics, SpsModel, SurfacePressure,
-    TimeStep, TurbulenceModel, WallModel,
+    DensityDeviationAt, DivergenceModel, GradientModel, Params, Physics, ReferenceDensity,
+    SpsModel, SurfacePressure, TimeStep, TurbulenceModel, WallModel,
 };
 use crate::particles::{ParticleKind, Particles};
 use crate::pressure::{self, GhostMap, PressureError, SolveStats};
@@ -156,6 +156,8 @@ pub struct Solver {
     density: LatticeConstants,
     /// [`crate::kernel::half_plane_number_density`] at the number-density radius.
     flat_density: f64,
+    /// The pressure source's reference density ([`ReferenceDensity`]).
+    source_density: f64,
     laplacian: LatticeConstants,
     lists: NeighbourLists,
     scratch: Scratch,
@@ -199,6 +201,14 @@ impl Solver {
         Ok(Solver {
             density: LatticeConstants::new(params.density_radius_over_l0, l0),
             flat_density: crate::kernel::half_plane_number_density(params.density_radius_over_l0),
+            source_density: match params.reference_density {
+                ReferenceDensity::SquareLattice => {
+                    LatticeConstants::new(params.density_radius_over_l0, l0).number_density
+                }
+                ReferenceDensity::Relaxed => {
+                    crate::kernel::hexagonal_number_density(params.density_radius_over_l0)
+                }
+            },
             laplacian: LatticeConstants::new(params.laplacian_radius_over_l0, l0),
             params,
             physics,
@@ -210,6 +220,12 @@ impl Solver {
             fluid: Vec::new(),
             fixed_wall_lines: Vec::new(),
         })
+    }
+
+    /// The reference number density of the pressure source's density term
+    /// ([`ReferenceDensity`]): the square lattice's `n0` or the relaxed packing's.
+    pub fn source_density(&self) -> f64 {
+        self.source_density
     }
 
     /// The solver with the resting lines of fixed-particle walls (fluid on the left, as the
@@ -752,7 +768,7 @@ impl Solver {
             DensityDeviationAt::Predicted => &p.number_density,
             DensityDeviationAt::StartOfStep => &self.scratch.start_density,
         };
-        let n0 = d.number_density;
+        let n0 = self.source_density;
         self.scratch.source.clear();
         self.scratch.source.extend((0..n).map(|i| {
             div_scale * rho / dt * div[i] + src.gamma * rho / (dt * dt) * (n0 - reference[i]) / n0
@@ -1304,6 +1320,23 @@ mod tests {
             .unwrap();
         let lambda = LatticeConstants::new(3.1, L0).lambda;
         assert!((r.dt - lambda / 4.0).abs() < 1e-15, "dt = {}", r.dt);
+    }
+
+    #[test]
+    fn the_relaxed_reference_density_is_the_hexagonal_packings() {
+        let lattice = solver();
+        assert_eq!(
+            lattice.source_density(),
+            lattice.density_constants().number_density
+        );
+        let mut params = *lattice.params();
+        params.reference_density = ReferenceDensity::Relaxed;
+        let relaxed = Solver::new(params, physics()).unwrap();
+        let hex = crate::kernel::hexagonal_number_density(params.density_radius_over_l0);
+        assert_eq!(relaxed.source_density(), hex);
+        // Only the source's reference moves: the operators keep the lattice's constants.
+        assert_eq!(relaxed.density_constants(), lattice.density_constants());
+        assert_eq!(relaxed.laplacian_constants(), lattice.laplacian_constants());
     }
 
     #[test]

@@ -5,7 +5,7 @@ use mps_core::geometry::{
     bounds, fill_polygon, fill_rectangle, fixed_particle_wall, signed_distance,
 };
 use mps_core::params::{
-    DivergenceModel, GradientModel, GradientReference, Params, Preconditioner,
+    DivergenceModel, GradientModel, GradientReference, Params, Preconditioner, ReferenceDensity,
     SingularClusterPolicy, SpsModel, SurfacePressure, TimeStep, TurbulenceModel, WallModel,
 };
 use mps_core::solver::State;
@@ -789,6 +789,12 @@ pub fn build(scene: &Scene) -> Result<Simulation, SceneError> {
         params.surface_pressure = match s {
             SurfacePressureSpec::Zero => SurfacePressure::Zero,
             SurfacePressureSpec::SurfaceDistance => SurfacePressure::SurfaceDistance,
+        };
+    }
+    if let Some(r) = m.reference_density {
+        params.reference_density = match r {
+            ReferenceDensitySpec::SquareLattice => ReferenceDensity::SquareLattice,
+            ReferenceDensitySpec::Relaxed => ReferenceDensity::Relaxed,
         };
     }
     params.blow_up.domain = Some(match &scene.domain {

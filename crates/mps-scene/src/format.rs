@@ -206,6 +206,20 @@ pub struct ModelSpec {
     /// The free-surface particles' pressure, overriding the presets' (`zero`, the paper's).
     #[serde(default)]
     pub surface_pressure: Option<SurfacePressureSpec>,
+    /// The reference density of the pressure source's density term, overriding the
+    /// presets' (`square_lattice`, the paper's).
+    #[serde(default)]
+    pub reference_density: Option<ReferenceDensitySpec>,
+}
+
+/// `model.reference_density` (see `mps_core::params::ReferenceDensity`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ReferenceDensitySpec {
+    /// The perfect square lattice's `n0`.
+    SquareLattice,
+    /// The hexagonal lattice's number density at the same particles per area.
+    Relaxed,
 }
 
 /// `model.surface_pressure` (see `mps_core::params::SurfacePressure`).
@@ -272,6 +286,7 @@ impl Default for ModelSpec {
             sps_smagorinsky: None,
             sps_isotropic: None,
             surface_pressure: None,
+            reference_density: None,
         }
     }
 }

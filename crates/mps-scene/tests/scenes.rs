@@ -397,3 +397,30 @@ fn the_surface_pressure_and_preconditioner_keys() {
         "{e}"
     );
 }
+
+#[test]
+fn the_reference_density_key() {
+    use mps_core::params::ReferenceDensity;
+    let paper = load(HYDROSTATIC).unwrap();
+    assert_eq!(
+        paper.params.reference_density,
+        ReferenceDensity::SquareLattice
+    );
+    let relaxed = load(&hydrostatic_with(
+        "preset = \"refined_2019\"",
+        "preset = \"refined_2019\"\nreference_density = \"relaxed\"",
+    ))
+    .unwrap();
+    assert_eq!(relaxed.params.reference_density, ReferenceDensity::Relaxed);
+    let mut same = relaxed.params;
+    same.reference_density = ReferenceDensity::SquareLattice;
+    assert_eq!(same, paper.params);
+    let e = error(&hydrostatic_with(
+        "preset = \"refined_2019\"",
+        "preset = \"refined_2019\"\nreference_density = \"hexagonal\"",
+    ));
+    assert!(
+        e.to_string().contains("line 13") && e.to_string().contains("`relaxed`"),
+        "{e}"
+    );
+}

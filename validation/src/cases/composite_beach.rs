@@ -116,7 +116,8 @@ impl Wave {
         }
     }
 
-    fn scene(self) -> &'static str {
+    /// The scene file of the case.
+    pub fn scene(self) -> &'static str {
         match self {
             Wave::B => SCENE_B,
             Wave::C => SCENE_C,
@@ -459,8 +460,19 @@ pub fn model_still_level(sim: &mps_scene::Simulation, l0: f64) -> Result<f64, St
 
 /// Runs one spec on `threads` solver threads, to the end of the compared record.
 pub fn run_one(spec: &Spec, measured: &Measured, threads: usize) -> Result<RunResult, String> {
+    run_one_with(spec, measured, threads, |_| {})
+}
+
+/// [`run_one`] with the scene changed by `change` first (the ablation).
+pub fn run_one_with(
+    spec: &Spec,
+    measured: &Measured,
+    threads: usize,
+    change: impl FnOnce(&mut Scene),
+) -> Result<RunResult, String> {
     let l0 = spec.l0;
-    let scene = scene_of(spec, measured)?;
+    let mut scene = scene_of(spec, measured)?;
+    change(&mut scene);
     let sim = scene.build().map_err(|e| e.to_string())?;
     let still = model_still_level(&sim, l0)?;
     let mut state = sim.state.clone();
@@ -1085,6 +1097,7 @@ fn figures(results: &[RunResult], list: &[Spec]) -> Vec<Figure> {
             Panel {
                 title: format!("{} (x = {x} m)", GAUGES[g]),
                 y_label: "eta [m]".into(),
+                y_range: None,
                 curves,
             }
         };
@@ -1095,6 +1108,7 @@ fn figures(results: &[RunResult], list: &[Spec]) -> Vec<Figure> {
                 wave.measured_runup() * DEPTH
             ),
             y_label: "R [m]".into(),
+            y_range: None,
             curves: runs
                 .iter()
                 .map(|(r, s)| Curve {

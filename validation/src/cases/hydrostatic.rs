@@ -25,14 +25,16 @@
 
 use mps_core::solver::State;
 use mps_core::{ParticleKind, Vec2};
-use mps_scene::format::{DomainSpec, Preset, SurfacePressureSpec, WallTreatment};
+use mps_scene::format::{
+    DomainSpec, Preset, ReferenceDensitySpec, SurfacePressureSpec, WallTreatment,
+};
 use mps_scene::Scene;
 use serde_json::{json, Value};
 
 use crate::cases::{CaseError, Context};
 use crate::probes::kernel_average;
 use crate::report::{CaseReport, Check, Curve, CurveStyle, Figure, Limit, Table};
-use crate::runner::{run as run_solver, RunStats};
+use crate::runner::{run_with_threads, RunStats};
 use crate::tier::Tier;
 
 /// Case name.
@@ -81,9 +83,23 @@ pub enum Variant {
     /// Refined with moving-particle walls and the surface particles' pressure set for zero
     /// at the surface (`surface_pressure = "surface_distance"`, issue #13).
     SurfaceDistance,
+    /// Refined with moving-particle walls and the pressure source's density term held at
+    /// the relaxed packing's number density (`reference_density = "relaxed"`, issue #13).
+    RelaxedDensity,
+    /// Refined with moving-particle walls and both of issue #13's options.
+    BothOptions,
 }
 
 impl Variant {
+    /// Whether the variant carries one of issue #13's options (reported against its
+    /// targets).
+    pub fn beyond_the_paper(self) -> bool {
+        matches!(
+            self,
+            Variant::SurfaceDistance | Variant::RelaxedDensity | Variant::BothOptions
+        )
+    }
+
     /// Key in the metrics document.
     pub fn key(self) -> &'static str {
         match self {
@@ -91,6 +107,8 @@ impl Variant {
             Variant::Refined => "refined",
             Variant::RefinedMirror => "refined_mirror",
             Variant::SurfaceDistance => "surface_distance",
+            Variant::RelaxedDensity => "relaxed_density",
+            Variant::BothOptions => "surface_distance_relaxed_density",
         }
     }
 
@@ -102,6 +120,10 @@ impl Variant {
             Variant::RefinedMirror => "refined (moving-particle walls)",
             Variant::SurfaceDistance => {
                 "refined (moving-particle walls), zero pressure at the surface"
+            }
+            Variant::RelaxedDensity => "refined (moving-particle walls), relaxed n0",
+            Variant::BothOptions => {
+                "refined (moving-particle walls), zero pressure at the surface, relaxed n0"
             }
         }
     }
@@ -118,10 +140,15 @@ impl Variant {
             Variant::PnuMps => (Preset::PnuMps2011, WallTreatment::FixedParticles),
             Variant::Refined => (Preset::Refined2019, WallTreatment::FixedParticles),
             Variant::RefinedMirror => (Preset::Refined2019, WallTreatment::Mirror),
-            Variant::SurfaceDistance => (Preset::Refined2019, WallTreatment::Mirror),
+            Variant::SurfaceDistance | Variant::RelaxedDensity | Variant::BothOptions => {
+                (Preset::Refined2019, WallTreatment::Mirror)
+            }
         };
-        if self == Variant::SurfaceDistance {
+        if matches!(self, Variant::SurfaceDistance | Variant::BothOptions) {
             scene.model.surface_pressure = Some(SurfacePressureSpec::SurfaceDistance);
+        }
+        if matches!(self, Variant::RelaxedDensity | Variant::BothOptions) {
+            scene.model.reference_density = Some(ReferenceDensitySpec::Relaxed);
         }
         // The tank's interior plus a margin: a particle outside has gone through a wall.
         scene.domain = Some(DomainSpec {
@@ -305,20 +332,37 @@ pub struct VariantResult {
 
 /// Runs one variant.
 pub fn run_variant(variant: Variant, setup: Setup) -> Result<VariantResult, String> {
+    run_variant_with_threads(variant, setup, crate::runner::threads())
+}
+
+/// [`run_variant`] on `threads` solver threads (the result does not depend on them).
+pub fn run_variant_with_threads(
+    variant: Variant,
+    setup: Setup,
+    threads: usize,
+) -> Result<VariantResult, String> {
+    run_scene(variant.key(), variant.scene(setup)?, setup, threads)
+}
+
+/// Runs a scene of the tank (a variant's, perhaps changed: the ablation) and measures it;
+/// `key` names its tables.
+pub fn run_scene(
+    key: &str,
+    scene: Scene,
+    setup: Setup,
+    threads: usize,
+) -> Result<VariantResult, String> {
     let l0 = setup.particle_size;
-    let sim = variant.scene(setup)?.build().map_err(|e| e.to_string())?;
+    let sim = scene.build().map_err(|e| e.to_string())?;
     let (mut state, params) = (sim.state.clone(), sim.params);
     let mut solver = sim.solver().map_err(|e| e.to_string())?;
     let start: Vec<Vec2> = state.particles.position.clone();
     let probe = Vec2::new(0.5 * WIDTH, 0.5 * l0);
     let radius = params.density_radius_over_l0 * l0;
     let window_start = setup.end_time - setup.window;
-    let mut p1 = Table::new(
-        format!("p1_{}", variant.key()),
-        &["t [s]", "p1 [Pa]", "exact [Pa]"],
-    );
+    let mut p1 = Table::new(format!("p1_{key}"), &["t [s]", "p1 [Pa]", "exact [Pa]"]);
     let (mut spurious, mut samples) = (0.0, 0usize);
-    let stats = run_solver(&mut solver, &mut state, setup.end_time, |s, _| {
+    let stats = run_with_threads(threads, &mut solver, &mut state, setup.end_time, |s, _| {
         let p = &s.particles;
         let sim = kernel_average(p, probe, radius, |i| p.pressure[i]).unwrap_or(f64::NAN);
         let exact = kernel_average(p, probe, radius, |i| exact_pressure(p.position[i].y))
@@ -357,7 +401,7 @@ pub fn run_variant(variant: Variant, setup: Setup) -> Result<VariantResult, Stri
 
     let p = &state.particles;
     let mut field = Table::new(
-        format!("field_{}", variant.key()),
+        format!("field_{key}"),
         &["x [m]", "y [m]", "value", "exact [Pa]", "surface"],
     );
     let (mut sq, mut nf, mut drift) = (0.0, 0usize, 0.0f64);
@@ -569,10 +613,18 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
         Variant::Refined,
         Variant::RefinedMirror,
         Variant::SurfaceDistance,
+        Variant::RelaxedDensity,
+        Variant::BothOptions,
     ];
     let mut results = Vec::new();
-    for v in variants {
-        results.push(run_variant(v, setup).map_err(|e| err(format!("variant {}: {e}", v.key())))?);
+    // The variants are independent runs: several at a time on the thread budget.
+    for (v, r) in variants
+        .iter()
+        .zip(crate::cases::map_concurrently(&variants, |&v, threads| {
+            run_variant_with_threads(v, setup, threads)
+        }))
+    {
+        results.push(r.map_err(|e| err(format!("variant {}: {e}", v.key())))?);
     }
     let mut study = run_study(ctx, setup).map_err(err)?;
     let mut metrics = json!({"case": NAME, "tier": tier.name(), "variants": {}});
@@ -642,9 +694,15 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
             Variant::SurfaceDistance => {
                 "issue #13 / VALIDATION.md section 1 (refined, moving-particle walls, surface distance)"
             }
+            Variant::RelaxedDensity => {
+                "issue #13 / VALIDATION.md section 1 (refined, moving-particle walls, relaxed n0)"
+            }
+            Variant::BothOptions => {
+                "issue #13 / VALIDATION.md section 1 (refined, moving-particle walls, both options)"
+            }
         };
         let prefix = format!("variants.{}", v.key());
-        if *v == Variant::SurfaceDistance && tier != Tier::Smoke {
+        if v.beyond_the_paper() && tier != Tier::Smoke {
             // How far the option gets towards issue #13's targets for its preset, at the
             // tiers that run the standard setup's 3 s (the smoke run ends before the
             // lattice rearranges). Reported, not judged: no preset carries the option
@@ -665,7 +723,7 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
             }
             metrics["variants"][v.key()]["issue13_targets"] = targets.into();
         }
-        if matches!(v, Variant::RefinedMirror | Variant::SurfaceDistance)
+        if (*v == Variant::RefinedMirror || v.beyond_the_paper())
             || setup.particle_size <= STUDY_JUDGED_FROM_L0
         {
             checks.push(Check::new(

@@ -3,6 +3,7 @@
 use crate::report::CaseReport;
 use crate::tier::Tier;
 
+pub mod ablation;
 pub mod composite_beach;
 pub mod hydrostatic;
 pub mod runup;
@@ -38,6 +39,9 @@ pub struct Case {
     pub summary: &'static str,
     /// Runs the case.
     pub run: fn(&Context) -> Result<CaseReport, CaseError>,
+    /// Whether `cargo xtask validate` runs it when no case is named (the ablation runs
+    /// only when asked for: `--ablation`, or by name).
+    pub in_default_suite: bool,
 }
 
 /// Results of a case's finished runs, kept between attempts, so that an interrupted
@@ -156,6 +160,43 @@ pub fn run_concurrently<S: Sync, R: serde::Serialize + serde::de::DeserializeOwn
     (results, concurrent, per_run)
 }
 
+/// Runs `run(item, threads)` for every item of `list`, several at a time, as
+/// [`run_concurrently`] does (the thread budget split into concurrent single-thread runs,
+/// items taken in list order), for short runs whose results need no store. Results come
+/// back in the order of `list`.
+pub fn map_concurrently<S: Sync, R: Send>(
+    list: &[S],
+    run: impl Fn(&S, usize) -> R + Sync,
+) -> Vec<R> {
+    use std::sync::atomic::{AtomicUsize, Ordering};
+    use std::sync::Mutex;
+    let budget = crate::runner::threads();
+    let concurrent = budget.min(list.len()).max(1);
+    let per_run = (budget / concurrent).max(1);
+    let next = AtomicUsize::new(0);
+    let slots: Vec<Mutex<Option<R>>> = list.iter().map(|_| Mutex::new(None)).collect();
+    std::thread::scope(|scope| {
+        for _ in 0..concurrent {
+            scope.spawn(|| loop {
+                let k = next.fetch_add(1, Ordering::SeqCst);
+                let Some(item) = list.get(k) else { break };
+                let r = run(item, per_run);
+                *slots[k]
+                    .lock()
+                    .expect("no worker panics while holding a slot") = Some(r);
+            });
+        }
+    });
+    slots
+        .into_iter()
+        .map(|m| {
+            m.into_inner()
+                .expect("no worker panicked")
+                .expect("every item was taken by a worker")
+        })
+        .collect()
+}
+
 /// 64-bit FNV-1a of a text (keys results by the scene they ran).
 pub fn fnv1a(text: &str) -> u64 {
     text.bytes().fold(0xcbf2_9ce4_8422_2325, |h, b| {
@@ -168,30 +209,42 @@ pub const CASES: &[Case] = &[Case {
     name: hydrostatic::NAME,
     summary: "Hydrostatic tank (paper 3.1, Figs. 3-5): still-water pressure of PNU-MPS and refined",
     run: hydrostatic::run,
+    in_default_suite: true,
 }, Case {
     name: solitary_profile::NAME,
     summary: "Solitary wave profile (paper Fig. 8): Goring piston, H/h = 0.3, against third-order theory",
     run: solitary_profile::run,
+    in_default_suite: true,
 }, Case {
     name: runup_vertical_wall::NAME,
     summary: "Solitary-wave run-up on a vertical wall (paper Figs. 6, 7, 9): R/h against Su & Mirie, convergence in l0",
     run: runup_vertical_wall::run,
+    in_default_suite: true,
 }, Case {
     name: runup_slope::NAME,
     summary: "Solitary-wave run-up on 45 and 26 degree slopes (paper Figs. 10, 11): R/h against Synolakis's law, both run-up measures, round-off ensembles",
     run: runup_slope::run,
+    in_default_suite: true,
 }, Case {
     name: wall_treatment::NAME,
     summary: "Fixed- versus moving-particle walls on a 26 degree slope, H/h = 0.35 (paper Fig. 12): both run-ups, their ratio, the law",
     run: wall_treatment::run,
+    in_default_suite: true,
 }, Case {
     name: shoreline::NAME,
     summary: "A solitary wave breaking on a 1:20 beach with a shoreline, both wall treatments: runs through run-up and run-down",
     run: shoreline::run,
+    in_default_suite: true,
 }, Case {
     name: composite_beach::NAME,
     summary: "Composite beach (paper 3.3, Figs. 14-17; Briggs et al. cases B and C): seven gauges against measurement, wall run-up, breaking, SPS",
     run: composite_beach::run,
+    in_default_suite: true,
+}, Case {
+    name: ablation::NAME,
+    summary: "Ablation (issue #13): from the recommended model, each refinement off alone on the suite's scenes, with each scene's key errors and wall time (`--ablation`)",
+    run: ablation::run,
+    in_default_suite: false,
 }];
 
 /// A case by name.

@@ -58,6 +58,42 @@ pub enum Member {
     /// Not a round-off member: the same run with SPS turbulence on (issue #11: what SPS
     /// does where it should do nothing). Never part of an [`Ensemble`].
     Sps,
+    /// Not a round-off member: the same run with one of issue #13's model options, or
+    /// both (what they do to run-up). Never part of an [`Ensemble`].
+    Options(ModelOptions),
+}
+
+/// Issue #13's options beyond the paper, as a run-up variant.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub enum ModelOptions {
+    /// `surface_pressure = "surface_distance"`.
+    SurfaceDistance,
+    /// `reference_density = "relaxed"`.
+    RelaxedDensity,
+    /// Both.
+    Both,
+}
+
+impl ModelOptions {
+    /// Applies the options to a preset's parameters.
+    pub fn apply(self, params: &mut Params) {
+        use mps_core::params::{ReferenceDensity, SurfacePressure};
+        if matches!(self, ModelOptions::SurfaceDistance | ModelOptions::Both) {
+            params.surface_pressure = SurfacePressure::SurfaceDistance;
+        }
+        if matches!(self, ModelOptions::RelaxedDensity | ModelOptions::Both) {
+            params.reference_density = ReferenceDensity::Relaxed;
+        }
+    }
+
+    /// Short label.
+    pub fn key(self) -> &'static str {
+        match self {
+            ModelOptions::SurfaceDistance => "surface_distance",
+            ModelOptions::RelaxedDensity => "relaxed_density",
+            ModelOptions::Both => "both_options",
+        }
+    }
 }
 
 impl Member {
@@ -71,6 +107,7 @@ impl Member {
             Member::TightTolerance => "tol_1e-6",
             Member::Jacobi => "jacobi",
             Member::Sps => "sps",
+            Member::Options(o) => o.key(),
         }
     }
 
@@ -80,6 +117,7 @@ impl Member {
             Member::TightTolerance => params.pressure_solver.relative_tolerance *= 0.1,
             Member::Jacobi => params.pressure_solver.preconditioner = Preconditioner::Jacobi,
             Member::Sps => params.turbulence = TurbulenceModel::Sps(SpsModel::PAPER),
+            Member::Options(o) => o.apply(params),
         }
     }
 }
@@ -241,9 +279,20 @@ pub fn scene_of(tank: &Tank, spec: &RunSpec) -> Result<(Scene, GoringPiston), St
 
 /// Runs one spec on `threads` solver threads.
 pub fn run_one(tank: &Tank, spec: &RunSpec, threads: usize) -> Result<RunResult, String> {
+    run_one_with(tank, spec, threads, |_| {})
+}
+
+/// [`run_one`] with the scene changed by `change` first (the ablation).
+pub fn run_one_with(
+    tank: &Tank,
+    spec: &RunSpec,
+    threads: usize,
+    change: impl FnOnce(&mut Scene),
+) -> Result<RunResult, String> {
     let l0 = spec.l0;
     let dt = 0.1 * l0;
-    let (scene, piston) = scene_of(tank, spec)?;
+    let (mut scene, piston) = scene_of(tank, spec)?;
+    change(&mut scene);
     let end = scene.time.end;
     let mut sim = scene.build().map_err(|e| e.to_string())?;
     spec.member.adjust(&mut sim.params);
@@ -483,7 +532,10 @@ impl Ensemble {
         let same: Vec<&RunResult> = results
             .iter()
             .filter(|r| {
-                r.eps == of.eps && r.l0 == of.l0 && r.walls == of.walls && r.member != Member::Sps
+                r.eps == of.eps
+                    && r.l0 == of.l0
+                    && r.walls == of.walls
+                    && Member::ALL.contains(&r.member)
             })
             .collect();
         let stats = |f: fn(&RunResult) -> f64| {

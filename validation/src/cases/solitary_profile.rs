@@ -25,7 +25,7 @@ use crate::analytic::{SolitaryFirstOrder, SolitaryThirdOrder};
 use crate::cases::{CaseError, Context};
 use crate::probes::surface_elevation;
 use crate::report::{CaseReport, Check, Curve, CurveStyle, Figure, Limit, Table};
-use crate::runner::run_prepared;
+use crate::runner::run_prepared_with_threads;
 use crate::tier::Tier;
 
 /// Case name.
@@ -107,10 +107,64 @@ enum WaveModel {
     Paper,
     Sps,
     SurfaceDistance,
+    RelaxedDensity,
+    BothOptions,
 }
 
 /// Runs the wave at a tier's size with a model, and measures it.
-fn run_wave(tier: Tier, model: WaveModel) -> Result<Wave, CaseError> {
+fn run_wave(tier: Tier, model: WaveModel, threads: usize) -> Result<Wave, CaseError> {
+    run_wave_with(tier, threads, |scene| match model {
+        WaveModel::Paper => {}
+        WaveModel::Sps => scene.model.turbulence = mps_scene::format::TurbulenceSpec::Sps,
+        WaveModel::SurfaceDistance | WaveModel::RelaxedDensity | WaveModel::BothOptions => {
+            use mps_scene::format::{ReferenceDensitySpec, SurfacePressureSpec};
+            if model != WaveModel::RelaxedDensity {
+                scene.model.surface_pressure = Some(SurfacePressureSpec::SurfaceDistance);
+            }
+            if model != WaveModel::SurfaceDistance {
+                scene.model.reference_density = Some(ReferenceDensitySpec::Relaxed);
+            }
+        }
+    })
+}
+
+/// The wave's measured figures, as the case reports them.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct WaveErrors {
+    /// Mean crest height over the window, relative to the target.
+    pub crest_height_rel_error: f64,
+    /// Crest speed relative to the third-order theory's celerity.
+    pub crest_speed_rel_error: f64,
+    /// L2 shape error against the third-order profile.
+    pub shape_l2_rel_error: f64,
+    /// Cost.
+    pub stats: crate::runner::RunStats,
+}
+
+/// Runs the tier's wave with the scene changed by `change` (the ablation), on `threads`
+/// solver threads, and measures it.
+pub fn wave_errors(
+    tier: Tier,
+    threads: usize,
+    change: impl FnOnce(&mut Scene),
+) -> Result<WaveErrors, String> {
+    let height = EPS * DEPTH;
+    let third = SolitaryThirdOrder::new(DEPTH, height, G);
+    let w = run_wave_with(tier, threads, change).map_err(|e| e.message)?;
+    Ok(WaveErrors {
+        crest_height_rel_error: (w.mean_height - height) / height,
+        crest_speed_rel_error: (w.slope - third.celerity) / third.celerity,
+        shape_l2_rel_error: w.shape3,
+        stats: w.stats,
+    })
+}
+
+/// Runs the tier's wave with the scene changed by `change`, and measures it.
+fn run_wave_with(
+    tier: Tier,
+    threads: usize,
+    change: impl FnOnce(&mut Scene),
+) -> Result<Wave, CaseError> {
     let err = |message: String| CaseError {
         case: NAME,
         message,
@@ -122,14 +176,7 @@ fn run_wave(tier: Tier, model: WaveModel) -> Result<Wave, CaseError> {
     scene.particles.size = l0;
     scene.time.dt = Some(dt);
     scene.time.end = end;
-    match model {
-        WaveModel::Paper => {}
-        WaveModel::Sps => scene.model.turbulence = mps_scene::format::TurbulenceSpec::Sps,
-        WaveModel::SurfaceDistance => {
-            scene.model.surface_pressure =
-                Some(mps_scene::format::SurfacePressureSpec::SurfaceDistance)
-        }
-    }
+    change(&mut scene);
     scene.domain = Some(DomainSpec {
         min: [-0.5, -0.5 * l0],
         max: [LENGTH + 0.5 * l0, 1.0],
@@ -157,7 +204,8 @@ fn run_wave(tier: Tier, model: WaveModel) -> Result<Wave, CaseError> {
     let mut samples: Vec<Sample> = Vec::new();
     let mut pressure_field = Table::new("dynamic_pressure", &["x [m]", "y [m]", "value"]);
     let mid_time = 0.5 * (window_start + end);
-    let stats = run_prepared(
+    let stats = run_prepared_with_threads(
+        threads,
         &mut solver,
         &mut state,
         end,
@@ -252,6 +300,28 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
     let reach = 2.0 / first.wave_number;
     let window_start = WINDOW_START;
     let mid_time = 0.5 * (window_start + end);
+    // The paper's wave, and at the standard and paper tiers the same wave with SPS and
+    // with issue #13's options: independent runs, several at a time.
+    let models: &[WaveModel] = if tier == Tier::Smoke {
+        &[WaveModel::Paper]
+    } else {
+        &[
+            WaveModel::Paper,
+            WaveModel::Sps,
+            WaveModel::SurfaceDistance,
+            WaveModel::RelaxedDensity,
+            WaveModel::BothOptions,
+        ]
+    };
+    let mut waves =
+        crate::cases::map_concurrently(models, |&m, threads| run_wave(tier, m, threads))
+            .into_iter()
+            .map(Some);
+    let paper = waves
+        .next()
+        .flatten()
+        .expect("the paper's wave is the first");
+    let mut others = waves;
     let Wave {
         samples,
         pressure_field,
@@ -262,32 +332,33 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
         slope,
         shape3,
         shape1,
-    } = run_wave(tier, WaveModel::Paper)?;
+    } = paper?;
     let crest_height_rel_error = (mean_height - height) / height;
     let crest_speed_rel_error = (slope - third.celerity) / third.celerity;
     let crest_speed_rel_error_first = (slope - first.celerity) / first.celerity;
     // SPS where it should do nothing (issue #11): the same wave with SPS on, at the
     // standard and paper tiers.
-    let variant = |model| -> Result<Option<serde_json::Value>, CaseError> {
-        if tier == Tier::Smoke {
-            return Ok(None);
-        }
-        let w = run_wave(tier, model)?;
-        Ok(Some(json!({
-            "crest_height_rel_error": (w.mean_height - height) / height,
-            "crest_speed_rel_error": (w.slope - third.celerity) / third.celerity,
-            "shape_l2_rel_error": w.shape3,
-            "crest_height_change_m": w.mean_height - mean_height,
-            "crest_speed_change_m_per_s": w.slope - slope,
-            "wall_time_s": w.stats.wall_time_s,
-            "particle_steps_per_s": w.stats.particle_steps_per_s,
-            "mean_ppe_iterations": w.stats.mean_ppe_iterations,
-        })))
-    };
-    let sps = variant(WaveModel::Sps)?;
-    // The surface-distance condition (issue #13): the same wave; its errors are reported
-    // beside the paper's, not judged.
-    let surface_distance = variant(WaveModel::SurfaceDistance)?;
+    let variant =
+        |w: Option<Result<Wave, CaseError>>| -> Result<Option<serde_json::Value>, CaseError> {
+            let Some(w) = w else { return Ok(None) };
+            let w = w?;
+            Ok(Some(json!({
+                "crest_height_rel_error": (w.mean_height - height) / height,
+                "crest_speed_rel_error": (w.slope - third.celerity) / third.celerity,
+                "shape_l2_rel_error": w.shape3,
+                "crest_height_change_m": w.mean_height - mean_height,
+                "crest_speed_change_m_per_s": w.slope - slope,
+                "wall_time_s": w.stats.wall_time_s,
+                "particle_steps_per_s": w.stats.particle_steps_per_s,
+                "mean_ppe_iterations": w.stats.mean_ppe_iterations,
+            })))
+        };
+    let sps = variant(others.next().flatten())?;
+    // Issue #13's options: the same wave; their errors are reported beside the paper's,
+    // not judged.
+    let surface_distance = variant(others.next().flatten())?;
+    let relaxed_density = variant(others.next().flatten())?;
+    let both_options = variant(others.next().flatten())?;
 
     let mid = &samples[samples.len() / 2];
     let mut profile = Table::new(
@@ -355,6 +426,8 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
         "max_ppe_iterations": stats.max_ppe_iterations,
         "sps_on": sps,
         "surface_distance": surface_distance,
+        "relaxed_density": relaxed_density,
+        "surface_distance_relaxed_density": both_options,
         "paddle": {"theory": "boussinesq", "stroke_m": piston.stroke(), "duration_s": piston.duration()},
         "model": serde_json::to_value(params).expect("parameters serialise"),
     });
@@ -433,6 +506,11 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
     for (label, v) in [
         ("refined_mirror + SPS", &sps),
         ("refined_mirror + surface distance", &surface_distance),
+        ("refined_mirror + relaxed n0", &relaxed_density),
+        (
+            "refined_mirror + surface distance + relaxed n0",
+            &both_options,
+        ),
     ] {
         let Some(v) = v else { continue };
         let f = |k: &str| v[k].as_f64().unwrap_or(f64::NAN);

@@ -1,0 +1,643 @@
+//! The ablation (issue #13; VALIDATION.md, "What goes beyond the paper"): from the paper's
+//! refined model (`preset = "refined_2019"`, moving-particle walls), each refinement
+//! switched off alone and each of issue #13's options switched on alone, on the suite's
+//! scenes, with each scene's key errors and the wall time: what each refinement buys in
+//! accuracy and costs in time. (Issue #13 asks for the ablation from a recommended preset
+//! that carries the options that help; neither option passes its dynamic criterion yet,
+//! docs/recommended-model.md, so the base is the paper's model and the options are rows.)
+//!
+//! Not part of the default suite: `cargo xtask validate --ablation` (or `cargo xtask
+//! validate ablation`). The changes ([`Change`]): the corrected gradient, the staggered
+//! divergence, the moving-particle walls, the mixed source's density term (`gamma = 0`)
+//! and SPS (on the composite beach, the one scene that runs it) each switched off; the
+//! surface-distance free-surface pressure and the relaxed reference density each switched
+//! on. The scenes ([`Scenario`]) and their key errors:
+//! - hydrostatic tank (the case's setup of the tier): P1 mean error, P1 oscillation, field
+//!   RMS (fractions of the exact);
+//! - solitary wave (the case's size): crest height and crest speed errors;
+//! - vertical-wall run-up, H/h = 0.3: the tip run-up against Su & Mirie at the target
+//!   height, and the generated height;
+//! - 45-degree slope, H/h = 0.3: the run-up against Synolakis's law;
+//! - composite beach, case B (tanh paddle): the wall run-up against the measured R/d =
+//!   2.10 and the mean absolute incident-crest error over G4-G10.
+//!
+//! Sizes: the standard tier runs every scene at its case's standard size except the
+//! composite beach, at l0 = 0.02 m (5066 particles, about 4 minutes a run, against 45 at
+//! the standard case's 0.01 m); the paper tier runs it at 0.01 m. The smoke tier runs the
+//! hydrostatic tank's smoke setup and the vertical wall at l0 = 0.02 m, to keep the
+//! machinery tested. A run that blows up is a row that says so, not a failure of the case.
+//!
+//! Checks: every run of the base model completes (a blow-up is a miss); at the
+//! standard and paper tiers also the paper's claims about two refinements, as rows of the
+//! table: moving-particle walls give a higher run-up on the vertical wall than fixed ones
+//! (the paper's Fig. 12: about 10% higher), and the staggered divergence a smoother
+//! still-water pressure (a smaller P1 oscillation) than the original.
+
+use mps_scene::format::{
+    DivergenceSpec, GradientSpec, Preset, ReferenceDensitySpec, SurfacePressureSpec,
+    TurbulenceSpec, WallTreatment,
+};
+use mps_scene::Scene;
+use serde::{Deserialize, Serialize};
+use serde_json::json;
+
+use crate::analytic::{su_mirie_runup, synolakis_runup};
+use crate::cases::runup::{self, RunSpec};
+use crate::cases::{
+    composite_beach, fnv1a, hydrostatic, run_concurrently, runup_slope, runup_vertical_wall,
+    solitary_profile, CaseError, Context, Scheduled,
+};
+use crate::report::{
+    CaseReport, Check, Curve, CurveStyle, Figure, Limit, Panel, SummaryRow, Table,
+};
+use crate::tier::Tier;
+
+/// Case name.
+pub const NAME: &str = "ablation";
+
+/// One change from the base model (`refined_2019`, moving-particle walls).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub enum Change {
+    /// The base model as it stands.
+    None,
+    /// The original gradient (`p_hat`) instead of the corrected one.
+    OriginalGradient,
+    /// The original divergence instead of the staggered one.
+    OriginalDivergence,
+    /// Fixed wall particles with dummies instead of moving-particle walls.
+    FixedWalls,
+    /// No density term in the pressure source (`gamma = 0`: the divergence alone).
+    NoDensityTerm,
+    /// No SPS turbulence (only where the scene runs it).
+    NoSps,
+    /// The surface-distance free-surface pressure switched on.
+    SurfaceDistance,
+    /// The relaxed reference density switched on.
+    RelaxedDensity,
+}
+
+impl Change {
+    /// Every change, the base model first.
+    pub const ALL: [Change; 8] = [
+        Change::None,
+        Change::OriginalGradient,
+        Change::OriginalDivergence,
+        Change::FixedWalls,
+        Change::NoDensityTerm,
+        Change::NoSps,
+        Change::SurfaceDistance,
+        Change::RelaxedDensity,
+    ];
+
+    /// Key in metrics.
+    pub fn key(self) -> &'static str {
+        match self {
+            Change::None => "refined_2019",
+            Change::OriginalGradient => "no_corrected_gradient",
+            Change::OriginalDivergence => "no_staggered_divergence",
+            Change::FixedWalls => "no_moving_walls",
+            Change::NoDensityTerm => "no_density_term",
+            Change::NoSps => "no_sps",
+            Change::SurfaceDistance => "with_surface_distance",
+            Change::RelaxedDensity => "with_relaxed_density",
+        }
+    }
+
+    /// Row label.
+    pub fn label(self) -> &'static str {
+        match self {
+            Change::None => "refined_2019",
+            Change::OriginalGradient => "- corrected gradient",
+            Change::OriginalDivergence => "- staggered divergence",
+            Change::FixedWalls => "- moving-particle walls",
+            Change::NoDensityTerm => "- density term (gamma = 0)",
+            Change::NoSps => "- SPS",
+            Change::SurfaceDistance => "+ surface-distance pressure",
+            Change::RelaxedDensity => "+ relaxed n0",
+        }
+    }
+
+    /// The scene of the change: the base preset with one switch moved.
+    pub fn apply(self, scene: &mut Scene) {
+        let m = &mut scene.model;
+        m.preset = Preset::Refined2019;
+        match self {
+            Change::None => {}
+            Change::OriginalGradient => m.gradient = Some(GradientSpec::Original),
+            Change::OriginalDivergence => m.divergence = Some(DivergenceSpec::Original),
+            Change::FixedWalls => m.walls = WallTreatment::FixedParticles,
+            Change::NoDensityTerm => m.gamma = Some(0.0),
+            Change::NoSps => m.turbulence = TurbulenceSpec::None,
+            Change::SurfaceDistance => {
+                m.surface_pressure = Some(SurfacePressureSpec::SurfaceDistance)
+            }
+            Change::RelaxedDensity => m.reference_density = Some(ReferenceDensitySpec::Relaxed),
+        }
+    }
+}
+
+/// A scene of the ablation.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Scenario {
+    /// The hydrostatic tank.
+    Hydrostatic,
+    /// The solitary wave's profile and speed.
+    Solitary,
+    /// Run-up on the vertical wall, H/h = 0.3.
+    VerticalWall,
+    /// Run-up on the 45-degree slope, H/h = 0.3.
+    Slope45,
+    /// The composite beach, case B.
+    CompositeB,
+}
+
+impl Scenario {
+    /// Key in metrics.
+    pub fn key(self) -> &'static str {
+        match self {
+            Scenario::Hydrostatic => "hydrostatic",
+            Scenario::Solitary => "solitary_profile",
+            Scenario::VerticalWall => "runup_vertical_wall_0.3",
+            Scenario::Slope45 => "runup_slope45_0.3",
+            Scenario::CompositeB => "composite_beach_b",
+        }
+    }
+
+    /// Whether the scene runs SPS (the one refinement that exists only where a scene
+    /// asks for it).
+    fn has_sps(self) -> bool {
+        self == Scenario::CompositeB
+    }
+}
+
+/// The scenes of a tier and their particle sizes (the hydrostatic and solitary scenes
+/// take their cases' setups of the tier).
+pub fn scenarios(tier: Tier) -> Vec<(Scenario, f64)> {
+    match tier {
+        Tier::Smoke => vec![
+            (Scenario::Hydrostatic, 0.01),
+            (Scenario::VerticalWall, 0.02),
+        ],
+        Tier::Standard | Tier::Paper => vec![
+            (Scenario::Hydrostatic, 0.01),
+            (Scenario::Solitary, 0.005),
+            (Scenario::VerticalWall, 0.005),
+            (Scenario::Slope45, 0.005),
+            (
+                Scenario::CompositeB,
+                if tier == Tier::Paper { 0.01 } else { 0.02 },
+            ),
+        ],
+    }
+}
+
+/// One run: a scene with a change.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Item {
+    /// The scene.
+    pub scenario: Scenario,
+    /// Its particle size, m.
+    pub l0: f64,
+    /// The change.
+    pub change: Change,
+}
+
+/// One row of the table.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Row {
+    /// Scene key.
+    pub scenario: String,
+    /// Change key.
+    pub change: String,
+    /// Particle size, m.
+    pub l0: f64,
+    /// Key errors, the headline first (fractions; NaN where the run failed).
+    pub errors: Vec<(String, f64)>,
+    /// Why the run stopped, if it did not finish.
+    pub failure: Option<String>,
+    /// Wall time, s.
+    pub wall_time_s: f64,
+    /// Fluid particle-steps per second.
+    pub particle_steps_per_s: f64,
+    /// Mean CG iterations per step.
+    pub mean_ppe_iterations: f64,
+}
+
+/// The runs of a tier: every scene with every change that applies to it.
+pub fn items(tier: Tier) -> Vec<Item> {
+    scenarios(tier)
+        .into_iter()
+        .flat_map(|(scenario, l0)| {
+            Change::ALL
+                .into_iter()
+                .filter(move |&c| c != Change::NoSps || scenario.has_sps())
+                .map(move |change| Item {
+                    scenario,
+                    l0,
+                    change,
+                })
+        })
+        .collect()
+}
+
+const EPS: f64 = 0.3;
+
+/// Runs one item; a run that fails is a row with the failure.
+fn run_item(tier: Tier, item: &Item, threads: usize) -> Result<Row, String> {
+    let change = item.change;
+    let row = |errors: Vec<(&str, f64)>, stats: &crate::runner::RunStats| Row {
+        scenario: item.scenario.key().into(),
+        change: change.key().into(),
+        l0: item.l0,
+        errors: errors
+            .into_iter()
+            .map(|(k, v)| (k.to_string(), v))
+            .collect(),
+        failure: None,
+        wall_time_s: stats.wall_time_s,
+        particle_steps_per_s: stats.particle_steps_per_s,
+        mean_ppe_iterations: stats.mean_ppe_iterations,
+    };
+    let result = match item.scenario {
+        Scenario::Hydrostatic => {
+            let setup = hydrostatic::Setup::of(tier);
+            hydrostatic::Variant::RefinedMirror
+                .scene(setup)
+                .and_then(|mut scene| {
+                    change.apply(&mut scene);
+                    hydrostatic::run_scene(change.key(), scene, setup, threads)
+                })
+                .map(|r| {
+                    row(
+                        vec![
+                            ("p1_mean_rel_error", r.p1_mean_rel_error),
+                            ("p1_osc_rel_std", r.p1_osc_rel_std),
+                            ("field_rms_rel_error", r.field_rms_rel_error),
+                        ],
+                        &r.stats,
+                    )
+                })
+        }
+        Scenario::Solitary => solitary_profile::wave_errors(tier, threads, |s| change.apply(s))
+            .map(|w| {
+                row(
+                    vec![
+                        ("crest_height_rel_error", w.crest_height_rel_error),
+                        ("crest_speed_rel_error", w.crest_speed_rel_error),
+                    ],
+                    &w.stats,
+                )
+            }),
+        Scenario::VerticalWall | Scenario::Slope45 => {
+            let tank = if item.scenario == Scenario::VerticalWall {
+                runup_vertical_wall::TANK
+            } else {
+                runup_slope::SLOPES[0].tank
+            };
+            let mut spec = RunSpec::mirror(EPS, item.l0);
+            if change == Change::FixedWalls {
+                spec.walls = WallTreatment::FixedParticles;
+            }
+            runup::run_one_with(&tank, &spec, threads, |s| change.apply(s)).map(|r| {
+                let reference = if item.scenario == Scenario::VerticalWall {
+                    su_mirie_runup(EPS)
+                } else {
+                    synolakis_runup(EPS, runup_slope::SLOPES[0].degrees.to_radians())
+                };
+                row(
+                    vec![
+                        ("runup_rel_error", r.runup / reference - 1.0),
+                        ("generated_h_over_h", r.generated),
+                    ],
+                    &r.stats,
+                )
+            })
+        }
+        Scenario::CompositeB => {
+            use composite_beach::{Measured, Paddle, Spec, Wave};
+            let measured = Measured::load(&composite_beach::reference_dir(), Wave::B)
+                .map_err(|e| format!("NOT RUN: the measured data are missing ({e})"))?;
+            let spec = Spec {
+                wave: Wave::B,
+                paddle: Paddle::Tanh,
+                l0: item.l0,
+            };
+            composite_beach::run_one_with(&spec, &measured, threads, |s| change.apply(s)).map(|r| {
+                let gauges = composite_beach::gauge_metrics(&r, &measured);
+                let crest =
+                    gauges.iter().map(|g| g.peak_error.abs()).sum::<f64>() / gauges.len() as f64;
+                let (tip, _) = composite_beach::wall_runup(&r);
+                row(
+                    vec![
+                        ("wall_runup_rel_error", tip / Wave::B.measured_runup() - 1.0),
+                        ("mean_abs_crest_error", crest),
+                    ],
+                    &r.stats,
+                )
+            })
+        }
+    };
+    match result {
+        Ok(r) => Ok(r),
+        // The measured data missing is the case's failure; a run that stops is a row.
+        Err(e) if e.starts_with("NOT RUN") => Err(e),
+        Err(e) => Ok(Row {
+            scenario: item.scenario.key().into(),
+            change: change.key().into(),
+            l0: item.l0,
+            errors: Vec::new(),
+            failure: Some(e),
+            wall_time_s: f64::NAN,
+            particle_steps_per_s: f64::NAN,
+            mean_ppe_iterations: f64::NAN,
+        }),
+    }
+}
+
+/// Runs the ablation at a tier.
+pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
+    let tier = ctx.tier;
+    let fail = |message: String| CaseError {
+        case: NAME,
+        message,
+    };
+    let list = items(tier);
+    let scheduled: Vec<Scheduled<Item>> = list
+        .iter()
+        .map(|item| Scheduled {
+            spec: item,
+            key: format!(
+                "{}_l0_{}_{}_{:016x}",
+                item.scenario.key(),
+                item.l0,
+                item.change.key(),
+                // Changes to any scene file invalidate stored rows.
+                fnv1a(&format!(
+                    "{}{}{}{}",
+                    runup_vertical_wall::SCENE,
+                    hydrostatic::SCENE,
+                    composite_beach::Wave::B.scene(),
+                    tier.name()
+                ))
+            ),
+            label: format!("{} {}", item.scenario.key(), item.change.key()),
+            // Particles times steps, roughly: the composite beach costs most.
+            cost: match item.scenario {
+                Scenario::CompositeB => 20.0,
+                Scenario::Slope45 => 3.0,
+                Scenario::VerticalWall | Scenario::Solitary => 2.0,
+                Scenario::Hydrostatic => 1.0,
+            } * (0.01 / item.l0).powi(3),
+        })
+        .collect();
+    let (results, _, _) = run_concurrently(
+        NAME,
+        &scheduled,
+        ctx.store,
+        |item, threads| run_item(tier, item, threads),
+        |r: &Row| match &r.failure {
+            Some(f) => format!("stopped: {f}"),
+            None => format!(
+                "{} = {:+.4} in {:.0} s",
+                r.errors[0].0, r.errors[0].1, r.wall_time_s
+            ),
+        },
+    );
+    let rows: Vec<Row> = results
+        .into_iter()
+        .collect::<Result<_, _>>()
+        .map_err(fail)?;
+    report(tier, &list, &rows)
+}
+
+fn find(rows: &[Row], scenario: Scenario, change: Change) -> Option<&Row> {
+    rows.iter()
+        .find(|r| r.scenario == scenario.key() && r.change == change.key())
+}
+
+fn error(row: Option<&Row>, key: &str) -> f64 {
+    row.and_then(|r| r.errors.iter().find(|(k, _)| k == key).map(|e| e.1))
+        .unwrap_or(f64::NAN)
+}
+
+fn report(tier: Tier, list: &[Item], rows: &[Row]) -> Result<CaseReport, CaseError> {
+    let mut checks = Vec::new();
+    for r in rows.iter().filter(|r| r.change == Change::None.key()) {
+        checks.push(Check::new(
+            format!("{}.base_completes", r.scenario),
+            if r.failure.is_none() { 1.0 } else { 0.0 },
+            Limit::AtLeast(1.0),
+            "issue #13: the base model runs every scene of the ablation to its end",
+        ));
+    }
+    let mut claims = json!({});
+    if tier != Tier::Smoke {
+        // The paper's claims about its refinements, as rows of the table.
+        let moving = error(
+            find(rows, Scenario::VerticalWall, Change::None),
+            "runup_rel_error",
+        );
+        let fixed = error(
+            find(rows, Scenario::VerticalWall, Change::FixedWalls),
+            "runup_rel_error",
+        );
+        // (1 + e_moving) / (1 + e_fixed): the ratio of the two run-ups.
+        let ratio = (1.0 + moving) / (1.0 + fixed);
+        checks.push(Check::new(
+            "claims.moving_over_fixed_wall_runup",
+            ratio,
+            Limit::AtLeast(1.0),
+            "the paper, Fig. 12 / VALIDATION.md section 5: moving-particle walls give a higher run-up",
+        ));
+        let staggered = error(
+            find(rows, Scenario::Hydrostatic, Change::None),
+            "p1_osc_rel_std",
+        );
+        let original = error(
+            find(rows, Scenario::Hydrostatic, Change::OriginalDivergence),
+            "p1_osc_rel_std",
+        );
+        checks.push(Check::new(
+            "claims.staggered_over_original_p1_oscillation",
+            staggered / original,
+            Limit::AtMost(1.0),
+            "the paper, section 2 / Figs. 4-5: the staggered divergence smooths the pressure",
+        ));
+        claims = json!({
+            "moving_over_fixed_wall_runup": ratio,
+            "staggered_over_original_p1_oscillation": staggered / original,
+        });
+    }
+
+    // The table: one row per run, every error in its own column.
+    let mut columns: Vec<String> = vec!["scene".into(), "change".into(), "l0 [m]".into()];
+    for r in rows {
+        for (k, _) in &r.errors {
+            if !columns.contains(k) {
+                columns.push(k.clone());
+            }
+        }
+    }
+    columns.extend(["wall time [s]", "particle-steps/s", "CG its"].map(String::from));
+    let cols: Vec<&str> = columns.iter().map(String::as_str).collect();
+    let mut table = Table::new("ablation", &cols);
+    // Text cells do not fit the numeric tables: scene and change are their indices here,
+    // named in `metrics.json` and the figure.
+    let scenes: Vec<Scenario> = {
+        let mut v: Vec<Scenario> = list.iter().map(|i| i.scenario).collect();
+        v.dedup();
+        v
+    };
+    let mut per_scene: Vec<Table> = Vec::new();
+    let mut panels = Vec::new();
+    for (si, &scenario) in scenes.iter().enumerate() {
+        let headline = rows
+            .iter()
+            .find(|r| r.scenario == scenario.key() && !r.errors.is_empty())
+            .map(|r| r.errors[0].0.clone())
+            .unwrap_or_else(|| "error".into());
+        // One curve per change, one point each (error against wall time), so that the
+        // legend names the points.
+        let mut cols = vec!["wall time [s]".to_string()];
+        cols.extend(Change::ALL.iter().map(|c| c.label().to_string()));
+        let col_refs: Vec<&str> = cols.iter().map(String::as_str).collect();
+        let mut t = Table::new(format!("ablation_{}", scenario.key()), &col_refs);
+        let mut curves = Vec::new();
+        let mut top: f64 = 0.0;
+        for (ci, change) in Change::ALL.iter().enumerate() {
+            let Some(r) = find(rows, scenario, *change) else {
+                continue;
+            };
+            let mut cells = vec![si as f64, ci as f64, r.l0];
+            for c in &columns[3..columns.len() - 3] {
+                cells.push(error(Some(r), c));
+            }
+            cells.extend([r.wall_time_s, r.particle_steps_per_s, r.mean_ppe_iterations]);
+            table.rows.push(cells);
+            let mut point = vec![f64::NAN; Change::ALL.len() + 1];
+            point[0] = r.wall_time_s;
+            point[ci + 1] = 100.0 * error(Some(r), &headline).abs();
+            if point[ci + 1].is_finite() {
+                top = top.max(point[ci + 1]);
+            }
+            t.rows.push(point);
+            curves.push(Curve {
+                label: change.label().into(),
+                table: t.name.clone(),
+                x: "wall time [s]".into(),
+                y: change.label().into(),
+                style: CurveStyle::Points,
+            });
+        }
+        panels.push(Panel {
+            title: format!(
+                "{} at l0 = {} m: |{headline}|",
+                scenario.key(),
+                list.iter()
+                    .find(|i| i.scenario == scenario)
+                    .map_or(f64::NAN, |i| i.l0)
+            ),
+            y_label: "|error| [%]".into(),
+            // Head room for the legend above the points.
+            y_range: Some((0.0, 2.6 * top.max(1e-3))),
+            curves,
+        });
+        per_scene.push(t);
+    }
+    let figure = Figure::Grid {
+        name: "ablation".into(),
+        title: "Ablation: each refinement off alone, each option on alone, from refined_2019"
+            .into(),
+        columns: 2.min(scenes.len()),
+        x_label: "wall time of the run [s]".into(),
+        x_range: None,
+        panels,
+    };
+
+    let metrics = json!({
+        "case": NAME,
+        "tier": tier.name(),
+        "scenes": scenes.iter().map(|s| s.key()).collect::<Vec<_>>(),
+        "changes": Change::ALL.iter().map(|c| json!({"key": c.key(), "label": c.label()})).collect::<Vec<_>>(),
+        "table_columns_scene_and_change": "indices into `scenes` and `changes`",
+        "rows": rows,
+        "claims": claims,
+    });
+    let mut snapshot = Vec::new();
+    for r in rows {
+        for (k, v) in r.errors.iter().take(1) {
+            snapshot.push((format!("{}.{}.{k}", r.scenario, r.change), *v, 3));
+        }
+        if r.failure.is_some() {
+            snapshot.push((format!("{}.{}.stopped", r.scenario, r.change), 1.0, 0));
+        }
+    }
+    let summary = rows
+        .iter()
+        .filter(|r| r.failure.is_none())
+        .map(|r| SummaryRow {
+            variant: format!("ablation {} {} l0={}", r.scenario, r.change, r.l0),
+            errors: r.errors.iter().take(1).cloned().collect(),
+            wall_time_s: r.wall_time_s,
+            particle_steps_per_s: r.particle_steps_per_s,
+            mean_ppe_iterations: r.mean_ppe_iterations,
+        })
+        .collect();
+    let mut tables = vec![table];
+    tables.extend(per_scene);
+    Ok(CaseReport {
+        case: NAME.into(),
+        metrics,
+        checks,
+        tables,
+        figures: vec![figure],
+        snapshot,
+        summary,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_change_but_sps_runs_on_every_scene_and_sps_only_where_it_exists() {
+        let list = items(Tier::Standard);
+        assert_eq!(list.len(), 4 * 7 + 8);
+        assert!(list
+            .iter()
+            .filter(|i| i.change == Change::NoSps)
+            .all(|i| i.scenario == Scenario::CompositeB));
+        assert_eq!(items(Tier::Smoke).len(), 2 * 7);
+        // The composite beach at the standard case's size in the paper tier only.
+        assert!(items(Tier::Paper)
+            .iter()
+            .any(|i| i.scenario == Scenario::CompositeB && i.l0 == 0.01));
+    }
+
+    #[test]
+    fn each_change_moves_one_switch_of_the_recommended_preset() {
+        let base = {
+            let mut s = Scene::from_toml(hydrostatic::SCENE).unwrap();
+            Change::None.apply(&mut s);
+            s
+        };
+        assert_eq!(base.model.preset, Preset::Refined2019);
+        for c in Change::ALL {
+            let mut s = Scene::from_toml(hydrostatic::SCENE).unwrap();
+            c.apply(&mut s);
+            let differs = s.model != base.model;
+            assert_eq!(differs, c != Change::None, "{c:?}");
+            // One field at a time: undoing it gives the base back.
+            let mut undone = s.model.clone();
+            undone.gradient = base.model.gradient;
+            undone.divergence = base.model.divergence;
+            undone.walls = base.model.walls;
+            undone.gamma = base.model.gamma;
+            undone.turbulence = base.model.turbulence;
+            undone.surface_pressure = base.model.surface_pressure;
+            undone.reference_density = base.model.reference_density;
+            assert_eq!(undone, base.model);
+        }
+    }
+}
