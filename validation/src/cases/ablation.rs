@@ -616,15 +616,16 @@ mod tests {
     }
 
     #[test]
-    fn each_change_moves_one_switch_of_the_recommended_preset() {
+    fn each_change_moves_one_switch_of_the_base_preset() {
+        // The composite beach's scene: the one with SPS on.
         let base = {
-            let mut s = Scene::from_toml(hydrostatic::SCENE).unwrap();
+            let mut s = Scene::from_toml(composite_beach::SCENE_B).unwrap();
             Change::None.apply(&mut s);
             s
         };
         assert_eq!(base.model.preset, Preset::Refined2019);
         for c in Change::ALL {
-            let mut s = Scene::from_toml(hydrostatic::SCENE).unwrap();
+            let mut s = Scene::from_toml(composite_beach::SCENE_B).unwrap();
             c.apply(&mut s);
             let differs = s.model != base.model;
             assert_eq!(differs, c != Change::None, "{c:?}");
