@@ -28,6 +28,88 @@ pub fn fill_polygon(polygon: &[Vec2], l0: f64) -> Vec<Vec2> {
     points
 }
 
+/// The arrangement of a fluid region's initial particles, one per `l0^2` in either.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Lattice {
+    /// The square lattice `((i + 1/2) l0, (j + 1/2) l0)` (the paper's).
+    #[default]
+    Square,
+    /// A hexagonal (triangular) lattice of the same particles per area: spacing
+    /// `a = l0 sqrt(2 / sqrt 3)` (1.0746 l0) along rows `a sqrt(3) / 2` (0.9306 l0) apart,
+    /// every other row shifted by `a / 2`; the lowest row at `l0 / 2`, as the square
+    /// lattice's. The packing MPS water rearranges into (docs/recommended-model.md).
+    Hexagonal,
+}
+
+/// Points of `lattice` inside a polygon ([`fill_polygon`] for the square lattice).
+pub fn fill_polygon_on(polygon: &[Vec2], l0: f64, lattice: Lattice) -> Vec<Vec2> {
+    match lattice {
+        Lattice::Square => fill_polygon(polygon, l0),
+        Lattice::Hexagonal => {
+            assert!(l0 > 0.0, "particle size must be positive, got {l0}");
+            if polygon.len() < 3 {
+                return Vec::new();
+            }
+            let (lo, hi) = bounds(polygon);
+            let (a, h) = hexagonal_spacing(l0);
+            let mut points = Vec::new();
+            // One lattice for the whole plane (anchored at the square lattice's first point,
+            // (l0/2, l0/2)), so that regions share it.
+            let rows =
+                ((lo.y - 0.5 * l0) / h).floor() as i64..=((hi.y - 0.5 * l0) / h).ceil() as i64;
+            for j in rows {
+                for i in ((lo.x - 0.5 * l0) / a).floor() as i64 - 1
+                    ..=((hi.x - 0.5 * l0) / a).ceil() as i64 + 1
+                {
+                    let p = hexagonal_point(i, j, l0);
+                    if contains(polygon, p) {
+                        points.push(p);
+                    }
+                }
+            }
+            points
+        }
+    }
+}
+
+/// The hexagonal lattice's spacing along a row and between rows, for one particle per
+/// `l0^2`.
+pub fn hexagonal_spacing(l0: f64) -> (f64, f64) {
+    let a = l0 * (2.0 / 3f64.sqrt()).sqrt();
+    (a, 0.5 * 3f64.sqrt() * a)
+}
+
+/// Point `(i, j)` of the hexagonal lattice: row `j` at `l0/2 + j h`, shifted by `a/2` when
+/// `j` is odd.
+pub fn hexagonal_point(i: i64, j: i64, l0: f64) -> Vec2 {
+    let (a, h) = hexagonal_spacing(l0);
+    let shift = if j.rem_euclid(2) == 1 { 0.5 * a } else { 0.0 };
+    Vec2::new(0.5 * l0 + shift + i as f64 * a, 0.5 * l0 + j as f64 * h)
+}
+
+/// The lattice site `(i, j)` of a point of `lattice` (which fill regions share: two
+/// regions holding the same site overlap).
+pub fn lattice_site(p: Vec2, l0: f64, lattice: Lattice) -> (i64, i64) {
+    match lattice {
+        Lattice::Square => ((p.x / l0).floor() as i64, (p.y / l0).floor() as i64),
+        Lattice::Hexagonal => {
+            let (a, h) = hexagonal_spacing(l0);
+            let j = ((p.y - 0.5 * l0) / h).round() as i64;
+            let shift = if j.rem_euclid(2) == 1 { 0.5 * a } else { 0.0 };
+            (((p.x - 0.5 * l0 - shift) / a).round() as i64, j)
+        }
+    }
+}
+
+/// Points of `lattice` inside the axis-aligned rectangle `[min, max]`.
+pub fn fill_rectangle_on(min: Vec2, max: Vec2, l0: f64, lattice: Lattice) -> Vec<Vec2> {
+    fill_polygon_on(
+        &[min, Vec2::new(max.x, min.y), max, Vec2::new(min.x, max.y)],
+        l0,
+        lattice,
+    )
+}
+
 /// Lattice points inside the axis-aligned rectangle `[min, max]`.
 pub fn fill_rectangle(min: Vec2, max: Vec2, l0: f64) -> Vec<Vec2> {
     fill_polygon(
@@ -288,5 +370,38 @@ mod tests {
             let x = (i as f64 + 0.5) * l0;
             assert!(w.wall.iter().any(|p| (p.x - x).abs() < 1e-9), "column {x}");
         }
+    }
+
+    #[test]
+    fn the_hexagonal_fill_has_the_square_fills_particles_per_area() {
+        let l0 = 0.01;
+        let (lo, hi) = (Vec2::new(0.0, 0.0), Vec2::new(1.0, 0.5));
+        let square = fill_rectangle_on(lo, hi, l0, Lattice::Square);
+        let hex = fill_rectangle_on(lo, hi, l0, Lattice::Hexagonal);
+        assert_eq!(square.len(), 5000);
+        // Within the boundary rows' and columns' share (about a row and a column).
+        let diff = (hex.len() as f64 - square.len() as f64).abs() / square.len() as f64;
+        assert!(diff < 0.02, "{} against {}", hex.len(), square.len());
+        // Every point has six neighbours at the spacing, none closer.
+        let a = l0 * (2.0 / 3f64.sqrt()).sqrt();
+        let mid = hex
+            .iter()
+            .copied()
+            .min_by(|p, q| {
+                (p - Vec2::new(0.5, 0.25))
+                    .norm()
+                    .total_cmp(&(q - Vec2::new(0.5, 0.25)).norm())
+            })
+            .unwrap();
+        let near: Vec<f64> = hex
+            .iter()
+            .map(|q| (q - mid).norm())
+            .filter(|&d| d > 0.0 && d < 1.5 * a)
+            .collect();
+        assert_eq!(near.len(), 6);
+        assert!(near.iter().all(|d| (d - a).abs() < 1e-12));
+        // The lowest row stands l0/2 above the bed, as the square lattice's.
+        let lowest = hex.iter().map(|p| p.y).fold(f64::INFINITY, f64::min);
+        assert!((lowest - 0.5 * l0).abs() < 1e-12);
     }
 }

@@ -2,7 +2,8 @@
 //! wave-maker drivers and probes.
 
 use mps_core::geometry::{
-    bounds, fill_polygon, fill_rectangle, fixed_particle_wall, signed_distance,
+    bounds, fill_polygon_on, fill_rectangle_on, fixed_particle_wall, lattice_site, signed_distance,
+    Lattice,
 };
 use mps_core::params::{
     DivergenceModel, GradientModel, GradientReference, Params, Preconditioner, ReferenceDensity,
@@ -597,7 +598,11 @@ pub fn build(scene: &Scene) -> Result<Simulation, SceneError> {
     let mut taken = std::collections::HashMap::new();
     for (k, region) in scene.fluid.iter().enumerate() {
         let key = format!("fluid[{k}]");
-        let points = fluid_points(&key, region, &walls, l0, &mut still_level)?;
+        let lattice = match scene.particles.lattice {
+            LatticeSpec::Square => Lattice::Square,
+            LatticeSpec::Hexagonal => Lattice::Hexagonal,
+        };
+        let points = fluid_points(&key, region, &walls, l0, lattice, &mut still_level)?;
         if points.is_empty() {
             return Err(SceneError::at(
                 &key,
@@ -616,7 +621,7 @@ pub fn build(scene: &Scene) -> Result<Simulation, SceneError> {
             ));
         }
         for p in &points {
-            let cell = ((p.x / l0).floor() as i64, (p.y / l0).floor() as i64);
+            let cell = lattice_site(*p, l0, lattice);
             if let Some(other) = taken.insert(cell, k) {
                 return Err(SceneError::at(
                     &key,
@@ -1052,6 +1057,7 @@ fn fluid_points(
     region: &FluidSpec,
     walls: &[Wall],
     l0: f64,
+    lattice: Lattice,
     still_level: &mut Option<f64>,
 ) -> Result<Vec<Vec2>, SceneError> {
     let points = match region {
@@ -1066,7 +1072,7 @@ fn fluid_points(
                     format!("`max` {max:?} must lie above and right of `min` {min:?}"),
                 ));
             }
-            fill_rectangle(lo, hi, l0)
+            fill_rectangle_on(lo, hi, l0, lattice)
         }
         FluidSpec::Polygon { points } => {
             if points.len() < 3 {
@@ -1079,7 +1085,7 @@ fn fluid_points(
             for (i, p) in points.iter().enumerate() {
                 poly.push(finite_point(&format!("{key}.points[{i}]"), *p)?);
             }
-            fill_polygon(&poly, l0)
+            fill_polygon_on(&poly, l0, lattice)
         }
         FluidSpec::StillWater { level } => {
             if !level.is_finite() {
@@ -1138,7 +1144,7 @@ fn fluid_points(
                     ),
                 ));
             }
-            let candidates = fill_rectangle(lo, Vec2::new(hi.x, *level), l0);
+            let candidates = fill_rectangle_on(lo, Vec2::new(hi.x, *level), l0, lattice);
             return Ok(candidates
                 .into_iter()
                 .filter(|p| matches!(nearest_wall(walls, *p), Some((_, d)) if d >= 0.5 * l0 - 1e-9 * l0))

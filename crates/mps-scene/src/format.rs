@@ -49,6 +49,20 @@ pub struct Scene {
 pub struct ParticleSpec {
     /// Initial particle spacing `l0`, metres.
     pub size: f64,
+    /// The fluid's initial lattice (default `square`, the paper's).
+    #[serde(default)]
+    pub lattice: LatticeSpec,
+}
+
+/// `particles.lattice`: the arrangement of the initial fluid particles.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum LatticeSpec {
+    /// `((i + 1/2) l0, (j + 1/2) l0)`.
+    #[default]
+    Square,
+    /// Hexagonal, one particle per `l0^2` (spacing 1.0746 l0, rows 0.9306 l0 apart).
+    Hexagonal,
 }
 
 /// `[physics]`: water at 20 C under standard gravity unless said otherwise.

@@ -424,3 +424,35 @@ fn the_reference_density_key() {
         "{e}"
     );
 }
+
+#[test]
+fn the_hexagonal_lattice_key_fills_the_same_water() {
+    let square = load(HYDROSTATIC).unwrap();
+    let hex =
+        load(&HYDROSTATIC.replacen("[particles]\n", "[particles]\nlattice = \"hexagonal\"\n", 1))
+            .unwrap();
+    let fluid = |s: &mps_scene::Simulation| {
+        s.state
+            .particles
+            .kind
+            .iter()
+            .filter(|k| **k == mps_core::ParticleKind::Fluid)
+            .count()
+    };
+    let (n_square, n_hex) = (fluid(&square), fluid(&hex));
+    // The same water within the boundary rows' share.
+    assert!(
+        (n_hex as f64 / n_square as f64 - 1.0).abs() < 0.03,
+        "{n_hex} against {n_square}"
+    );
+    assert_ne!(
+        square.state.particles.position,
+        hex.state.particles.position
+    );
+    let e = error(&HYDROSTATIC.replacen(
+        "[particles]\n",
+        "[particles]\nlattice = \"triangular\"\n",
+        1,
+    ));
+    assert!(e.to_string().contains("`hexagonal`"), "{e}");
+}
