@@ -31,7 +31,7 @@ Commands:
       --resume                    skip cases whose complete output for this tier exists
       --accept-snapshots          record changed or new metric snapshots instead of failing
       --ablation                  run the ablation instead of the suite: each refinement off
-                                  alone from the recommended model, on the suite's scenes
+                                  alone from refined_2019, on the suite's scenes
       --out DIR                   output folder (default: target/validation)
   render RUN_DIR --time T --out FILE.svg [--field NAME] [--x-range A:B]
                                   draw one frame of an `mps run` output folder (fluid

@@ -389,6 +389,7 @@ fn report(o: &ValidateOptions, launch_failed: &[String], wall: f64) -> Result<bo
         .iter()
         .filter_map(|c| read_status(&o.out.join(c.name)))
         .collect();
+    md.push_str(&time_table(&statuses, wall));
     // Speed against error across the suite: a point per case, size and variant, the
     // first (headline) error of each summary line.
     let mut series = Vec::new();
@@ -462,6 +463,31 @@ fn report(o: &ValidateOptions, launch_failed: &[String], wall: f64) -> Result<bo
         eprintln!("FAILED {f}");
     }
     Ok(failures.is_empty())
+}
+
+/// The time each case took (its process, plots included), the solver runs' wall times
+/// summed (which exceeds the case's time where runs went side by side), and the elapsed
+/// time of the whole invocation: what the tier costs (VALIDATION.md: the standard tier
+/// well under an hour on two cores).
+fn time_table(statuses: &[Status], wall: f64) -> String {
+    let mut md = String::from(
+        "\n## Time\n\n| case | wall time [s] | runs | the runs' wall times summed [s] |\n|---|---:|---:|---:|\n",
+    );
+    for s in statuses {
+        let summed: f64 = s.summary.iter().map(|r| r.wall_time_s).sum();
+        md.push_str(&format!(
+            "| {} | {:.0} | {} | {:.0} |\n",
+            s.case,
+            s.wall_time_s,
+            s.summary.len(),
+            summed
+        ));
+    }
+    md.push_str(&format!(
+        "| **this invocation, elapsed** | **{wall:.0}** ({:.1} min) | | |\n",
+        wall / 60.0
+    ));
+    md
 }
 
 fn escape(text: &str) -> String {

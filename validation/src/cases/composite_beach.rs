@@ -215,8 +215,16 @@ impl Spec {
     }
 }
 
-/// The runs of a tier. Tolerances are judged at the standard tier's size with the
-/// headline paddle ([`JUDGED_L0`]).
+/// The runs of a tier. Tolerances are judged at [`JUDGED_L0`] with the headline paddle,
+/// which the paper tier runs; the standard tier runs both cases at 0.02 m, where every
+/// run's stability is checked and its metrics are reported and snapshotted, not judged.
+///
+/// Why (session 9): one run at 0.01 m is 20,691 particles for about 17,600 steps (about
+/// 364 million particle-steps; 2654 s and 2754 s of a core in session 7), so the two
+/// cases at that size cost 90 core-minutes, more than the standard tier's budget holds
+/// beside the run-up cases (VALIDATION.md: the suite well under an hour on two cores;
+/// docs/performance.md, "The standard tier's budget"). At 0.02 m a run is 5066 particles
+/// for about 8,800 steps, an eighth of the cost.
 pub fn specs(tier: Tier) -> Vec<Spec> {
     let s = |wave, paddle, l0| Spec { wave, paddle, l0 };
     use Paddle::*;
@@ -224,7 +232,7 @@ pub fn specs(tier: Tier) -> Vec<Spec> {
     match tier {
         // The measured paddle at the smoke size too, so that its replay is exercised.
         Tier::Smoke => vec![s(B, Tanh, 0.04), s(C, Tanh, 0.04), s(B, Measured, 0.04)],
-        Tier::Standard => vec![s(B, Tanh, 0.01), s(C, Tanh, 0.01), s(C, Tanh, 0.02)],
+        Tier::Standard => vec![s(B, Tanh, 0.02), s(C, Tanh, 0.02)],
         Tier::Paper => vec![
             s(B, Tanh, 0.01),
             s(C, Tanh, 0.01),
@@ -913,10 +921,15 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
         summary.push(SummaryRow::of_run(
             &r.stats,
             format!(
-                "case {} {} paddle l0={}",
+                "case {} {} paddle l0={}{}",
                 r.wave.key(),
                 r.paddle.key(),
-                r.l0
+                r.l0,
+                if r.l0 == JUDGED_L0 && r.paddle == Paddle::Tanh {
+                    ""
+                } else {
+                    " (not judged)"
+                }
             ),
             vec![
                 ("mean |gauge crest error|".into(), peak_mean),
@@ -951,6 +964,15 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
         }
     }
     let figures = figures(&results, &list);
+    let judged_here = results
+        .iter()
+        .any(|r| r.l0 == JUDGED_L0 && r.paddle == Paddle::Tanh);
+    if !judged_here {
+        eprintln!(
+            "[{NAME}] no run at l0 = {JUDGED_L0} m at this tier: the gauge and run-up \
+             tolerances are not judged (stability checked; the paper tier judges them)"
+        );
+    }
     let metrics = json!({
         "case": NAME, "tier": tier.name(),
         "model": "refined_2019, moving-particle walls, SPS turbulence (Cs 0.1, C_I 0.0066)",
@@ -963,6 +985,8 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
         "headline_paddle": "tanh (the paper's Table 2 fit): the paper's configuration; the measured trajectory runs in the paper tier",
         "paper_fig14_gauges": {"gauge 1": "G4 (flat)", "gauge 2": "G6 (1:53)", "gauge 3": "G8 (1:150)", "gauge 4": "G10 (1:13)"},
         "runs": runs_json, "concurrent_runs": concurrent, "threads_per_run": per_run,
+        "tolerances_judged": judged_here,
+        "tolerances_judged_at": format!("l0 = {JUDGED_L0} m, tanh paddle (the paper tier runs it)"),
     });
     Ok(CaseReport {
         case: NAME.into(),

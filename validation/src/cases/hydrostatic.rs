@@ -59,13 +59,13 @@ const TOL_P1_OSC: f64 = 0.02;
 const TOL_FIELD_RMS: f64 = 0.03;
 const TOL_SPURIOUS: f64 = 0.01;
 /// Issue #13's targets for its recommended preset (moving-particle walls, standard tier):
-/// `|P1 mean|`, P1 oscillation, field RMS (as fractions), bulk packing change, column-top
+/// `|P1 mean|`, P1 oscillation, field RMS (the largest over the last second's steps; as fractions), bulk packing change, column-top
 /// drop (in `l0`). No preset exists yet: the surface-distance variant reports how far it
 /// gets (docs/recommended-model.md), unjudged.
 const TARGET_13: [(&str, f64); 5] = [
     ("p1_mean_rel_error", 0.005),
     ("p1_osc_rel_std", 0.005),
-    ("field_rms_rel_error", 0.01),
+    ("field_rms_rel_error_window_max", 0.01),
     ("bulk_packing_change", 0.003),
     ("column_top_drop_over_l0", 0.1),
 ];
@@ -191,6 +191,25 @@ impl Setup {
         }
     }
 }
+
+/// Issue #13's long still-water run: the variants that run 10 s at the paper's size (the
+/// paper tier only), to show whether the column holds (target: its top within 0.1 l0 of
+/// where it started at the end). The refined variant with moving-particle walls and the
+/// three with issue #13's options.
+pub fn long_run_variants(tier: Tier) -> &'static [Variant] {
+    match tier {
+        Tier::Smoke | Tier::Standard => &[],
+        Tier::Paper => &[
+            Variant::RefinedMirror,
+            Variant::SurfaceDistance,
+            Variant::RelaxedDensity,
+            Variant::BothOptions,
+        ],
+    }
+}
+
+/// The long run's duration and averaging window, s.
+pub const LONG_RUN: (f64, f64) = (10.0, 1.0);
 
 /// Particle sizes of the resolution study of the refined variants (the paper tier only):
 /// the paper's l0 = 0.01 m halved twice, with dt in proportion (0.5 and 0.25 ms), as the
@@ -362,6 +381,9 @@ pub fn run_scene(
     let window_start = setup.end_time - setup.window;
     let mut p1 = Table::new(format!("p1_{key}"), &["t [s]", "p1 [Pa]", "exact [Pa]"]);
     let (mut spurious, mut samples) = (0.0, 0usize);
+    // The field RMS of every step in the window (issue #13: "in every frame of the last
+    // second, not only on average"): its largest value.
+    let mut field_rms_window_max = 0.0f64;
     let stats = run_with_threads(threads, &mut solver, &mut state, setup.end_time, |s, _| {
         let p = &s.particles;
         let sim = kernel_average(p, probe, radius, |i| p.pressure[i]).unwrap_or(f64::NAN);
@@ -371,6 +393,7 @@ pub fn run_scene(
         if s.time >= window_start {
             spurious += spurious_fraction(s, l0);
             samples += 1;
+            field_rms_window_max = field_rms_window_max.max(field_rms(s));
         }
     })
     .map_err(|e| e.to_string())?;
@@ -438,6 +461,7 @@ pub fn run_scene(
         "p1_mean_pa": sim_mean,
         "p1_exact_pa": exact_mean,
         "field_rms_rel_error": field_rms_rel_error,
+        "field_rms_rel_error_window_max": field_rms_window_max,
         "spurious_surface_fraction": spurious_surface_fraction,
         "max_drift_over_l0": drift,
         "fluid_particles": stats.fluid_particles,
@@ -467,6 +491,20 @@ pub fn run_scene(
         spurious_surface_fraction,
         stats,
     })
+}
+
+/// The field's RMS error over the fluid particles, relative to `rho g h`.
+fn field_rms(state: &State) -> f64 {
+    let p = &state.particles;
+    let (sq, n) = p
+        .indices_of(ParticleKind::Fluid)
+        .fold((0.0, 0usize), |(sq, n), i| {
+            (
+                sq + (p.pressure[i] - exact_pressure(p.position[i].y)).powi(2),
+                n + 1,
+            )
+        });
+    (sq / n.max(1) as f64).sqrt() / (RHO * G * DEPTH)
 }
 
 /// The resolution study's metrics (rows per variant, coarse to fine), its table and its
@@ -627,9 +665,59 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
         results.push(r.map_err(|e| err(format!("variant {}: {e}", v.key())))?);
     }
     let mut study = run_study(ctx, setup).map_err(err)?;
+    let long_setup = Setup {
+        end_time: LONG_RUN.0,
+        window: LONG_RUN.1,
+        ..setup
+    };
+    let long_variants = long_run_variants(tier);
+    let mut long_results = Vec::new();
+    for (v, r) in long_variants.iter().zip(crate::cases::map_concurrently(
+        long_variants,
+        |&v, threads| {
+            let key = format!("long_{}", v.key());
+            run_scene(&key, v.scene(long_setup)?, long_setup, threads)
+        },
+    )) {
+        long_results.push(r.map_err(|e| err(format!("long run {}: {e}", v.key())))?);
+    }
     let mut metrics = json!({"case": NAME, "tier": tier.name(), "variants": {}});
     let mut tables = Vec::new();
     let mut snapshot = Vec::new();
+    if !long_results.is_empty() {
+        let mut long = serde_json::Map::new();
+        for (v, r) in long_variants.iter().zip(&long_results) {
+            let drop = r.metrics["column_top_drop_over_l0"]
+                .as_f64()
+                .unwrap_or(f64::NAN);
+            let mut m = r.metrics.clone();
+            m["column_top_target_over_l0"] = json!(0.1);
+            m["column_top_target_met"] = json!(drop <= 0.1);
+            long.insert(v.key().into(), m);
+            tables.push(r.p1.clone());
+            for key in [
+                "p1_mean_rel_error",
+                "field_rms_rel_error_window_max",
+                "column_top_drop_over_l0",
+            ] {
+                snapshot.push((
+                    format!("long_run.{}.{key}", v.key()),
+                    r.metrics[key].as_f64().unwrap_or(f64::NAN),
+                    if key == "column_top_drop_over_l0" {
+                        1
+                    } else {
+                        3
+                    },
+                ));
+            }
+        }
+        metrics["long_still_water"] = json!({
+            "end_time_s": LONG_RUN.0,
+            "window_s": LONG_RUN.1,
+            "target": "issue #13: the column top within 0.1 l0 of its start at the end (reported, not judged: no preset carries the options)",
+            "variants": long,
+        });
+    }
     for (v, r) in variants.iter().zip(&results) {
         metrics["variants"][v.key()] = r.metrics.clone();
         tables.push(r.p1.clone());
@@ -818,6 +906,36 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
         },
     ];
     figures.extend(study_figure);
+    if !long_results.is_empty() {
+        figures.push(Figure::Lines {
+            name: "p1_history_long".into(),
+            title: format!(
+                "Pressure at P1 over {} s (issue #13's long still-water run)",
+                LONG_RUN.0
+            ),
+            x_label: "t [s]".into(),
+            y_label: "p [Pa]".into(),
+            x_log: false,
+            y_log: false,
+            curves: long_variants
+                .iter()
+                .map(|v| Curve {
+                    label: v.label().into(),
+                    table: format!("p1_long_{}", v.key()),
+                    x: "t [s]".into(),
+                    y: "p1 [Pa]".into(),
+                    style: CurveStyle::Line,
+                })
+                .chain(std::iter::once(Curve {
+                    label: "exact rho g (eta - y)".into(),
+                    table: format!("p1_long_{}", long_variants[0].key()),
+                    x: "t [s]".into(),
+                    y: "exact [Pa]".into(),
+                    style: CurveStyle::Dashed,
+                }))
+                .collect(),
+        });
+    }
     let summary = variants
         .iter()
         .zip(&results)
@@ -847,6 +965,14 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_long_still_water_run_is_the_paper_tiers() {
+        assert!(long_run_variants(Tier::Smoke).is_empty());
+        assert!(long_run_variants(Tier::Standard).is_empty());
+        assert!(long_run_variants(Tier::Paper).contains(&Variant::RefinedMirror));
+        assert_eq!(LONG_RUN.0, 10.0);
+    }
 
     #[test]
     fn surface_condition_error_is_half_a_spacing_over_the_column() {

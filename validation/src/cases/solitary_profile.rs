@@ -300,18 +300,21 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
     let reach = 2.0 / first.wave_number;
     let window_start = WINDOW_START;
     let mid_time = 0.5 * (window_start + end);
-    // The paper's wave, and at the standard and paper tiers the same wave with SPS and
-    // with issue #13's options: independent runs, several at a time.
-    let models: &[WaveModel] = if tier == Tier::Smoke {
-        &[WaveModel::Paper]
-    } else {
-        &[
+    // The paper's wave; at the standard tier also the same wave with SPS (issue #11); at
+    // the paper tier also with issue #13's options, which no preset carries (session 9
+    // moved them out of the standard tier to keep it within its hour: three runs, about
+    // five minutes of the tier; the ablation runs two of them at the standard size).
+    // Independent runs, several at a time.
+    let models: &[WaveModel] = match tier {
+        Tier::Smoke => &[WaveModel::Paper],
+        Tier::Standard => &[WaveModel::Paper, WaveModel::Sps],
+        Tier::Paper => &[
             WaveModel::Paper,
             WaveModel::Sps,
             WaveModel::SurfaceDistance,
             WaveModel::RelaxedDensity,
             WaveModel::BothOptions,
-        ]
+        ],
     };
     let mut waves =
         crate::cases::map_concurrently(models, |&m, threads| run_wave(tier, m, threads))
