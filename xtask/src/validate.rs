@@ -474,7 +474,7 @@ fn time_table(statuses: &[Status], wall: f64) -> String {
         "\n## Time\n\n| case | wall time [s] | runs | the runs' wall times summed [s] |\n|---|---:|---:|---:|\n",
     );
     for s in statuses {
-        let summed: f64 = s.summary.iter().map(|r| r.wall_time_s).sum();
+        let summed = s.summary.iter().fold(0.0, |a, r| a + r.wall_time_s);
         md.push_str(&format!(
             "| {} | {:.0} | {} | {:.0} |\n",
             s.case,
@@ -684,4 +684,43 @@ pub fn run_case(o: &RunCaseOptions) -> Result<bool> {
         serde_json::to_string_pretty(&status)?.as_bytes(),
     )?;
     Ok(passed)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn status(case: &str, case_wall: f64, runs: &[f64]) -> Status {
+        Status {
+            case: case.into(),
+            tier: Tier::Standard,
+            complete: true,
+            error: None,
+            checks: Vec::new(),
+            snapshot: None,
+            summary: runs
+                .iter()
+                .map(|&w| SummaryRecord {
+                    variant: "v".into(),
+                    errors: Vec::new(),
+                    wall_time_s: w,
+                    particle_steps_per_s: 1.0,
+                    mean_ppe_iterations: 1.0,
+                })
+                .collect(),
+            wall_time_s: case_wall,
+            figures: Vec::new(),
+        }
+    }
+
+    #[test]
+    fn the_time_table_gives_each_case_its_runs_and_the_elapsed_total() {
+        let md = time_table(
+            &[status("a", 100.0, &[60.0, 70.0]), status("b", 20.0, &[])],
+            150.0,
+        );
+        assert!(md.contains("| a | 100 | 2 | 130 |"), "{md}");
+        assert!(md.contains("| b | 20 | 0 | 0 |"), "{md}");
+        assert!(md.contains("**150** (2.5 min)"), "{md}");
+    }
 }

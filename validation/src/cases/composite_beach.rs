@@ -1226,6 +1226,25 @@ mod tests {
     use super::*;
 
     #[test]
+    fn the_paper_tier_judges_both_cases_and_the_standard_tier_neither() {
+        let judged = |tier| {
+            specs(tier)
+                .iter()
+                .filter(|s| s.l0 == JUDGED_L0 && s.paddle == Paddle::Tanh)
+                .map(|s| s.wave)
+                .collect::<Vec<_>>()
+        };
+        assert!(judged(Tier::Standard).is_empty());
+        assert!(judged(Tier::Smoke).is_empty());
+        let paper = judged(Tier::Paper);
+        assert!(paper.contains(&Wave::B) && paper.contains(&Wave::C));
+        // The standard tier still runs both cases.
+        let standard = specs(Tier::Standard);
+        assert!(standard.iter().any(|s| s.wave == Wave::B));
+        assert!(standard.iter().any(|s| s.wave == Wave::C));
+    }
+
+    #[test]
     fn breaking_is_the_first_drop_beyond_the_threshold() {
         // Case C's measured crests (G4 corrected): G7 -> G8 is the break.
         let c = [0.1485, 0.1387, 0.1292, 0.1585, 0.0853, 0.1049, 0.1530];
