@@ -17,6 +17,7 @@
 //! - [`operators`]: number density, Laplacian, gradients, divergences (eq. 4-11).
 //! - [`free_surface`]: the free-surface test (eq. 15-16).
 //! - [`collision`]: the anti-clustering collision model.
+//! - [`shifting`]: Fickian particle shifting (an option beyond the paper).
 //! - [`pressure`]: the pressure Poisson equation (eq. 8) and its preconditioned conjugate-gradient
 //!   solve (Jacobi, IC(0) or algebraic multigrid).
 //! - [`solver`]: the two-stage time step that strings the stages together.
@@ -31,6 +32,7 @@ pub mod operators;
 pub mod params;
 pub mod particles;
 pub mod pressure;
+pub mod shifting;
 pub mod solver;
 pub mod walls;
 pub mod wavemaker;

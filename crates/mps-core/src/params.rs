@@ -315,6 +315,32 @@ pub enum ReferenceDensity {
     Relaxed,
 }
 
+/// Particle shifting after the correction step ([`crate::shifting`]; not in the paper).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub enum Shifting {
+    /// No shifting (the paper's method).
+    #[default]
+    Off,
+    /// Fickian shifting (Lind et al. 2012) with the free-surface treatment of Khayyer et
+    /// al. (2017): `dr = -coefficient l0^2 grad C`, tangential on and next to the free
+    /// surface, at most `max_over_l0 l0` a step, the velocity carried by its gradient.
+    Fickian {
+        /// Diffusivity per step over `l0^2`.
+        coefficient: f64,
+        /// Largest displacement of one step over `l0`.
+        max_over_l0: f64,
+    },
+}
+
+impl Shifting {
+    /// The scene format's default strength: `coefficient = 0.01`, `max_over_l0 = 0.05`
+    /// (docs/recommended-model.md, section 5).
+    pub const DEFAULT_FICKIAN: Shifting = Shifting::Fickian {
+        coefficient: 0.01,
+        max_over_l0: 0.05,
+    };
+}
+
 /// Every numerical choice of the solver. Build one from a preset and change fields.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Params {
@@ -349,6 +375,9 @@ pub struct Params {
     /// checkpoints before session 8: the square lattice's).
     #[serde(default)]
     pub reference_density: ReferenceDensity,
+    /// Particle shifting (absent in checkpoints before session 10: off).
+    #[serde(default)]
+    pub shifting: Shifting,
     /// Pressure solve.
     pub pressure_solver: PressureSolver,
     /// Time-step control.
@@ -391,6 +420,7 @@ impl Params {
             clip_negative_pressure: true,
             surface_pressure: SurfacePressure::Zero,
             reference_density: ReferenceDensity::SquareLattice,
+            shifting: Shifting::Off,
             pressure_solver: PressureSolver {
                 relative_tolerance: 1e-5,
                 max_iterations: 5000,
@@ -484,6 +514,14 @@ impl Params {
                     m.isotropic
                 ));
             }
+        }
+        if let Shifting::Fickian {
+            coefficient,
+            max_over_l0,
+        } = self.shifting
+        {
+            positive("shifting coefficient", coefficient)?;
+            positive("shifting max_over_l0", max_over_l0)?;
         }
         if let Some(c) = self.collision {
             positive("collision distance_over_l0", c.distance_over_l0)?;

@@ -9,7 +9,7 @@ use crate::neighbours::{NeighbourError, NeighbourLists};
 use crate::operators::{self, Neighbourhood};
 use crate::params::{
     DensityDeviationAt, DivergenceModel, GradientModel, Params, Physics, ReferenceDensity,
-    SpsModel, SurfacePressure, TimeStep, TurbulenceModel, WallModel,
+    Shifting, SpsModel, SurfacePressure, TimeStep, TurbulenceModel, WallModel,
 };
 use crate::particles::{ParticleKind, Particles};
 use crate::pressure::{self, GhostMap, PressureError, SolveStats};
@@ -188,6 +188,9 @@ struct Scratch {
     sps_stress: Vec<Mat2>,
     sps_matrices: Vec<Mat2>,
     sps_acceleration: Vec<Vec2>,
+    /// Particle shifting's displacements and velocity changes.
+    shift: Vec<Vec2>,
+    shift_velocity: Vec<Vec2>,
     backup: Option<Particles>,
     pressure: pressure::Workspace,
 }
@@ -393,6 +396,7 @@ impl Solver {
         self.clip_pressure(w);
         self.update_ghost_pressure(w, n);
         self.correct(w, dt);
+        self.shift(w);
         let wall_corrections = self.keep_off_walls(w, walls);
         let max_speed = self.check(w, n)?;
         Ok(StepReport {
@@ -890,6 +894,54 @@ impl Solver {
         self.times.correction += t.elapsed();
     }
 
+    /// Stage 7b: particle shifting ([`crate::shifting`]), if the parameters ask for it:
+    /// positions and velocities at the end of the step, neighbour lists and surface flags
+    /// of `r*` (the lists reach `re_lap`, beyond any pair the correction brings within
+    /// `re`).
+    fn shift(&mut self, p: &mut Particles) {
+        let Shifting::Fickian {
+            coefficient,
+            max_over_l0,
+        } = self.params.shifting
+        else {
+            return;
+        };
+        let t = Instant::now();
+        let n = p.len();
+        let l0 = self.params.particle_size;
+        let rule = crate::shifting::ShiftRule {
+            re: self.density.radius,
+            normal_re: self.laplacian.radius,
+            n0: self.density.number_density,
+            diffusivity: coefficient * l0 * l0,
+            max_shift: max_over_l0 * l0,
+        };
+        let correction = matches!(self.params.gradient, GradientModel::Corrected { .. })
+            .then_some(&self.scratch.matrices[..]);
+        let (mut dr, mut du) = (
+            std::mem::take(&mut self.scratch.shift),
+            std::mem::take(&mut self.scratch.shift_velocity),
+        );
+        dr.resize(n, Vec2::zeros());
+        du.resize(n, Vec2::zeros());
+        crate::shifting::shift(
+            self.hood(p),
+            &p.velocity,
+            &p.free_surface,
+            rule,
+            correction,
+            &mut dr,
+            &mut du,
+        );
+        for i in 0..n {
+            p.position[i] += dr[i];
+            p.velocity[i] += du[i];
+        }
+        self.scratch.shift = dr;
+        self.scratch.shift_velocity = du;
+        self.times.correction += t.elapsed();
+    }
+
     /// The last-resort guard of moving-particle walls: fluid closer than `l0 / 4` to a
     /// wall is put back there (see [`crate::walls::keep_off_walls`]); with fixed-particle
     /// walls, fluid behind a resting wall line is put back onto it.
@@ -1218,9 +1270,48 @@ mod tests {
             tank(1.0, 1.0, &line)
         };
         for (make, steps) in [(open_tank as fn() -> State, 20), (large, 3)] {
-            assert_identical_on_one_and_two_threads(make, steps, false);
+            assert_identical_on_one_and_two_threads(make, steps, solver);
         }
-        assert_identical_on_one_and_two_threads(open_tank, 20, true);
+        assert_identical_on_one_and_two_threads(open_tank, 20, sps_solver);
+        assert_identical_on_one_and_two_threads(open_tank, 20, shifting_solver);
+    }
+
+    fn shifting_solver() -> Solver {
+        let mut params = Params::refined_2019(L0, TimeStep::Fixed { dt: 1e-3 });
+        params.shifting = Shifting::DEFAULT_FICKIAN;
+        Solver::new(params, physics()).unwrap()
+    }
+
+    #[test]
+    fn shifting_moves_stirred_water_and_leaves_the_rest_as_it_was() {
+        let (mut plain, mut shifted) = (open_tank(), open_tank());
+        stir(&mut plain);
+        stir(&mut shifted);
+        let before = plain.particles.clone();
+        solver().step(&mut plain).unwrap();
+        shifting_solver().step(&mut shifted).unwrap();
+        let (a, b) = (&plain.particles, &shifted.particles);
+        let l0 = L0;
+        let mut moved = 0;
+        for i in 0..a.len() {
+            let d = (b.position[i] - a.position[i]).norm();
+            if a.kind[i] != ParticleKind::Fluid {
+                assert_eq!(d, 0.0, "particle {i} is not fluid and moved");
+                assert_eq!(b.position[i], before.position[i]);
+                continue;
+            }
+            // Shifting comes after the correction: in one step the two runs differ by
+            // the shift alone, capped at 0.05 l0.
+            assert!(
+                d <= 0.05 * l0 * (1.0 + 1e-9),
+                "particle {i} shifted by {} l0",
+                d / l0
+            );
+            if d > 0.0 {
+                moved += 1;
+            }
+        }
+        assert!(moved > 0, "no particle shifted");
     }
 
     fn stir(state: &mut State) {
@@ -1261,7 +1352,11 @@ mod tests {
         assert_ne!(laminar.particles.velocity, turbulent.particles.velocity);
     }
 
-    fn assert_identical_on_one_and_two_threads(make: fn() -> State, steps: usize, sps: bool) {
+    fn assert_identical_on_one_and_two_threads(
+        make: fn() -> State,
+        steps: usize,
+        solver: fn() -> Solver,
+    ) {
         let run = |threads| {
             let pool = rayon::ThreadPoolBuilder::new()
                 .num_threads(threads)
@@ -1271,7 +1366,7 @@ mod tests {
                 let mut state = make();
                 // Stir it so that every operator sees a non-trivial field.
                 stir(&mut state);
-                let mut s = if sps { sps_solver() } else { solver() };
+                let mut s = solver();
                 for _ in 0..steps {
                     s.step(&mut state).unwrap();
                 }

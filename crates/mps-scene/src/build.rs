@@ -7,7 +7,8 @@ use mps_core::geometry::{
 };
 use mps_core::params::{
     DivergenceModel, GradientModel, GradientReference, Params, Preconditioner, ReferenceDensity,
-    SingularClusterPolicy, SpsModel, SurfacePressure, TimeStep, TurbulenceModel, WallModel,
+    Shifting, SingularClusterPolicy, SpsModel, SurfacePressure, TimeStep, TurbulenceModel,
+    WallModel,
 };
 use mps_core::solver::State;
 use mps_core::walls::MirrorWall;
@@ -802,6 +803,7 @@ pub fn build(scene: &Scene) -> Result<Simulation, SceneError> {
             ReferenceDensitySpec::Relaxed => ReferenceDensity::Relaxed,
         };
     }
+    params.shifting = shifting(m)?;
     params.blow_up.domain = Some(match &scene.domain {
         Some(d) => {
             let (lo, hi) = (
@@ -1248,4 +1250,44 @@ fn fixed_wall_particles(w: &Wall, l0: f64, particles: &mut Particles, drivers: &
         },
         rest: block,
     });
+}
+
+/// `model.shifting` and its two strengths, which only Fickian shifting reads.
+fn shifting(m: &ModelSpec) -> Result<Shifting, SceneError> {
+    let keys = [
+        ("model.shifting_coefficient", m.shifting_coefficient),
+        ("model.shifting_max_over_l0", m.shifting_max_over_l0),
+    ];
+    for (key, v) in keys {
+        if let Some(v) = v {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(SceneError::at(
+                    key,
+                    format!("must be positive and finite, got {v}"),
+                ));
+            }
+            if m.shifting == ShiftingSpec::Off {
+                return Err(SceneError::at(
+                    key,
+                    "is read only with `model.shifting = \"fickian\"`; shifting is off",
+                ));
+            }
+        }
+    }
+    Ok(match m.shifting {
+        ShiftingSpec::Off => Shifting::Off,
+        ShiftingSpec::Fickian => {
+            let Shifting::Fickian {
+                coefficient,
+                max_over_l0,
+            } = Shifting::DEFAULT_FICKIAN
+            else {
+                unreachable!("the default Fickian shifting is Fickian")
+            };
+            Shifting::Fickian {
+                coefficient: m.shifting_coefficient.unwrap_or(coefficient),
+                max_over_l0: m.shifting_max_over_l0.unwrap_or(max_over_l0),
+            }
+        }
+    })
 }

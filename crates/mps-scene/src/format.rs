@@ -224,6 +224,27 @@ pub struct ModelSpec {
     /// presets' (`square_lattice`, the paper's).
     #[serde(default)]
     pub reference_density: Option<ReferenceDensitySpec>,
+    /// Particle shifting (default `off`, as in every preset; `fickian` for issue #13's
+    /// Fickian shifting, docs/recommended-model.md section 5).
+    #[serde(default)]
+    pub shifting: ShiftingSpec,
+    /// Fickian shifting's diffusivity per step over `l0^2` (default 0.01).
+    #[serde(default)]
+    pub shifting_coefficient: Option<f64>,
+    /// Fickian shifting's largest displacement of one step over `l0` (default 0.05).
+    #[serde(default)]
+    pub shifting_max_over_l0: Option<f64>,
+}
+
+/// `model.shifting` (see `mps_core::params::Shifting`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ShiftingSpec {
+    /// No shifting (the paper's method).
+    #[default]
+    Off,
+    /// Fickian shifting, tangential at the free surface.
+    Fickian,
 }
 
 /// `model.reference_density` (see `mps_core::params::ReferenceDensity`).
@@ -301,6 +322,9 @@ impl Default for ModelSpec {
             sps_isotropic: None,
             surface_pressure: None,
             reference_density: None,
+            shifting: ShiftingSpec::Off,
+            shifting_coefficient: None,
+            shifting_max_over_l0: None,
         }
     }
 }

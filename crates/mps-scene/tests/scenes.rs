@@ -426,6 +426,49 @@ fn the_reference_density_key() {
 }
 
 #[test]
+fn the_shifting_keys() {
+    use mps_core::params::Shifting;
+    let paper = load(HYDROSTATIC).unwrap();
+    assert_eq!(paper.params.shifting, Shifting::Off);
+    let with = |keys: &str| {
+        hydrostatic_with(
+            "preset = \"refined_2019\"",
+            &format!("preset = \"refined_2019\"\n{keys}"),
+        )
+    };
+    let default = load(&with("shifting = \"fickian\"")).unwrap();
+    assert_eq!(default.params.shifting, Shifting::DEFAULT_FICKIAN);
+    let mut same = default.params;
+    same.shifting = Shifting::Off;
+    assert_eq!(same, paper.params);
+    let tuned = load(&with(
+        "shifting = \"fickian\"\nshifting_coefficient = 0.03\nshifting_max_over_l0 = 0.1",
+    ))
+    .unwrap();
+    assert_eq!(
+        tuned.params.shifting,
+        Shifting::Fickian {
+            coefficient: 0.03,
+            max_over_l0: 0.1
+        }
+    );
+    // A strength without shifting, a strength that makes no sense, an unknown scheme.
+    let e = error(&with("shifting_coefficient = 0.03"));
+    assert!(
+        e.to_string().contains("model.shifting_coefficient")
+            && e.to_string().contains("shifting is off"),
+        "{e}"
+    );
+    let e = error(&with("shifting = \"fickian\"\nshifting_max_over_l0 = -1.0"));
+    assert!(
+        e.to_string().contains("model.shifting_max_over_l0") && e.to_string().contains("positive"),
+        "{e}"
+    );
+    let e = error(&with("shifting = \"fickien\""));
+    assert!(e.to_string().contains("`fickian`"), "{e}");
+}
+
+#[test]
 fn the_hexagonal_lattice_key_fills_the_same_water() {
     let square = load(HYDROSTATIC).unwrap();
     let hex =

@@ -1,0 +1,138 @@
+//! Issue #13's particle shifting (`model.shifting = "fickian"`) against the paper's
+//! model, with and without the two still-water options: the hydrostatic tank (standard
+//! setup), the solitary wave (standard size) and the vertical-wall run-up at H/h = 0.3,
+//! l0 = 0.005 m. One run each, several at a time.
+//!
+//! `cargo run --release -p validation --example shifting -- [JOB ...]`, each JOB
+//! `SCENE:COEFFICIENT[:MAX][+sd][+rn]`: SCENE `hydro`, `solitary` or `wall`; COEFFICIENT
+//! the diffusivity over `l0^2` (0 for no shifting); MAX the largest shift over `l0`
+//! (default 0.05); `+sd` the surface-distance pressure, `+rn` the relaxed reference density.
+
+use mps_scene::format::{ReferenceDensitySpec, ShiftingSpec, SurfacePressureSpec};
+use mps_scene::Scene;
+use validation::analytic::su_mirie_runup;
+use validation::cases::runup::{self, RunSpec};
+use validation::cases::{hydrostatic, map_concurrently, runup_vertical_wall, solitary_profile};
+use validation::Tier;
+
+#[derive(Clone, Debug)]
+struct Job {
+    scene: String,
+    coefficient: f64,
+    max: f64,
+    surface_distance: bool,
+    relaxed: bool,
+    label: String,
+}
+
+impl Job {
+    fn parse(s: &str) -> Result<Job, String> {
+        let mut parts = s.split('+');
+        let head = parts.next().unwrap_or_default();
+        let mut f = head.split(':');
+        let scene = f.next().unwrap_or_default().to_string();
+        if !["hydro", "solitary", "wall"].contains(&scene.as_str()) {
+            return Err(format!("{s}: unknown scene `{scene}`"));
+        }
+        let num = |v: Option<&str>, d: f64| -> Result<f64, String> {
+            v.map_or(Ok(d), |v| v.parse().map_err(|e| format!("{s}: {e}")))
+        };
+        let coefficient = num(f.next(), 0.0)?;
+        let max = num(f.next(), 0.05)?;
+        let (mut surface_distance, mut relaxed) = (false, false);
+        for o in parts {
+            match o {
+                "sd" => surface_distance = true,
+                "rn" => relaxed = true,
+                _ => return Err(format!("{s}: unknown option `{o}`")),
+            }
+        }
+        Ok(Job {
+            scene,
+            coefficient,
+            max,
+            surface_distance,
+            relaxed,
+            label: s.to_string(),
+        })
+    }
+
+    fn apply(&self, scene: &mut Scene) {
+        if self.coefficient > 0.0 {
+            scene.model.shifting = ShiftingSpec::Fickian;
+            scene.model.shifting_coefficient = Some(self.coefficient);
+            scene.model.shifting_max_over_l0 = Some(self.max);
+        }
+        if self.relaxed {
+            scene.model.reference_density = Some(ReferenceDensitySpec::Relaxed);
+        }
+        if self.surface_distance {
+            scene.model.surface_pressure = Some(SurfacePressureSpec::SurfaceDistance);
+        }
+    }
+}
+
+fn main() {
+    let jobs: Vec<Job> = match std::env::args().skip(1).map(|a| Job::parse(&a)).collect() {
+        Ok(j) => j,
+        Err(e) => {
+            eprintln!("error: {e}");
+            std::process::exit(2);
+        }
+    };
+    let out = map_concurrently(&jobs, |job, threads| match job.scene.as_str() {
+        "hydro" => {
+            let tier = hydrostatic::Setup::of(Tier::Standard);
+            let mut scene = hydrostatic::Variant::RefinedMirror.scene(tier)?;
+            job.apply(&mut scene);
+            let r = hydrostatic::run_scene("shift", scene, tier, threads)?;
+            let m = &r.metrics;
+            let f = |k: &str| m[k].as_f64().unwrap_or(f64::NAN);
+            Ok(format!(
+                "hydro {}: P1 mean {:+.2}%, early {:+.2}%, osc {:.2}%, field RMS {:.2}% (worst in last s {:.2}%), packing {:+.2}%, column drop {:.3} l0, drift {:.1} l0, {:.0} s",
+                job.label,
+                100.0 * r.p1_mean_rel_error,
+                100.0 * f("p1_early_rel_error"),
+                100.0 * r.p1_osc_rel_std,
+                100.0 * r.field_rms_rel_error,
+                100.0 * f("field_rms_rel_error_window_max"),
+                100.0 * f("bulk_packing_change"),
+                f("column_top_drop_over_l0"),
+                f("max_drift_over_l0"),
+                r.stats.wall_time_s
+            ))
+        }
+        "solitary" => {
+            let w = solitary_profile::wave_errors(Tier::Standard, threads, |sc| job.apply(sc))?;
+            Ok(format!(
+                "solitary {}: crest height {:+.2}%, speed {:+.2}%, shape {:.3}, {:.0} s",
+                job.label,
+                100.0 * w.crest_height_rel_error,
+                100.0 * w.crest_speed_rel_error,
+                w.shape_l2_rel_error,
+                w.stats.wall_time_s
+            ))
+        }
+        _ => {
+            let spec = RunSpec::mirror(0.3, 0.005);
+            let r = runup::run_one_with(&runup_vertical_wall::TANK, &spec, threads, |sc| {
+                job.apply(sc)
+            })?;
+            Ok(format!(
+                "wall {}: generated {:.4}, R/h {:.4} ({:+.1}% vs target, {:+.1}% vs generated), {:.0} s",
+                job.label,
+                r.generated,
+                r.runup,
+                100.0 * (r.runup / su_mirie_runup(0.3) - 1.0),
+                100.0 * (r.runup / su_mirie_runup(r.generated) - 1.0),
+                r.stats.wall_time_s
+            ))
+        }
+    });
+    for line in out {
+        match line {
+            Ok(l) => println!("{l}"),
+            Err::<String, String>(e) => println!("FAILED: {e}"),
+        }
+    }
+}
