@@ -1,18 +1,23 @@
 //! Issue #13's particle shifting (`model.shifting = "fickian"`) against the paper's
 //! model, with and without the two still-water options: the hydrostatic tank (standard
-//! setup), the solitary wave (standard size) and the vertical-wall run-up at H/h = 0.3,
-//! l0 = 0.005 m. One run each, several at a time.
+//! setup), the solitary wave (standard size), the run-up at H/h = 0.3, l0 = 0.005 m, on the
+//! vertical wall and the 45-degree slope, and the composite beach's case B at l0 = 0.02 m
+//! (the ablation's scenes and sizes). One run each, several at a time.
 //!
 //! `cargo run --release -p validation --example shifting -- [JOB ...]`, each JOB
-//! `SCENE:COEFFICIENT[:MAX][+sd][+rn]`: SCENE `hydro`, `solitary` or `wall`; COEFFICIENT
+//! `SCENE:COEFFICIENT[:MAX][+sd][+rn]`: SCENE `hydro`, `solitary`, `wall`, `slope` or
+//! `composite`; COEFFICIENT
 //! the diffusivity over `l0^2` (0 for no shifting); MAX the largest shift over `l0`
 //! (default 0.05); `+sd` the surface-distance pressure, `+rn` the relaxed reference density.
 
 use mps_scene::format::{ReferenceDensitySpec, ShiftingSpec, SurfacePressureSpec};
 use mps_scene::Scene;
-use validation::analytic::su_mirie_runup;
+use validation::analytic::{su_mirie_runup, synolakis_runup};
 use validation::cases::runup::{self, RunSpec};
-use validation::cases::{hydrostatic, map_concurrently, runup_vertical_wall, solitary_profile};
+use validation::cases::{
+    composite_beach, hydrostatic, map_concurrently, runup_slope, runup_vertical_wall,
+    solitary_profile,
+};
 use validation::Tier;
 
 #[derive(Clone, Debug)]
@@ -31,7 +36,7 @@ impl Job {
         let head = parts.next().unwrap_or_default();
         let mut f = head.split(':');
         let scene = f.next().unwrap_or_default().to_string();
-        if !["hydro", "solitary", "wall"].contains(&scene.as_str()) {
+        if !["hydro", "solitary", "wall", "slope", "composite"].contains(&scene.as_str()) {
             return Err(format!("{s}: unknown scene `{scene}`"));
         }
         let num = |v: Option<&str>, d: f64| -> Result<f64, String> {
@@ -113,18 +118,44 @@ fn main() {
                 w.stats.wall_time_s
             ))
         }
-        _ => {
-            let spec = RunSpec::mirror(0.3, 0.005);
-            let r = runup::run_one_with(&runup_vertical_wall::TANK, &spec, threads, |sc| {
-                job.apply(sc)
-            })?;
+        "composite" => {
+            use composite_beach::{Measured, Paddle, Spec, Wave};
+            let measured = Measured::load(&composite_beach::reference_dir(), Wave::B)?;
+            let spec = Spec {
+                wave: Wave::B,
+                paddle: Paddle::Tanh,
+                l0: 0.02,
+            };
+            let r = composite_beach::run_one_with(&spec, &measured, threads, |s| job.apply(s))?;
+            let gauges = composite_beach::gauge_metrics(&r, &measured);
+            let crest =
+                gauges.iter().map(|g| g.peak_error.abs()).sum::<f64>() / gauges.len() as f64;
+            let (tip, _) = composite_beach::wall_runup(&r);
             Ok(format!(
-                "wall {}: generated {:.4}, R/h {:.4} ({:+.1}% vs target, {:+.1}% vs generated), {:.0} s",
+                "composite B 0.02 {}: wall R/d {:.3} ({:+.1}%), mean abs crest error {:.2}%, {:.0} s",
+                job.label,
+                tip,
+                100.0 * (tip / Wave::B.measured_runup() - 1.0),
+                100.0 * crest,
+                r.stats.wall_time_s
+            ))
+        }
+        scene => {
+            let slope = scene == "slope";
+            let (tank, reference) = if slope {
+                let s = &runup_slope::SLOPES[0];
+                (s.tank, synolakis_runup(0.3, s.degrees.to_radians()))
+            } else {
+                (runup_vertical_wall::TANK, su_mirie_runup(0.3))
+            };
+            let spec = RunSpec::mirror(0.3, 0.005);
+            let r = runup::run_one_with(&tank, &spec, threads, |sc| job.apply(sc))?;
+            Ok(format!(
+                "{scene} {}: generated {:.4}, R/h {:.4} ({:+.1}% vs the reference at the target), {:.0} s",
                 job.label,
                 r.generated,
                 r.runup,
-                100.0 * (r.runup / su_mirie_runup(0.3) - 1.0),
-                100.0 * (r.runup / su_mirie_runup(r.generated) - 1.0),
+                100.0 * (r.runup / reference - 1.0),
                 r.stats.wall_time_s
             ))
         }

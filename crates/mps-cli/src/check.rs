@@ -48,6 +48,11 @@ pub fn check(path: &Path, text: &str) -> Result<String, CliError> {
         sim.params.gradient,
         sim.params.turbulence
     );
+    let _ = writeln!(
+        out,
+        "beyond the paper: surface pressure {:?}, reference density {:?}, shifting {:?}",
+        sim.params.surface_pressure, sim.params.reference_density, sim.params.shifting
+    );
     match sim.params.time_step {
         TimeStep::Fixed { dt } => {
             let steps = (sim.end_time / dt).round();
