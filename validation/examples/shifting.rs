@@ -5,8 +5,9 @@
 //! (the ablation's scenes and sizes). One run each, several at a time.
 //!
 //! `cargo run --release -p validation --example shifting -- [JOB ...]`, each JOB
-//! `SCENE:COEFFICIENT[:MAX][+sd][+rn]`: SCENE `hydro`, `solitary`, `wall`, `slope` or
-//! `composite`; COEFFICIENT
+//! `SCENE:COEFFICIENT[:MAX][+sd][+rn]`: SCENE `hydro`, `solitary`, `wall`, `slope`,
+//! `composite` (case B at 0.02 m), `composite01` (B at the standard case's 0.01 m) or
+//! `compositeC` (the breaking case C at 0.02 m); COEFFICIENT
 //! the diffusivity over `l0^2` (0 for no shifting); MAX the largest shift over `l0`
 //! (default 0.05); `+sd` the surface-distance pressure, `+rn` the relaxed reference density.
 
@@ -36,7 +37,17 @@ impl Job {
         let head = parts.next().unwrap_or_default();
         let mut f = head.split(':');
         let scene = f.next().unwrap_or_default().to_string();
-        if !["hydro", "solitary", "wall", "slope", "composite"].contains(&scene.as_str()) {
+        if ![
+            "hydro",
+            "solitary",
+            "wall",
+            "slope",
+            "composite",
+            "composite01",
+            "compositeC",
+        ]
+        .contains(&scene.as_str())
+        {
             return Err(format!("{s}: unknown scene `{scene}`"));
         }
         let num = |v: Option<&str>, d: f64| -> Result<f64, String> {
@@ -64,7 +75,7 @@ impl Job {
 
     fn apply(&self, scene: &mut Scene) {
         if self.coefficient > 0.0 {
-            scene.model.shifting = ShiftingSpec::Fickian;
+            scene.model.shifting = Some(ShiftingSpec::Fickian);
             scene.model.shifting_coefficient = Some(self.coefficient);
             scene.model.shifting_max_over_l0 = Some(self.max);
         }
@@ -118,13 +129,23 @@ fn main() {
                 w.stats.wall_time_s
             ))
         }
-        "composite" => {
+        "composite" | "composite01" | "compositeC" => {
             use composite_beach::{Measured, Paddle, Spec, Wave};
-            let measured = Measured::load(&composite_beach::reference_dir(), Wave::B)?;
+            let l0 = if job.scene == "composite01" {
+                0.01
+            } else {
+                0.02
+            };
+            let wave = if job.scene == "compositeC" {
+                Wave::C
+            } else {
+                Wave::B
+            };
+            let measured = Measured::load(&composite_beach::reference_dir(), wave)?;
             let spec = Spec {
-                wave: Wave::B,
+                wave,
                 paddle: Paddle::Tanh,
-                l0: 0.02,
+                l0,
             };
             let r = composite_beach::run_one_with(&spec, &measured, threads, |s| job.apply(s))?;
             let gauges = composite_beach::gauge_metrics(&r, &measured);
@@ -132,11 +153,16 @@ fn main() {
                 gauges.iter().map(|g| g.peak_error.abs()).sum::<f64>() / gauges.len() as f64;
             let (tip, _) = composite_beach::wall_runup(&r);
             Ok(format!(
-                "composite B 0.02 {}: wall R/d {:.3} ({:+.1}%), mean abs crest error {:.2}%, {:.0} s",
+                "composite {wave:?} {l0} {}: wall R/d {:.3} ({:+.1}%), mean abs crest error {:.2}% (G4-G10 {}), {:.0} s",
                 job.label,
                 tip,
-                100.0 * (tip / Wave::B.measured_runup() - 1.0),
+                100.0 * (tip / wave.measured_runup() - 1.0),
                 100.0 * crest,
+                gauges
+                    .iter()
+                    .map(|g| format!("{:+.1}", 100.0 * g.peak_error))
+                    .collect::<Vec<_>>()
+                    .join(" "),
                 r.stats.wall_time_s
             ))
         }

@@ -456,7 +456,7 @@ fn legend_corner(series: &[Series], xm: AxisMap, ym: AxisMap) -> SeriesLabelPosi
 }
 
 /// A 2D chart with a legend; colours picked from a fixed, colour-blind-friendly
-/// palette (Okabe–Ito) by series index.
+/// palette (Okabe–Ito) by series index; past the palette, markers are hollow.
 ///
 /// The figure is about 900×600 px. Non-finite points, and non-positive values on a
 /// log axis, are skipped (a line is broken where a point is skipped); lines are
@@ -688,7 +688,12 @@ impl LineCtx<'_, '_> {
         for (i, s) in self.series.iter().enumerate() {
             let color = palette(i);
             let line = color.stroke_width(2);
-            let dot = color.filled();
+            // Past the palette's length the colours repeat: hollow markers tell them apart.
+            let dot = if i < PALETTE.len() {
+                color.filled()
+            } else {
+                color.stroke_width(2)
+            };
             let draws_line = matches!(
                 s.style,
                 SeriesStyle::Line | SeriesStyle::DashedLine | SeriesStyle::LineAndPoints

@@ -39,6 +39,7 @@ pub fn check(path: &Path, text: &str) -> Result<String, CliError> {
         match s.model.preset {
             Preset::PnuMps2011 => "pnu_mps_2011",
             Preset::Refined2019 => "refined_2019",
+            Preset::Recommended2026 => "recommended_2026",
         },
         match s.model.walls {
             WallTreatment::Mirror => "moving-particle (mirror)",

@@ -333,10 +333,10 @@ pub enum Shifting {
 }
 
 impl Shifting {
-    /// The scene format's default strength: `coefficient = 0.01`, `max_over_l0 = 0.05`
-    /// (docs/recommended-model.md, section 5).
+    /// The scene format's default strength: `coefficient = 0.03`, `max_over_l0 = 0.05`
+    /// (measured against 0.003, 0.01 and 0.1: docs/recommended-model.md, section 5).
     pub const DEFAULT_FICKIAN: Shifting = Shifting::Fickian {
-        coefficient: 0.01,
+        coefficient: 0.03,
         max_over_l0: 0.05,
     };
 }
@@ -458,6 +458,19 @@ impl Params {
         }
     }
 
+    /// This project's recommended model (issue #13; docs/recommended-model.md, section 6):
+    /// `refined_2019` plus the three options that hold still water, each measured on the
+    /// suite's waves: the surface-distance free-surface pressure, the relaxed reference
+    /// density, and Fickian particle shifting at its default strength.
+    pub fn recommended_2026(particle_size: f64, time_step: TimeStep) -> Params {
+        Params {
+            surface_pressure: SurfacePressure::SurfaceDistance,
+            reference_density: ReferenceDensity::Relaxed,
+            shifting: Shifting::DEFAULT_FICKIAN,
+            ..Params::refined_2019(particle_size, time_step)
+        }
+    }
+
     /// Checks that the parameters make sense, naming the first that does not.
     pub fn validate(&self) -> Result<(), String> {
         let positive = |name: &str, v: f64| {
@@ -573,6 +586,19 @@ mod tests {
         assert_ne!(a.gradient, b.gradient);
         a.validate().unwrap();
         b.validate().unwrap();
+        // The recommended model is refined_2019 with the three still-water options.
+        let c = Params::recommended_2026(0.01, ts);
+        c.validate().unwrap();
+        assert_eq!(c.surface_pressure, SurfacePressure::SurfaceDistance);
+        assert_eq!(c.reference_density, ReferenceDensity::Relaxed);
+        assert_eq!(c.shifting, Shifting::DEFAULT_FICKIAN);
+        let undone = Params {
+            surface_pressure: b.surface_pressure,
+            reference_density: b.reference_density,
+            shifting: b.shifting,
+            ..c
+        };
+        assert_eq!(undone, b);
     }
 
     #[test]

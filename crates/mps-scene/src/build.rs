@@ -686,6 +686,7 @@ pub fn build(scene: &Scene) -> Result<Simulation, SceneError> {
     let mut params = match scene.model.preset {
         Preset::PnuMps2011 => Params::pnu_mps_2011(l0, time_step),
         Preset::Refined2019 => Params::refined_2019(l0, time_step),
+        Preset::Recommended2026 => Params::recommended_2026(l0, time_step),
     };
     params.walls = wall_model;
     let m = &scene.model;
@@ -803,7 +804,7 @@ pub fn build(scene: &Scene) -> Result<Simulation, SceneError> {
             ReferenceDensitySpec::Relaxed => ReferenceDensity::Relaxed,
         };
     }
-    params.shifting = shifting(m)?;
+    params.shifting = shifting(m, params.shifting)?;
     params.blow_up.domain = Some(match &scene.domain {
         Some(d) => {
             let (lo, hi) = (
@@ -1252,8 +1253,13 @@ fn fixed_wall_particles(w: &Wall, l0: f64, particles: &mut Particles, drivers: &
     });
 }
 
-/// `model.shifting` and its two strengths, which only Fickian shifting reads.
-fn shifting(m: &ModelSpec) -> Result<Shifting, SceneError> {
+/// `model.shifting` (else the preset's) and its two strengths, which only Fickian
+/// shifting reads.
+fn shifting(m: &ModelSpec, preset: Shifting) -> Result<Shifting, SceneError> {
+    let spec = m.shifting.unwrap_or(match preset {
+        Shifting::Off => ShiftingSpec::Off,
+        Shifting::Fickian { .. } => ShiftingSpec::Fickian,
+    });
     let keys = [
         ("model.shifting_coefficient", m.shifting_coefficient),
         ("model.shifting_max_over_l0", m.shifting_max_over_l0),
@@ -1266,7 +1272,7 @@ fn shifting(m: &ModelSpec) -> Result<Shifting, SceneError> {
                     format!("must be positive and finite, got {v}"),
                 ));
             }
-            if m.shifting == ShiftingSpec::Off {
+            if spec == ShiftingSpec::Off {
                 return Err(SceneError::at(
                     key,
                     "is read only with `model.shifting = \"fickian\"`; shifting is off",
@@ -1274,7 +1280,7 @@ fn shifting(m: &ModelSpec) -> Result<Shifting, SceneError> {
             }
         }
     }
-    Ok(match m.shifting {
+    Ok(match spec {
         ShiftingSpec::Off => Shifting::Off,
         ShiftingSpec::Fickian => {
             let Shifting::Fickian {

@@ -97,6 +97,11 @@ pub enum Preset {
     /// Refined PNU-MPS (Water 2019, 11(3), 462, doi:10.3390/w11030462): staggered divergence, corrected gradient.
     #[serde(rename = "refined_2019")]
     Refined2019,
+    /// This project's recommended model (issue #13): `refined_2019` with the
+    /// surface-distance free-surface pressure, the relaxed reference density and Fickian
+    /// particle shifting (docs/recommended-model.md, section 6).
+    #[serde(rename = "recommended_2026")]
+    Recommended2026,
 }
 
 /// Wall treatment of every wall of the scene.
@@ -224,11 +229,11 @@ pub struct ModelSpec {
     /// presets' (`square_lattice`, the paper's).
     #[serde(default)]
     pub reference_density: Option<ReferenceDensitySpec>,
-    /// Particle shifting (default `off`, as in every preset; `fickian` for issue #13's
-    /// Fickian shifting, docs/recommended-model.md section 5).
+    /// Particle shifting (default: the preset's, `off` but in `recommended_2026`;
+    /// `fickian` for issue #13's Fickian shifting, docs/recommended-model.md section 5).
     #[serde(default)]
-    pub shifting: ShiftingSpec,
-    /// Fickian shifting's diffusivity per step over `l0^2` (default 0.01).
+    pub shifting: Option<ShiftingSpec>,
+    /// Fickian shifting's diffusivity per step over `l0^2` (default 0.03).
     #[serde(default)]
     pub shifting_coefficient: Option<f64>,
     /// Fickian shifting's largest displacement of one step over `l0` (default 0.05).
@@ -322,7 +327,7 @@ impl Default for ModelSpec {
             sps_isotropic: None,
             surface_pressure: None,
             reference_density: None,
-            shifting: ShiftingSpec::Off,
+            shifting: None,
             shifting_coefficient: None,
             shifting_max_over_l0: None,
         }

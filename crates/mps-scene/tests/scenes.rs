@@ -469,6 +469,46 @@ fn the_shifting_keys() {
 }
 
 #[test]
+fn the_recommended_preset_is_refined_2019_with_the_three_options_and_each_can_be_undone() {
+    use mps_core::params::{ReferenceDensity, Shifting, SurfacePressure};
+    let paper = load(HYDROSTATIC).unwrap();
+    let with = |keys: &str| {
+        hydrostatic_with(
+            "preset = \"refined_2019\"",
+            &format!("preset = \"recommended_2026\"\n{keys}"),
+        )
+    };
+    let rec = load(&with("")).unwrap();
+    assert_eq!(
+        rec.params.surface_pressure,
+        SurfacePressure::SurfaceDistance
+    );
+    assert_eq!(rec.params.reference_density, ReferenceDensity::Relaxed);
+    assert_eq!(rec.params.shifting, Shifting::DEFAULT_FICKIAN);
+    let mut back = rec.params;
+    back.surface_pressure = paper.params.surface_pressure;
+    back.reference_density = paper.params.reference_density;
+    back.shifting = paper.params.shifting;
+    assert_eq!(back, paper.params, "nothing else differs from refined_2019");
+    // Each option switched off by its key; a strength needs no `shifting` key here.
+    let off = load(&with(
+        "surface_pressure = \"zero\"\nreference_density = \"square_lattice\"\nshifting = \"off\"",
+    ))
+    .unwrap();
+    assert_eq!(off.params, paper.params);
+    let tuned = load(&with("shifting_coefficient = 0.01")).unwrap();
+    assert_eq!(
+        tuned.params.shifting,
+        Shifting::Fickian {
+            coefficient: 0.01,
+            max_over_l0: 0.05
+        }
+    );
+    let e = error(&with("shifting = \"off\"\nshifting_coefficient = 0.01"));
+    assert!(e.to_string().contains("shifting is off"), "{e}");
+}
+
+#[test]
 fn the_hexagonal_lattice_key_fills_the_same_water() {
     let square = load(HYDROSTATIC).unwrap();
     let hex =

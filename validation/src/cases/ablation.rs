@@ -2,16 +2,17 @@
 //! refined model (`preset = "refined_2019"`, moving-particle walls), each refinement
 //! switched off alone and each of issue #13's options switched on alone, on the suite's
 //! scenes, with each scene's key errors and the wall time: what each refinement buys in
-//! accuracy and costs in time. (Issue #13 asks for the ablation from a recommended preset
-//! that carries the options that help; neither option passes its dynamic criterion yet,
-//! docs/recommended-model.md, so the base is the paper's model and the options are rows.)
+//! accuracy and costs in time. (Issue #13 asks for the ablation from the recommended
+//! preset; `recommended_2026` exists since session 11, but the base here is still the
+//! paper's model, with each of the preset's three options as a row of its own: an
+//! ablation from the preset is not done, docs/recommended-model.md.)
 //!
 //! Not part of the default suite: `cargo xtask validate --ablation` (or `cargo xtask
 //! validate ablation`). The changes ([`Change`]): the corrected gradient, the staggered
 //! divergence, the moving-particle walls, the mixed source's density term (`gamma = 0`)
 //! and SPS (on the composite beach, the one scene that runs it) each switched off; the
-//! surface-distance free-surface pressure and the relaxed reference density each switched
-//! on. The scenes ([`Scenario`]) and their key errors:
+//! surface-distance free-surface pressure, the relaxed reference density and Fickian
+//! particle shifting (at its default strength) each switched on. The scenes ([`Scenario`]) and their key errors:
 //! - hydrostatic tank (the case's setup of the tier): P1 mean error, P1 oscillation, field
 //!   RMS (fractions of the exact);
 //! - solitary wave (the case's size): crest height and crest speed errors;
@@ -34,7 +35,7 @@
 //! still-water pressure (a smaller P1 oscillation) than the original.
 
 use mps_scene::format::{
-    DivergenceSpec, GradientSpec, Preset, ReferenceDensitySpec, SurfacePressureSpec,
+    DivergenceSpec, GradientSpec, Preset, ReferenceDensitySpec, ShiftingSpec, SurfacePressureSpec,
     TurbulenceSpec, WallTreatment,
 };
 use mps_scene::Scene;
@@ -74,11 +75,13 @@ pub enum Change {
     SurfaceDistance,
     /// The relaxed reference density switched on.
     RelaxedDensity,
+    /// Fickian particle shifting switched on, at its default strength.
+    Shifting,
 }
 
 impl Change {
     /// Every change, the base model first.
-    pub const ALL: [Change; 8] = [
+    pub const ALL: [Change; 9] = [
         Change::None,
         Change::OriginalGradient,
         Change::OriginalDivergence,
@@ -87,6 +90,7 @@ impl Change {
         Change::NoSps,
         Change::SurfaceDistance,
         Change::RelaxedDensity,
+        Change::Shifting,
     ];
 
     /// Key in metrics.
@@ -100,6 +104,7 @@ impl Change {
             Change::NoSps => "no_sps",
             Change::SurfaceDistance => "with_surface_distance",
             Change::RelaxedDensity => "with_relaxed_density",
+            Change::Shifting => "with_shifting",
         }
     }
 
@@ -114,6 +119,7 @@ impl Change {
             Change::NoSps => "- SPS",
             Change::SurfaceDistance => "+ surface-distance pressure",
             Change::RelaxedDensity => "+ relaxed n0",
+            Change::Shifting => "+ particle shifting",
         }
     }
 
@@ -132,6 +138,7 @@ impl Change {
                 m.surface_pressure = Some(SurfacePressureSpec::SurfaceDistance)
             }
             Change::RelaxedDensity => m.reference_density = Some(ReferenceDensitySpec::Relaxed),
+            Change::Shifting => m.shifting = Some(ShiftingSpec::Fickian),
         }
     }
 }
@@ -603,12 +610,12 @@ mod tests {
     #[test]
     fn every_change_but_sps_runs_on_every_scene_and_sps_only_where_it_exists() {
         let list = items(Tier::Standard);
-        assert_eq!(list.len(), 4 * 7 + 8);
+        assert_eq!(list.len(), 4 * 8 + 9);
         assert!(list
             .iter()
             .filter(|i| i.change == Change::NoSps)
             .all(|i| i.scenario == Scenario::CompositeB));
-        assert_eq!(items(Tier::Smoke).len(), 2 * 7);
+        assert_eq!(items(Tier::Smoke).len(), 2 * 8);
         // The composite beach at the standard case's size in the paper tier only.
         assert!(items(Tier::Paper)
             .iter()
@@ -638,6 +645,7 @@ mod tests {
             undone.turbulence = base.model.turbulence;
             undone.surface_pressure = base.model.surface_pressure;
             undone.reference_density = base.model.reference_density;
+            undone.shifting = base.model.shifting;
             assert_eq!(undone, base.model);
         }
     }

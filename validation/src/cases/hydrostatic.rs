@@ -88,6 +88,9 @@ pub enum Variant {
     RelaxedDensity,
     /// Refined with moving-particle walls and both of issue #13's options.
     BothOptions,
+    /// This project's recommended model (`preset = "recommended_2026"`): both options and
+    /// Fickian particle shifting, moving-particle walls. Judged against issue #13's targets.
+    Recommended,
 }
 
 impl Variant {
@@ -96,7 +99,10 @@ impl Variant {
     pub fn beyond_the_paper(self) -> bool {
         matches!(
             self,
-            Variant::SurfaceDistance | Variant::RelaxedDensity | Variant::BothOptions
+            Variant::SurfaceDistance
+                | Variant::RelaxedDensity
+                | Variant::BothOptions
+                | Variant::Recommended
         )
     }
 
@@ -109,6 +115,7 @@ impl Variant {
             Variant::SurfaceDistance => "surface_distance",
             Variant::RelaxedDensity => "relaxed_density",
             Variant::BothOptions => "surface_distance_relaxed_density",
+            Variant::Recommended => "recommended_2026",
         }
     }
 
@@ -124,6 +131,9 @@ impl Variant {
             Variant::RelaxedDensity => "refined (moving-particle walls), relaxed n0",
             Variant::BothOptions => {
                 "refined (moving-particle walls), zero pressure at the surface, relaxed n0"
+            }
+            Variant::Recommended => {
+                "recommended_2026 (both options and particle shifting, moving-particle walls)"
             }
         }
     }
@@ -143,6 +153,7 @@ impl Variant {
             Variant::SurfaceDistance | Variant::RelaxedDensity | Variant::BothOptions => {
                 (Preset::Refined2019, WallTreatment::Mirror)
             }
+            Variant::Recommended => (Preset::Recommended2026, WallTreatment::Mirror),
         };
         if matches!(self, Variant::SurfaceDistance | Variant::BothOptions) {
             scene.model.surface_pressure = Some(SurfacePressureSpec::SurfaceDistance);
@@ -204,6 +215,7 @@ pub fn long_run_variants(tier: Tier) -> &'static [Variant] {
             Variant::SurfaceDistance,
             Variant::RelaxedDensity,
             Variant::BothOptions,
+            Variant::Recommended,
         ],
     }
 }
@@ -653,6 +665,7 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
         Variant::SurfaceDistance,
         Variant::RelaxedDensity,
         Variant::BothOptions,
+        Variant::Recommended,
     ];
     let mut results = Vec::new();
     // The variants are independent runs: several at a time on the thread budget.
@@ -788,13 +801,17 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
             Variant::BothOptions => {
                 "issue #13 / VALIDATION.md section 1 (refined, moving-particle walls, both options)"
             }
+            Variant::Recommended => {
+                "issue #13 / VALIDATION.md section 1 (recommended_2026, moving-particle walls)"
+            }
         };
         let prefix = format!("variants.{}", v.key());
         if v.beyond_the_paper() && tier != Tier::Smoke {
             // How far the option gets towards issue #13's targets for its preset, at the
             // tiers that run the standard setup's 3 s (the smoke run ends before the
-            // lattice rearranges). Reported, not judged: no preset carries the option
-            // (it lowers the vertical-wall run-up; docs/recommended-model.md).
+            // lattice rearranges). Reported, not judged, for the options alone and both
+            // together without shifting (each hurts a wave; docs/recommended-model.md);
+            // judged for the recommended preset, which carries them with shifting.
             let mut targets = serde_json::Map::new();
             for (key, target) in TARGET_13 {
                 let value = r.metrics[key].as_f64().unwrap_or(f64::NAN);
@@ -810,6 +827,21 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
                 );
             }
             metrics["variants"][v.key()]["issue13_targets"] = targets.into();
+            // The recommended preset is held to them (issue #13's targets for it).
+            if *v == Variant::Recommended {
+                for (key, target) in TARGET_13 {
+                    checks.push(Check::new(
+                        format!("{prefix}.issue13.{key}"),
+                        r.metrics[key].as_f64().unwrap_or(f64::NAN),
+                        if key == "column_top_drop_over_l0" {
+                            Limit::AtMost(target)
+                        } else {
+                            Limit::AbsAtMost(target)
+                        },
+                        "issue #13 (the recommended preset's still-water targets)",
+                    ));
+                }
+            }
         }
         if (*v == Variant::RefinedMirror || v.beyond_the_paper())
             || setup.particle_size <= STUDY_JUDGED_FROM_L0
