@@ -5,7 +5,8 @@
 //! (the ablation's scenes and sizes). One run each, several at a time.
 //!
 //! `cargo run --release -p validation --example shifting -- [JOB ...]`, each JOB
-//! `SCENE:COEFFICIENT[:MAX][+sd][+rn]`: SCENE `hydro`, `solitary`, `wall`, `slope`,
+//! `SCENE:COEFFICIENT[:MAX][+sd][+rn]`: SCENE `hydro` (3 s), `hydro10` (the paper tier's
+//! 10 s still-water run), `solitary`, `wall`, `slope`,
 //! `composite` (case B at 0.02 m), `composite01` (B at the standard case's 0.01 m) or
 //! `compositeC` (the breaking case C at 0.02 m); COEFFICIENT
 //! the diffusivity over `l0^2` (0 for no shifting); MAX the largest shift over `l0`
@@ -39,6 +40,7 @@ impl Job {
         let scene = f.next().unwrap_or_default().to_string();
         if ![
             "hydro",
+            "hydro10",
             "solitary",
             "wall",
             "slope",
@@ -97,15 +99,19 @@ fn main() {
         }
     };
     let out = map_concurrently(&jobs, |job, threads| match job.scene.as_str() {
-        "hydro" => {
-            let tier = hydrostatic::Setup::of(Tier::Standard);
+        "hydro" | "hydro10" => {
+            let mut tier = hydrostatic::Setup::of(Tier::Standard);
+            if job.scene == "hydro10" {
+                (tier.end_time, tier.window) = hydrostatic::LONG_RUN;
+            }
             let mut scene = hydrostatic::Variant::RefinedMirror.scene(tier)?;
             job.apply(&mut scene);
             let r = hydrostatic::run_scene("shift", scene, tier, threads)?;
             let m = &r.metrics;
             let f = |k: &str| m[k].as_f64().unwrap_or(f64::NAN);
             Ok(format!(
-                "hydro {}: P1 mean {:+.2}%, early {:+.2}%, osc {:.2}%, field RMS {:.2}% (worst in last s {:.2}%), packing {:+.2}%, column drop {:.3} l0, drift {:.1} l0, {:.0} s",
+                "{} {}: P1 mean {:+.2}%, early {:+.2}%, osc {:.2}%, field RMS {:.2}% (worst in last s {:.2}%), packing {:+.2}%, column drop {:.3} l0, drift {:.1} l0, {:.0} s",
+                job.scene,
                 job.label,
                 100.0 * r.p1_mean_rel_error,
                 100.0 * f("p1_early_rel_error"),
