@@ -8,7 +8,7 @@
 //! `SCENE:COEFFICIENT[:MAX][+sd][+rn]`: SCENE `hydro` (3 s), `hydro10` (the paper tier's
 //! 10 s still-water run), `solitary`, `wall`, `slope`,
 //! `composite` (case B at 0.02 m), `composite01` (B at the standard case's 0.01 m) or
-//! `compositeC` (the breaking case C at 0.02 m); COEFFICIENT
+//! `compositeC` / `compositeC01` (the breaking case C at 0.02 / 0.01 m); COEFFICIENT
 //! the diffusivity over `l0^2` (0 for no shifting); MAX the largest shift over `l0`
 //! (default 0.05); `+sd` the surface-distance pressure, `+rn` the relaxed reference density.
 
@@ -47,6 +47,7 @@ impl Job {
             "composite",
             "composite01",
             "compositeC",
+            "compositeC01",
         ]
         .contains(&scene.as_str())
         {
@@ -135,14 +136,14 @@ fn main() {
                 w.stats.wall_time_s
             ))
         }
-        "composite" | "composite01" | "compositeC" => {
+        "composite" | "composite01" | "compositeC" | "compositeC01" => {
             use composite_beach::{Measured, Paddle, Spec, Wave};
-            let l0 = if job.scene == "composite01" {
+            let l0 = if job.scene.ends_with("01") {
                 0.01
             } else {
                 0.02
             };
-            let wave = if job.scene == "compositeC" {
+            let wave = if job.scene.starts_with("compositeC") {
                 Wave::C
             } else {
                 Wave::B
