@@ -70,6 +70,16 @@ const TARGET_13: [(&str, f64); 5] = [
     ("column_top_drop_over_l0", 0.1),
 ];
 
+/// The limit of one of issue #13's targets: a column-top drop is one-sided (a column
+/// that rises is no compaction), the rest are bounds on the magnitude.
+fn target_13_limit(key: &str, target: f64) -> Limit {
+    if key == "column_top_drop_over_l0" {
+        Limit::AtMost(target)
+    } else {
+        Limit::AbsAtMost(target)
+    }
+}
+
 /// The variants this case compares.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Variant {
@@ -815,12 +825,7 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
             let mut targets = serde_json::Map::new();
             for (key, target) in TARGET_13 {
                 let value = r.metrics[key].as_f64().unwrap_or(f64::NAN);
-                // A drop is one-sided (a column that rises is no compaction).
-                let met = if key == "column_top_drop_over_l0" {
-                    value <= target
-                } else {
-                    value.abs() <= target
-                };
+                let met = target_13_limit(key, target).holds(value);
                 targets.insert(
                     key.into(),
                     json!({"value": value, "target": target, "met": met}),
@@ -833,11 +838,7 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
                     checks.push(Check::new(
                         format!("{prefix}.issue13.{key}"),
                         r.metrics[key].as_f64().unwrap_or(f64::NAN),
-                        if key == "column_top_drop_over_l0" {
-                            Limit::AtMost(target)
-                        } else {
-                            Limit::AbsAtMost(target)
-                        },
+                        target_13_limit(key, target),
                         "issue #13 (the recommended preset's still-water targets)",
                     ));
                 }
