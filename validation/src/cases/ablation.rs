@@ -1,18 +1,15 @@
-//! The ablation (issue #13; VALIDATION.md, "What goes beyond the paper"): from the paper's
-//! refined model (`preset = "refined_2019"`, moving-particle walls), each refinement
-//! switched off alone and each of issue #13's options switched on alone, on the suite's
-//! scenes, with each scene's key errors and the wall time: what each refinement buys in
-//! accuracy and costs in time. (Issue #13 asks for the ablation from the recommended
-//! preset; `recommended_2026` exists since session 11, but the base here is still the
-//! paper's model, with each of the preset's three options as a row of its own: an
-//! ablation from the preset is not done, docs/recommended-model.md.)
+//! The ablation (issue #13; VALIDATION.md, "What goes beyond the paper"): from this
+//! project's recommended model (`preset = "recommended_2026"`, moving-particle walls), each
+//! refinement switched off alone, and the paper's model (`refined_2019`: the preset's three
+//! options off together) beside it, on the suite's scenes, with each scene's key errors
+//! and the wall time: what each refinement buys in accuracy and costs in time.
 //!
 //! Not part of the default suite: `cargo xtask validate --ablation` (or `cargo xtask
 //! validate ablation`). The changes ([`Change`]): the corrected gradient, the staggered
-//! divergence, the moving-particle walls, the mixed source's density term (`gamma = 0`)
-//! and SPS (on the composite beach, the one scene that runs it) each switched off; the
-//! surface-distance free-surface pressure, the relaxed reference density and Fickian
-//! particle shifting (at its default strength) each switched on. The scenes ([`Scenario`]) and their key errors:
+//! divergence, the moving-particle walls, the mixed source's density term (`gamma = 0`),
+//! SPS (on the composite beach, the one scene that runs it), the surface-distance
+//! free-surface pressure, the relaxed reference density and Fickian particle shifting, each
+//! switched off alone; and `refined_2019`. The scenes ([`Scenario`]) and their key errors:
 //! - hydrostatic tank (the case's setup of the tier): P1 mean error, P1 oscillation, field
 //!   RMS (fractions of the exact);
 //! - solitary wave (the case's size): crest height and crest speed errors;
@@ -23,16 +20,18 @@
 //!   2.10 and the mean absolute incident-crest error over G4-G10.
 //!
 //! Sizes: the standard tier runs every scene at its case's standard size except the
-//! composite beach, at l0 = 0.02 m (5066 particles, about 4 minutes a run, against 45 at
+//! composite beach, at l0 = 0.02 m (5066 particles, about 5 minutes a run, against 45 at
 //! the standard case's 0.01 m); the paper tier runs it at 0.01 m. The smoke tier runs the
 //! hydrostatic tank's smoke setup and the vertical wall at l0 = 0.02 m, to keep the
 //! machinery tested. A run that blows up is a row that says so, not a failure of the case.
 //!
-//! Checks: every run of the base model completes (a blow-up is a miss); at the
-//! standard and paper tiers also the paper's claims about two refinements, as rows of the
-//! table: moving-particle walls give a higher run-up on the vertical wall than fixed ones
-//! (the paper's Fig. 12: about 10% higher), and the staggered divergence a smoother
-//! still-water pressure (a smaller P1 oscillation) than the original.
+//! Checks: every run of the base model completes (a blow-up is a miss); at the standard
+//! and paper tiers also the paper's claims about two refinements, measured from the
+//! recommended model: moving-particle walls give a higher run-up on the vertical wall than
+//! fixed ones (the paper's Fig. 12: about 10% higher), and the staggered divergence a
+//! smoother still-water pressure (a smaller P1 oscillation) than the original; and issue
+//! #13's rule for the preset: over the dynamic scenes, its mean absolute headline error is
+//! no larger than `refined_2019`'s at the same sizes.
 
 use mps_scene::format::{
     DivergenceSpec, GradientSpec, Preset, ReferenceDensitySpec, ShiftingSpec, SurfacePressureSpec,
@@ -56,7 +55,7 @@ use crate::tier::Tier;
 /// Case name.
 pub const NAME: &str = "ablation";
 
-/// One change from the base model (`refined_2019`, moving-particle walls).
+/// One change from the base model (`recommended_2026`, moving-particle walls).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
 pub enum Change {
     /// The base model as it stands.
@@ -71,62 +70,69 @@ pub enum Change {
     NoDensityTerm,
     /// No SPS turbulence (only where the scene runs it).
     NoSps,
-    /// The surface-distance free-surface pressure switched on.
-    SurfaceDistance,
-    /// The relaxed reference density switched on.
-    RelaxedDensity,
-    /// Fickian particle shifting switched on, at its default strength.
-    Shifting,
+    /// The free-surface pressure zero at the surface particles' centres (the paper's)
+    /// instead of the surface-distance value.
+    NoSurfaceDistance,
+    /// The square lattice's reference density (the paper's) instead of the relaxed one.
+    NoRelaxedDensity,
+    /// No particle shifting.
+    NoShifting,
+    /// The paper's refined model: the three options above off together.
+    Refined2019,
 }
 
 impl Change {
     /// Every change, the base model first.
-    pub const ALL: [Change; 9] = [
+    pub const ALL: [Change; 10] = [
         Change::None,
         Change::OriginalGradient,
         Change::OriginalDivergence,
         Change::FixedWalls,
         Change::NoDensityTerm,
         Change::NoSps,
-        Change::SurfaceDistance,
-        Change::RelaxedDensity,
-        Change::Shifting,
+        Change::NoSurfaceDistance,
+        Change::NoRelaxedDensity,
+        Change::NoShifting,
+        Change::Refined2019,
     ];
 
     /// Key in metrics.
     pub fn key(self) -> &'static str {
         match self {
-            Change::None => "refined_2019",
+            Change::None => "recommended_2026",
             Change::OriginalGradient => "no_corrected_gradient",
             Change::OriginalDivergence => "no_staggered_divergence",
             Change::FixedWalls => "no_moving_walls",
             Change::NoDensityTerm => "no_density_term",
             Change::NoSps => "no_sps",
-            Change::SurfaceDistance => "with_surface_distance",
-            Change::RelaxedDensity => "with_relaxed_density",
-            Change::Shifting => "with_shifting",
+            Change::NoSurfaceDistance => "no_surface_distance",
+            Change::NoRelaxedDensity => "no_relaxed_density",
+            Change::NoShifting => "no_shifting",
+            Change::Refined2019 => "refined_2019",
         }
     }
 
     /// Row label.
     pub fn label(self) -> &'static str {
         match self {
-            Change::None => "refined_2019",
+            Change::None => "recommended_2026",
             Change::OriginalGradient => "- corrected gradient",
             Change::OriginalDivergence => "- staggered divergence",
             Change::FixedWalls => "- moving-particle walls",
             Change::NoDensityTerm => "- density term (gamma = 0)",
             Change::NoSps => "- SPS",
-            Change::SurfaceDistance => "+ surface-distance pressure",
-            Change::RelaxedDensity => "+ relaxed n0",
-            Change::Shifting => "+ particle shifting",
+            Change::NoSurfaceDistance => "- surface-distance pressure",
+            Change::NoRelaxedDensity => "- relaxed n0",
+            Change::NoShifting => "- particle shifting",
+            Change::Refined2019 => "refined_2019 (all three off)",
         }
     }
 
-    /// The scene of the change: the base preset with one switch moved.
+    /// The scene of the change: the base preset with one switch moved (or, for
+    /// [`Change::Refined2019`], the paper's preset).
     pub fn apply(self, scene: &mut Scene) {
         let m = &mut scene.model;
-        m.preset = Preset::Refined2019;
+        m.preset = Preset::Recommended2026;
         match self {
             Change::None => {}
             Change::OriginalGradient => m.gradient = Some(GradientSpec::Original),
@@ -134,11 +140,12 @@ impl Change {
             Change::FixedWalls => m.walls = WallTreatment::FixedParticles,
             Change::NoDensityTerm => m.gamma = Some(0.0),
             Change::NoSps => m.turbulence = TurbulenceSpec::None,
-            Change::SurfaceDistance => {
-                m.surface_pressure = Some(SurfacePressureSpec::SurfaceDistance)
+            Change::NoSurfaceDistance => m.surface_pressure = Some(SurfacePressureSpec::Zero),
+            Change::NoRelaxedDensity => {
+                m.reference_density = Some(ReferenceDensitySpec::SquareLattice)
             }
-            Change::RelaxedDensity => m.reference_density = Some(ReferenceDensitySpec::Relaxed),
-            Change::Shifting => m.shifting = Some(ShiftingSpec::Fickian),
+            Change::NoShifting => m.shifting = Some(ShiftingSpec::Off),
+            Change::Refined2019 => m.preset = Preset::Refined2019,
         }
     }
 }
@@ -380,7 +387,7 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
                 item.change.key(),
                 // Changes to any scene file invalidate stored rows.
                 fnv1a(&format!(
-                    "{}{}{}{}",
+                    "recommended_2026{}{}{}{}",
                     runup_vertical_wall::SCENE,
                     hydrostatic::SCENE,
                     composite_beach::Wave::B.scene(),
@@ -470,9 +477,43 @@ fn report(tier: Tier, list: &[Item], rows: &[Row]) -> Result<CaseReport, CaseErr
             Limit::AtMost(1.0),
             "the paper, section 2 / Figs. 4-5: the staggered divergence smooths the pressure",
         ));
+        // Issue #13's rule for the preset: the dynamic cases' errors no worse than the
+        // paper's model on average (every `*_error` of the wave scenes: the solitary
+        // crest's height and speed, the run-ups, the composite beach's crests).
+        let mean_abs = |change: Change| {
+            let errors: Vec<f64> = list
+                .iter()
+                .filter(|i| i.change == change && i.scenario != Scenario::Hydrostatic)
+                .flat_map(|i| {
+                    let row = find(rows, i.scenario, change);
+                    let keys: Vec<String> = row
+                        .map(|r| r.errors.iter().map(|e| e.0.clone()).collect())
+                        .unwrap_or_default();
+                    // A run that stopped counts as NaN: the check fails.
+                    if keys.is_empty() {
+                        vec![f64::NAN]
+                    } else {
+                        keys.iter()
+                            .filter(|k| k.ends_with("_error"))
+                            .map(|k| error(row, k).abs())
+                            .collect()
+                    }
+                })
+                .collect();
+            errors.iter().sum::<f64>() / errors.len() as f64
+        };
+        let (preset, paper) = (mean_abs(Change::None), mean_abs(Change::Refined2019));
+        checks.push(Check::new(
+            "claims.preset_mean_abs_wave_error",
+            preset,
+            Limit::AtMost(paper),
+            "issue #13: the recommended preset's wave errors no worse than refined_2019's on average (the limit is refined_2019's mean at the same sizes)",
+        ));
         claims = json!({
             "moving_over_fixed_wall_runup": ratio,
             "staggered_over_original_p1_oscillation": staggered / original,
+            "preset_mean_abs_wave_error": preset,
+            "refined_2019_mean_abs_wave_error": paper,
         });
     }
 
@@ -553,8 +594,7 @@ fn report(tier: Tier, list: &[Item], rows: &[Row]) -> Result<CaseReport, CaseErr
     }
     let figure = Figure::Grid {
         name: "ablation".into(),
-        title: "Ablation: each refinement off alone, each option on alone, from refined_2019"
-            .into(),
+        title: "Ablation: each refinement off alone, from recommended_2026".into(),
         columns: 2.min(scenes.len()),
         x_label: "wall time of the run [s]".into(),
         x_range: None,
@@ -610,12 +650,12 @@ mod tests {
     #[test]
     fn every_change_but_sps_runs_on_every_scene_and_sps_only_where_it_exists() {
         let list = items(Tier::Standard);
-        assert_eq!(list.len(), 4 * 8 + 9);
+        assert_eq!(list.len(), 4 * 9 + 10);
         assert!(list
             .iter()
             .filter(|i| i.change == Change::NoSps)
             .all(|i| i.scenario == Scenario::CompositeB));
-        assert_eq!(items(Tier::Smoke).len(), 2 * 8);
+        assert_eq!(items(Tier::Smoke).len(), 2 * 9);
         // The composite beach at the standard case's size in the paper tier only.
         assert!(items(Tier::Paper)
             .iter()
@@ -625,19 +665,20 @@ mod tests {
     #[test]
     fn each_change_moves_one_switch_of_the_base_preset() {
         // The composite beach's scene: the one with SPS on.
-        let base = {
-            let mut s = Scene::from_toml(composite_beach::SCENE_B).unwrap();
-            Change::None.apply(&mut s);
-            s
-        };
-        assert_eq!(base.model.preset, Preset::Refined2019);
-        for c in Change::ALL {
+        let scene = |c: Change| {
             let mut s = Scene::from_toml(composite_beach::SCENE_B).unwrap();
             c.apply(&mut s);
+            s
+        };
+        let base = scene(Change::None);
+        assert_eq!(base.model.preset, Preset::Recommended2026);
+        for c in Change::ALL {
+            let s = scene(c);
             let differs = s.model != base.model;
             assert_eq!(differs, c != Change::None, "{c:?}");
             // One field at a time: undoing it gives the base back.
             let mut undone = s.model.clone();
+            undone.preset = base.model.preset;
             undone.gradient = base.model.gradient;
             undone.divergence = base.model.divergence;
             undone.walls = base.model.walls;
@@ -648,5 +689,13 @@ mod tests {
             undone.shifting = base.model.shifting;
             assert_eq!(undone, base.model);
         }
+        // The paper's row is the base with its three options off, and nothing else.
+        let params = |s: Scene| mps_scene::build::build(&s).unwrap().params;
+        let mut three_off = base.clone();
+        Change::NoSurfaceDistance.apply(&mut three_off);
+        three_off.model.reference_density = Some(ReferenceDensitySpec::SquareLattice);
+        three_off.model.shifting = Some(ShiftingSpec::Off);
+        assert_eq!(params(three_off), params(scene(Change::Refined2019)));
+        assert_ne!(params(base), params(scene(Change::Refined2019)));
     }
 }
