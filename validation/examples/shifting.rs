@@ -111,7 +111,7 @@ fn main() {
             let m = &r.metrics;
             let f = |k: &str| m[k].as_f64().unwrap_or(f64::NAN);
             Ok(format!(
-                "{} {}: P1 mean {:+.2}%, early {:+.2}%, osc {:.2}%, field RMS {:.2}% (worst in last s {:.2}%), packing {:+.2}%, column drop {:.3} l0, drift {:.1} l0, {:.0} s",
+                "{} {}: P1 mean {:+.2}%, early {:+.2}%, osc {:.2}%, field RMS {:.2}% (worst in last s {:.2}%), packing {:+.2}% (last s {:+.2}% to {:+.2}%; whole column {:+.2}%), column drop {:.3} l0, drift {:.1} l0, {:.0} s",
                 job.scene,
                 job.label,
                 100.0 * r.p1_mean_rel_error,
@@ -120,6 +120,9 @@ fn main() {
                 100.0 * r.field_rms_rel_error,
                 100.0 * f("field_rms_rel_error_window_max"),
                 100.0 * f("bulk_packing_change"),
+                100.0 * f("bulk_packing_change_window_min"),
+                100.0 * f("bulk_packing_change_window_max"),
+                100.0 * f("column_packing_change"),
                 f("column_top_drop_over_l0"),
                 f("max_drift_over_l0"),
                 r.stats.wall_time_s

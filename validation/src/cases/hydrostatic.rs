@@ -406,6 +406,9 @@ pub fn run_scene(
     // The field RMS of every step in the window (issue #13: "in every frame of the last
     // second, not only on average"): its largest value.
     let mut field_rms_window_max = 0.0f64;
+    // The bulk packing change over the window's steps (its range shows how much of the
+    // end value is particles crossing the box's edges rather than compaction).
+    let mut packing_window = (f64::INFINITY, f64::NEG_INFINITY);
     let stats = run_with_threads(threads, &mut solver, &mut state, setup.end_time, |s, _| {
         let p = &s.particles;
         let sim = kernel_average(p, probe, radius, |i| p.pressure[i]).unwrap_or(f64::NAN);
@@ -416,6 +419,8 @@ pub fn run_scene(
             spurious += spurious_fraction(s, l0);
             samples += 1;
             field_rms_window_max = field_rms_window_max.max(field_rms(s));
+            let (packing, _) = compaction(s, &start, l0);
+            packing_window = (packing_window.0.min(packing), packing_window.1.max(packing));
         }
     })
     .map_err(|e| e.to_string())?;
@@ -479,6 +484,11 @@ pub fn run_scene(
         "p1_early_rel_error": p1_early_rel_error,
         "surface_layer_drop_over_l0": surface_layer_drop_over_l0,
         "bulk_packing_change": bulk_packing_change,
+        "bulk_packing_change_window_min": packing_window.0,
+        "bulk_packing_change_window_max": packing_window.1,
+        // The whole column's packing change, from its height (a column that sinks by d
+        // holds its particles in d / h less area).
+        "column_packing_change": column_top_drop_over_l0 * l0 / DEPTH,
         "column_top_drop_over_l0": column_top_drop_over_l0,
         "p1_mean_pa": sim_mean,
         "p1_exact_pa": exact_mean,
