@@ -100,8 +100,8 @@ struct Wave {
     shape1: f64,
 }
 
-/// The model a wave runs with: the paper's (`refined_2019`, laminar), with SPS, or with
-/// the surface-distance free-surface pressure (issue #13).
+/// The model a wave runs with: the paper's (`refined_2019`, laminar), with SPS, with issue
+/// #13's options, or the recommended preset.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 enum WaveModel {
     Paper,
@@ -109,6 +109,8 @@ enum WaveModel {
     SurfaceDistance,
     RelaxedDensity,
     BothOptions,
+    /// The recommended preset, `recommended_2026` (issue #13).
+    Recommended,
 }
 
 /// Runs the wave at a tier's size with a model, and measures it.
@@ -116,6 +118,7 @@ fn run_wave(tier: Tier, model: WaveModel, threads: usize) -> Result<Wave, CaseEr
     run_wave_with(tier, threads, |scene| match model {
         WaveModel::Paper => {}
         WaveModel::Sps => scene.model.turbulence = mps_scene::format::TurbulenceSpec::Sps,
+        WaveModel::Recommended => scene.model.preset = mps_scene::format::Preset::Recommended2026,
         WaveModel::SurfaceDistance | WaveModel::RelaxedDensity | WaveModel::BothOptions => {
             use mps_scene::format::{ReferenceDensitySpec, SurfacePressureSpec};
             if model != WaveModel::RelaxedDensity {
@@ -301,7 +304,7 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
     let window_start = WINDOW_START;
     let mid_time = 0.5 * (window_start + end);
     // The paper's wave; at the standard tier also the same wave with SPS (issue #11); at
-    // the paper tier also with issue #13's options, which no preset carries (session 9
+    // the paper tier also with issue #13's options and the preset that carries them (session 9
     // moved them out of the standard tier to keep it within its hour: three runs, about
     // five minutes of the tier; the ablation runs two of them at the standard size).
     // Independent runs, several at a time.
@@ -314,6 +317,7 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
             WaveModel::SurfaceDistance,
             WaveModel::RelaxedDensity,
             WaveModel::BothOptions,
+            WaveModel::Recommended,
         ],
     };
     let mut waves =
@@ -362,6 +366,7 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
     let surface_distance = variant(others.next().flatten())?;
     let relaxed_density = variant(others.next().flatten())?;
     let both_options = variant(others.next().flatten())?;
+    let recommended = variant(others.next().flatten())?;
 
     let mid = &samples[samples.len() / 2];
     let mut profile = Table::new(
@@ -431,6 +436,7 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
         "surface_distance": surface_distance,
         "relaxed_density": relaxed_density,
         "surface_distance_relaxed_density": both_options,
+        "recommended_2026": recommended,
         "paddle": {"theory": "boussinesq", "stroke_m": piston.stroke(), "duration_s": piston.duration()},
         "model": serde_json::to_value(params).expect("parameters serialise"),
     });
@@ -514,6 +520,7 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
             "refined_mirror + surface distance + relaxed n0",
             &both_options,
         ),
+        ("recommended_2026", &recommended),
     ] {
         let Some(v) = v else { continue };
         let f = |k: &str| v[k].as_f64().unwrap_or(f64::NAN);
