@@ -170,6 +170,10 @@ pub enum Figure {
         x_range: Option<(f64, f64)>,
         /// The panels.
         panels: Vec<Panel>,
+        /// One legend for every panel, in the cell after the last, with one colour per
+        /// label in every panel (for panels that show the same variants).
+        #[serde(default)]
+        shared_legend: bool,
     },
     /// Particle fields side by side (or stacked, for long thin scenes), coloured by one
     /// column on a shared scale.

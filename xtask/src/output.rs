@@ -133,6 +133,7 @@ pub fn draw(dir: &Path, report: &CaseReport, figure: &Figure) -> Result<PathBuf>
             x_label,
             x_range,
             panels,
+            shared_legend,
         } => {
             let mut out = Vec::new();
             for p in panels {
@@ -152,7 +153,7 @@ pub fn draw(dir: &Path, report: &CaseReport, figure: &Figure) -> Result<PathBuf>
                 });
             }
             let path = dir.join(format!("{name}.svg"));
-            plot::line_grid(&path, title, *columns, &out)?;
+            plot::line_grid(&path, title, *columns, &out, *shared_legend)?;
             Ok(path)
         }
     }

@@ -478,7 +478,8 @@ pub fn line_chart(
     {
         let root = SVGBackend::with_string(&mut svg, LINE_CHART_SIZE).into_drawing_area();
         root.fill(&WHITE).map_err(pe)?;
-        draw_lines(&root, title, x, y, series, (xr, yr))?;
+        let colours: Vec<usize> = (0..series.len()).collect();
+        draw_lines(&root, title, x, y, series, (xr, yr), &colours, true)?;
         root.present().map_err(pe)?;
     }
     write_atomic(path, &svg)
@@ -529,6 +530,9 @@ fn line_ranges(
 }
 
 /// Draws one chart on `area`.
+/// Draws one chart: series `i` in colour `colours[i]` (an index into the palette), with
+/// its own legend if `legend`.
+#[allow(clippy::too_many_arguments)]
 fn draw_lines(
     area: &DrawingArea<SVGBackend<'_>, Shift>,
     title: &str,
@@ -536,6 +540,8 @@ fn draw_lines(
     y: &Axis,
     series: &[Series],
     (xr, yr): ((f64, f64), (f64, f64)),
+    colours: &[usize],
+    legend: bool,
 ) -> anyhow::Result<()> {
     let xm = AxisMap {
         log: x.log,
@@ -553,6 +559,8 @@ fn draw_lines(
         x,
         y,
         series,
+        colours,
+        legend,
         xm,
         ym,
     };
@@ -581,11 +589,16 @@ pub struct LinePanel {
 
 /// Line charts on a grid, `columns` wide, each panel about 760x430 px, under one title.
 /// A panel with nothing to plot is an error naming it, as in [`line_chart`].
+///
+/// With `shared_legend`, the panels draw no legends of their own: one legend, a line per
+/// label in the order first seen, fills the cell after the last panel, and each label
+/// keeps one colour in every panel (for grids whose panels show the same variants).
 pub fn line_grid(
     path: &Path,
     title: &str,
     columns: usize,
     panels: &[LinePanel],
+    shared_legend: bool,
 ) -> anyhow::Result<()> {
     if panels.is_empty() || columns == 0 {
         bail!("line grid {}: no panels to plot", path.display());
@@ -606,7 +619,25 @@ pub fn line_grid(
             &p.series,
         )?);
     }
-    let rows = panels.len().div_ceil(columns);
+    // Palette entries: by series index, or by label across the panels.
+    let mut labelled: Vec<&Series> = Vec::new();
+    let mut colours: Vec<Vec<usize>> = Vec::new();
+    for p in panels {
+        let mut c = Vec::new();
+        for (i, s) in p.series.iter().enumerate() {
+            if !shared_legend {
+                c.push(i);
+            } else if let Some(k) = labelled.iter().position(|l| l.label == s.label) {
+                c.push(k);
+            } else {
+                labelled.push(s);
+                c.push(labelled.len() - 1);
+            }
+        }
+        colours.push(c);
+    }
+    let cells = panels.len() + usize::from(shared_legend);
+    let rows = cells.div_ceil(columns);
     let title_h = if title.is_empty() { 0 } else { FIGURE_TITLE_H };
     let size = (
         GRID_PANEL_SIZE.0 * columns as u32,
@@ -622,8 +653,11 @@ pub fn line_grid(
             root.titled(title, font(TITLE_PX)).map_err(pe)?
         };
         let areas = body.split_evenly((rows, columns));
-        for ((p, area), r) in panels.iter().zip(&areas).zip(ranges) {
-            draw_lines(area, &p.title, &p.x, &p.y, &p.series, r)?;
+        for (((p, area), r), c) in panels.iter().zip(&areas).zip(ranges).zip(&colours) {
+            draw_lines(area, &p.title, &p.x, &p.y, &p.series, r, c, !shared_legend)?;
+        }
+        if shared_legend {
+            draw_legend(&areas[panels.len()], &labelled)?;
         }
         root.present().map_err(pe)?;
     }
@@ -636,6 +670,8 @@ struct LineCtx<'a, 'b> {
     x: &'a Axis,
     y: &'a Axis,
     series: &'a [Series],
+    colours: &'a [usize],
+    legend: bool,
     xm: AxisMap,
     ym: AxisMap,
 }
@@ -685,15 +721,8 @@ impl LineCtx<'_, '_> {
         mesh.draw().map_err(pe)?;
 
         let mut any_label = false;
-        for (i, s) in self.series.iter().enumerate() {
-            let color = palette(i);
-            let line = color.stroke_width(2);
-            // Past the palette's length the colours repeat: hollow markers tell them apart.
-            let dot = if i < PALETTE.len() {
-                color.filled()
-            } else {
-                color.stroke_width(2)
-            };
+        for (s, &i) in self.series.iter().zip(self.colours) {
+            let (line, dot) = series_style(i);
             let draws_line = matches!(
                 s.style,
                 SeriesStyle::Line | SeriesStyle::DashedLine | SeriesStyle::LineAndPoints
@@ -722,37 +751,11 @@ impl LineCtx<'_, '_> {
                     .map(|p| Circle::new(p, 4, dot));
                 chart.draw_series(pts).map_err(pe)?;
             }
-            if s.label.is_empty() {
+            if s.label.is_empty() || !self.legend {
                 continue;
             }
             any_label = true;
-            // An empty series carries the legend entry, whatever was drawn above.
-            let anno = chart
-                .draw_series(std::iter::empty::<Circle<(f64, f64), i32>>())
-                .map_err(pe)?;
-            anno.label(s.label.as_str());
-            match s.style {
-                SeriesStyle::Line => {
-                    anno.legend(move |(lx, ly)| {
-                        PathElement::new(vec![(lx, ly), (lx + 28, ly)], line)
-                    });
-                }
-                SeriesStyle::DashedLine => {
-                    anno.legend(move |(lx, ly)| {
-                        DashedPathElement::new(vec![(lx, ly), (lx + 28, ly)], 8, 5, line)
-                    });
-                }
-                SeriesStyle::Points => {
-                    anno.legend(move |(lx, ly)| Circle::new((lx + 14, ly), 4, dot));
-                }
-                SeriesStyle::LineAndPoints => {
-                    anno.legend(move |(lx, ly)| {
-                        EmptyElement::at((lx, ly))
-                            + PathElement::new(vec![(0, 0), (28, 0)], line)
-                            + Circle::new((14, 0), 4, dot)
-                    });
-                }
-            }
+            legend_entry(&mut chart, s, i)?;
         }
         if any_label {
             chart
@@ -768,6 +771,89 @@ impl LineCtx<'_, '_> {
         }
         Ok(())
     }
+}
+
+/// A legend alone in a grid cell: entry `i` in palette entry `i`.
+fn draw_legend(
+    area: &DrawingArea<SVGBackend<'_>, Shift>,
+    entries: &[&Series],
+) -> anyhow::Result<()> {
+    let mut chart = ChartBuilder::on(area)
+        .margin(30)
+        .build_cartesian_2d(0.0..1.0f64, 0.0..1.0f64)
+        .map_err(pe)?;
+    let mut any = false;
+    for (i, s) in entries.iter().enumerate() {
+        if !s.label.is_empty() {
+            legend_entry(&mut chart, s, i)?;
+            any = true;
+        }
+    }
+    if any {
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperLeft)
+            .margin(12)
+            .legend_area_size(40)
+            .label_font(font(LEGEND_PX))
+            .background_style(WHITE)
+            .border_style(RGBColor(120, 120, 120))
+            .draw()
+            .map_err(pe)?;
+    }
+    Ok(())
+}
+
+/// The line and marker styles of palette entry `i`: past the palette's length the
+/// colours repeat, and hollow markers tell them apart.
+fn series_style(i: usize) -> (ShapeStyle, ShapeStyle) {
+    let color = palette(i);
+    let dot = if i < PALETTE.len() {
+        color.filled()
+    } else {
+        color.stroke_width(2)
+    };
+    (color.stroke_width(2), dot)
+}
+
+/// Adds `s`'s legend entry, in palette entry `i`, to a chart (an empty series carries it).
+fn legend_entry<'a, DB, CT>(
+    chart: &mut ChartContext<'a, DB, CT>,
+    s: &Series,
+    i: usize,
+) -> anyhow::Result<()>
+where
+    DB: DrawingBackend + 'a,
+    CT: CoordTranslate<From = (f64, f64)>,
+{
+    let (line, dot) = series_style(i);
+    let anno = chart
+        .draw_series(std::iter::empty::<Circle<(f64, f64), i32>>())
+        .map_err(pe)?;
+    anno.label(s.label.as_str());
+    {
+        match s.style {
+            SeriesStyle::Line => {
+                anno.legend(move |(lx, ly)| PathElement::new(vec![(lx, ly), (lx + 28, ly)], line));
+            }
+            SeriesStyle::DashedLine => {
+                anno.legend(move |(lx, ly)| {
+                    DashedPathElement::new(vec![(lx, ly), (lx + 28, ly)], 8, 5, line)
+                });
+            }
+            SeriesStyle::Points => {
+                anno.legend(move |(lx, ly)| Circle::new((lx + 14, ly), 4, dot));
+            }
+            SeriesStyle::LineAndPoints => {
+                anno.legend(move |(lx, ly)| {
+                    EmptyElement::at((lx, ly))
+                        + PathElement::new(vec![(0, 0), (28, 0)], line)
+                        + Circle::new((14, 0), 4, dot)
+                });
+            }
+        }
+    }
+    Ok(())
 }
 
 // ---------------------------------------------------------------------------

@@ -586,8 +586,8 @@ fn report(tier: Tier, list: &[Item], rows: &[Row]) -> Result<CaseReport, CaseErr
                     .map_or(f64::NAN, |i| i.l0)
             ),
             y_label: "|error| [%]".into(),
-            // Head room for the legend above the points.
-            y_range: Some((0.0, 2.6 * top.max(1e-3))),
+            // The legend is the grid's own cell: the points fill the panel.
+            y_range: Some((0.0, 1.12 * top.max(1e-3))),
             curves,
         });
         per_scene.push(t);
@@ -599,6 +599,7 @@ fn report(tier: Tier, list: &[Item], rows: &[Row]) -> Result<CaseReport, CaseErr
         x_label: "wall time of the run [s]".into(),
         x_range: None,
         panels,
+        shared_legend: true,
     };
 
     let metrics = json!({

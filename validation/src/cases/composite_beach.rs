@@ -1163,6 +1163,7 @@ fn figures(results: &[RunResult], list: &[Spec]) -> Vec<Figure> {
             x_label: "t [s]".into(),
             x_range: Some((RECORD.0, RECORD.1)),
             panels: panels.clone(),
+            shared_legend: false,
         });
         figures.push(Figure::Grid {
             name: format!("paper_fig14_gauges_{name}"),
@@ -1174,6 +1175,7 @@ fn figures(results: &[RunResult], list: &[Spec]) -> Vec<Figure> {
             x_label: "t [s]".into(),
             x_range: Some((RECORD.0, RECORD.1)),
             panels: [0, 2, 4, 6].iter().map(|&g| panels[g].clone()).collect(),
+            shared_legend: false,
         });
     }
     for (r, s) in results.iter().zip(list) {
