@@ -1439,6 +1439,55 @@ mod tests {
     }
 
     #[test]
+    fn a_shared_legend_names_each_label_once_and_keeps_its_colour() {
+        let dir = temp_dir("grid");
+        let point = |label: &str, x: f64| Series {
+            label: label.into(),
+            points: vec![(x, x * x)],
+            style: SeriesStyle::Points,
+        };
+        let panel = |title: &str, series: Vec<Series>| LinePanel {
+            title: title.into(),
+            x: axis("wall time [s]", false),
+            y: axis("error [%]", false),
+            series,
+        };
+        // The second panel has a label the first lacks and the others in another order.
+        let panels = [
+            panel("first", vec![point("base", 1.0), point("minus a", 2.0)]),
+            panel(
+                "second",
+                vec![
+                    point("minus b", 3.0),
+                    point("minus a", 4.0),
+                    point("base", 5.0),
+                ],
+            ),
+        ];
+        let count = |text: &str, s: &str| text.matches(s).count();
+        // plotters writes each text on a line of its own.
+        let texts = |text: &str, s: &str| text.lines().filter(|l| l.trim() == s).count();
+        let shared = dir.join("shared.svg");
+        line_grid(&shared, "Grid", 2, &panels, true).unwrap();
+        check_svg(&shared);
+        let text = std::fs::read_to_string(&shared).unwrap();
+        for label in ["base", "minus a", "minus b"] {
+            assert_eq!(texts(&text, label), 1, "{label}");
+        }
+        // "base" is the first colour (blue) in both panels and the legend, though it is
+        // the second panel's third series.
+        assert_eq!(count(&text.to_uppercase(), "#0072B2"), 3);
+        let own = dir.join("own.svg");
+        line_grid(&own, "Grid", 2, &panels, false).unwrap();
+        let text = std::fs::read_to_string(&own).unwrap();
+        assert_eq!(texts(&text, "base"), 2);
+        // Colours by series index there: blue is "base" in the first panel and "minus b"
+        // in the second (a point and a legend entry each).
+        assert_eq!(count(&text.to_uppercase(), "#0072B2"), 4);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
     fn log_log_chart_skips_non_positive() {
         let dir = temp_dir("loglog");
         let path = dir.join("convergence.svg");
