@@ -758,16 +758,7 @@ impl LineCtx<'_, '_> {
             legend_entry(&mut chart, s, i)?;
         }
         if any_label {
-            chart
-                .configure_series_labels()
-                .position(legend_corner(self.series, self.xm, self.ym))
-                .margin(12)
-                .legend_area_size(40)
-                .label_font(font(LEGEND_PX))
-                .background_style(WHITE)
-                .border_style(RGBColor(120, 120, 120))
-                .draw()
-                .map_err(pe)?;
+            legend_box(&mut chart, legend_corner(self.series, self.xm, self.ym))?;
         }
         Ok(())
     }
@@ -790,18 +781,30 @@ fn draw_legend(
         }
     }
     if any {
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperLeft)
-            .margin(12)
-            .legend_area_size(40)
-            .label_font(font(LEGEND_PX))
-            .background_style(WHITE)
-            .border_style(RGBColor(120, 120, 120))
-            .draw()
-            .map_err(pe)?;
+        legend_box(&mut chart, SeriesLabelPosition::UpperLeft)?;
     }
     Ok(())
+}
+
+/// Draws a chart's legend entries in the figures' legend box at `position`.
+fn legend_box<'a, DB, CT>(
+    chart: &mut ChartContext<'a, DB, CT>,
+    position: SeriesLabelPosition,
+) -> anyhow::Result<()>
+where
+    DB: DrawingBackend + 'a,
+    CT: CoordTranslate,
+{
+    chart
+        .configure_series_labels()
+        .position(position)
+        .margin(12)
+        .legend_area_size(40)
+        .label_font(font(LEGEND_PX))
+        .background_style(WHITE)
+        .border_style(RGBColor(120, 120, 120))
+        .draw()
+        .map_err(pe)
 }
 
 /// The line and marker styles of palette entry `i`: past the palette's length the

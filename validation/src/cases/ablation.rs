@@ -484,20 +484,15 @@ fn report(tier: Tier, list: &[Item], rows: &[Row]) -> Result<CaseReport, CaseErr
             let errors: Vec<f64> = list
                 .iter()
                 .filter(|i| i.change == change && i.scenario != Scenario::Hydrostatic)
-                .flat_map(|i| {
-                    let row = find(rows, i.scenario, change);
-                    let keys: Vec<String> = row
-                        .map(|r| r.errors.iter().map(|e| e.0.clone()).collect())
-                        .unwrap_or_default();
-                    // A run that stopped counts as NaN: the check fails.
-                    if keys.is_empty() {
-                        vec![f64::NAN]
-                    } else {
-                        keys.iter()
-                            .filter(|k| k.ends_with("_error"))
-                            .map(|k| error(row, k).abs())
-                            .collect()
-                    }
+                .flat_map(|i| match find(rows, i.scenario, change) {
+                    Some(r) if r.failure.is_none() => r
+                        .errors
+                        .iter()
+                        .filter(|(k, _)| k.ends_with("_error"))
+                        .map(|(_, v)| v.abs())
+                        .collect(),
+                    // A run that stopped (or is missing) counts as NaN: the check fails.
+                    _ => vec![f64::NAN],
                 })
                 .collect();
             errors.iter().sum::<f64>() / errors.len() as f64
