@@ -7,7 +7,7 @@
 
 use std::time::Instant;
 
-use mps_benches::{settled_tank, Variant};
+use mps_benches::{settled_tank_with, Variant};
 use mps_core::params::Preconditioner;
 use mps_core::ParticleKind;
 
@@ -54,6 +54,10 @@ fn main() {
                 .collect()
         })
         .unwrap_or_else(|_| vec![1, 2]);
+    // `PROFILE_AMG_STEPS=10`: one AMG hierarchy serves ten steps
+    // (`model.amg_hierarchy_steps`; default 1, set up every step).
+    let hierarchy_steps: usize = std::env::var("PROFILE_AMG_STEPS")
+        .map_or(1, |s| s.parse().expect("PROFILE_AMG_STEPS is a number"));
     for &side in &sides {
         for &preconditioner in &preconditioners {
             for &threads in &thread_counts {
@@ -62,8 +66,9 @@ fn main() {
                     .build()
                     .unwrap();
                 let before = rss_kib();
-                let (mut solver, mut state) =
-                    pool.install(|| settled_tank(side, Variant::Refined, preconditioner, 20));
+                let (mut solver, mut state) = pool.install(|| {
+                    settled_tank_with(side, Variant::Refined, preconditioner, hierarchy_steps, 20)
+                });
                 let t0 = solver.stage_times();
                 let start = Instant::now();
                 let mut iters = 0;

@@ -31,6 +31,17 @@ pub fn settled_tank(
     preconditioner: Preconditioner,
     settle: usize,
 ) -> (Solver, State) {
+    settled_tank_with(side, variant, preconditioner, 1, settle)
+}
+
+/// [`settled_tank`] with `amg_hierarchy_steps` (the steps one AMG hierarchy serves).
+pub fn settled_tank_with(
+    side: usize,
+    variant: Variant,
+    preconditioner: Preconditioner,
+    hierarchy_steps: usize,
+    settle: usize,
+) -> (Solver, State) {
     let width = side as f64 * L0;
     let mut scene = Scene::from_toml(hydrostatic::SCENE).expect("the hydrostatic scene parses");
     scene.particles.size = L0;
@@ -52,6 +63,7 @@ pub fn settled_tank(
     let mut state = sim.state.clone();
     let mut params = sim.params;
     params.pressure_solver.preconditioner = preconditioner;
+    params.pressure_solver.amg_hierarchy_steps = hierarchy_steps;
     let mut solver = Solver::new(params, sim.physics).expect("benchmark parameters are valid");
     for _ in 0..settle {
         solver.step(&mut state).expect("benchmark tank steps");

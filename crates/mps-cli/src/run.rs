@@ -409,6 +409,12 @@ pub fn run(start: Start, options: &RunOptions) -> Result<Outcome, CliError> {
     let steps_before = state.steps;
     let fluid = state.particles.count(ParticleKind::Fluid);
     let mut last_dt = 0.0;
+    // A checkpoint falls due at its time and is written at the first state from which the
+    // next step sets up its preconditioner (every state, unless `amg_hierarchy_steps` > 1),
+    // so that a restart reproduces the run bit for bit.
+    let solve_params = solver.params().pressure_solver;
+    let mut checkpoint_due = false;
+    let mut setups: u64 = 0;
 
     let result = pool(options.threads).install(|| {
         run_controlled(
@@ -420,6 +426,7 @@ pub fn run(start: Start, options: &RunOptions) -> Result<Outcome, CliError> {
                 let (t, dt) = (s.time, report.dt);
                 last_dt = dt;
                 iterations += report.pressure.iterations as u64;
+                setups += u64::from(!report.pressure.reused);
                 max_iterations = max_iterations.max(report.pressure.iterations as u64);
                 if !sim.probes.is_empty() && due(t, dt, output.probe_every) {
                     let mut row = vec![t];
@@ -432,7 +439,9 @@ pub fn run(start: Start, options: &RunOptions) -> Result<Outcome, CliError> {
                     result = writer.snapshot(s);
                 }
                 if let (Ok(()), Some(every)) = (&result, options.checkpoint_every) {
-                    if due(t, dt, every) && !at_end {
+                    checkpoint_due |= due(t, dt, every);
+                    if checkpoint_due && solve_params.sets_up_at(s.steps) && !at_end {
+                        checkpoint_due = false;
                         writer.book.ppe_iterations = iterations;
                         writer.book.max_ppe_iterations = max_iterations;
                         writer.book.wall_time_s =
@@ -505,6 +514,9 @@ pub fn run(start: Start, options: &RunOptions) -> Result<Outcome, CliError> {
             "mean": if steps > 0 { iterations as f64 / steps as f64 } else { 0.0 },
             "max": max_iterations,
         },
+        // Of this session: steps whose solve set up its preconditioner (the others adapted
+        // an earlier step's: `model.amg_hierarchy_steps`).
+        "preconditioner_setups": setups,
         "probes": sim.probes.iter().map(|(n, _)| n.clone()).collect::<Vec<_>>(),
     });
     let write_summary = |summary: &serde_json::Value| {

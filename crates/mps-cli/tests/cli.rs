@@ -249,6 +249,30 @@ fn periodic_checkpoints_restart_too() {
 }
 
 #[test]
+fn with_a_reused_amg_hierarchy_checkpoints_wait_for_a_setup_and_restart_exactly() {
+    // One hierarchy serves 7 steps: the checkpoint due at 0.05 s (step 50) is written at
+    // step 56, the first from which a step sets up anew, and the restart from it ends
+    // bit for bit where the uninterrupted run does.
+    let text = scene("hydrostatic").replace("[model]\n", "[model]\namg_hierarchy_steps = 7\n");
+    assert!(text.contains("amg_hierarchy_steps = 7"));
+    let out = tmp("periodic-reuse");
+    let mut o = options(&out, 0.1, 0);
+    o.checkpoint_every = Some(0.05);
+    let whole = run(start(&text), &o).unwrap();
+    let setups = whole.summary["preconditioner_setups"].as_u64().unwrap();
+    assert!(setups < 100 / 7 + 2, "{setups} setups in 100 steps");
+    let c = Checkpoint::decode(&std::fs::read(out.join("checkpoint.ckpt")).unwrap()).unwrap();
+    assert_eq!(c.state.steps, 56);
+    let again = run(
+        Start::Restart(out.join("checkpoint.ckpt")),
+        &options(&out, 0.1, 0),
+    )
+    .unwrap();
+    assert_bitwise(&whole.state, &again.state);
+    let _ = std::fs::remove_dir_all(&out);
+}
+
+#[test]
 fn ctrl_c_stops_after_the_step_and_the_run_continues_from_there() {
     let text = scene("hydrostatic");
     let out = tmp("interrupt");

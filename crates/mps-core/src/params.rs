@@ -234,6 +234,26 @@ pub struct PressureSolver {
     pub singular_clusters: SingularClusterPolicy,
     /// Which conjugate-gradient loop runs.
     pub implementation: CgImplementation,
+    /// Steps one AMG hierarchy serves. 1 (the default, and every validation case) sets it
+    /// up for every step's matrix. `k > 1` sets it up at the steps whose count is a
+    /// multiple of `k` and adapts it in between (new finest matrix, the prolongation's rows
+    /// carried by particle, coarse levels kept: `pressure::solve_step`), setting up anew
+    /// sooner when a tenth of the unknowns have no row or the iterations grow fourfold.
+    /// Faster where the setup dominates (large scenes), at the price of results that
+    /// differ from `k = 1` by the flow's sensitivity to round-off (the solve's tolerance
+    /// is the same). Only AMG reuses; other preconditioners ignore it.
+    pub amg_hierarchy_steps: usize,
+}
+
+impl PressureSolver {
+    /// Whether the step from a state of `steps` steps sets up its preconditioner for its own
+    /// matrix rather than adapting an earlier step's ([`PressureSolver::amg_hierarchy_steps`]):
+    /// always with the default 1, else at multiples of it. A checkpoint of a state where
+    /// this holds restarts bit for bit like the run that wrote it; elsewhere the restart
+    /// sets up where the run adapted, and differs from it by round-off.
+    pub fn sets_up_at(&self, steps: u64) -> bool {
+        steps.is_multiple_of(self.amg_hierarchy_steps.max(1) as u64)
+    }
 }
 
 /// Which conjugate-gradient loop solves the pressure equation. Both use the same
@@ -433,6 +453,7 @@ impl Params {
                     max_particles: STRANDED_AS_SURFACE,
                 },
                 implementation: CgImplementation::Fused,
+                amg_hierarchy_steps: 1,
             },
             time_step,
             blow_up: BlowUpLimits {
@@ -510,6 +531,9 @@ impl Params {
         )?;
         if self.pressure_solver.max_iterations == 0 {
             return Err("pressure_solver.max_iterations must be at least 1".into());
+        }
+        if self.pressure_solver.amg_hierarchy_steps == 0 {
+            return Err("pressure_solver.amg_hierarchy_steps must be at least 1".into());
         }
         match self.time_step {
             TimeStep::Fixed { dt } => positive("time_step dt", dt)?,

@@ -169,6 +169,8 @@ pub struct Solver {
     /// The resting lines of fixed-particle walls, which the fluid must stay in front of
     /// (constants of the run, like the parameters; see [`Solver::with_fixed_wall_lines`]).
     fixed_wall_lines: Vec<MirrorWall>,
+    /// Whether this step's pressure solve sets up its preconditioner ([`Solver::starts_fresh`]).
+    fresh_preconditioner: bool,
 }
 
 #[derive(Clone, Debug, Default)]
@@ -222,6 +224,7 @@ impl Solver {
             ghosts: Ghosts::default(),
             fluid: Vec::new(),
             fixed_wall_lines: Vec::new(),
+            fresh_preconditioner: true,
         })
     }
 
@@ -349,6 +352,7 @@ impl Solver {
         check_input(&state.particles)?;
         self.check_walls(&state.walls)?;
         let dt = self.time_step(&state.particles);
+        self.fresh_preconditioner = self.starts_fresh(state);
         let mut w = std::mem::take(&mut self.work);
         w.clone_from(&state.particles);
         let result = self.stages_on(&mut w, &state.walls, dt);
@@ -455,6 +459,12 @@ impl Solver {
         {
             w.pressure[n + g] = w.pressure[src as usize] + offset;
         }
+    }
+
+    /// Whether the step from `state` sets up its preconditioner
+    /// ([`crate::params::PressureSolver::sets_up_at`]).
+    pub fn starts_fresh(&self, state: &State) -> bool {
+        self.params.pressure_solver.sets_up_at(state.steps)
     }
 
     /// The step size the next step will take from these particles (so that a caller can
@@ -834,11 +844,12 @@ impl Solver {
             }
         };
         let t = Instant::now();
-        let stats = pressure::solve_in(
+        let stats = pressure::solve_step(
             &system,
             &self.params.pressure_solver,
             &mut p.pressure,
             &mut workspace,
+            self.fresh_preconditioner,
         )
         .map_err(StepError::Pressure);
         // The surface particles are no unknowns: they hold their Dirichlet values.
@@ -1276,6 +1287,72 @@ mod tests {
         assert_identical_on_one_and_two_threads(open_tank, 20, shifting_solver);
     }
 
+    fn reusing_solver(hierarchy_steps: usize) -> Solver {
+        let mut params = Params::refined_2019(L0, TimeStep::Fixed { dt: 1e-3 });
+        params.pressure_solver.amg_hierarchy_steps = hierarchy_steps;
+        Solver::new(params, physics()).unwrap()
+    }
+
+    /// A tank of 1200 fluid particles: AMG coarsens it (above `amg::COARSEST` unknowns).
+    fn mid_tank() -> State {
+        let line = [
+            Vec2::new(0.0, 0.34),
+            Vec2::zeros(),
+            Vec2::new(0.4, 0.0),
+            Vec2::new(0.4, 0.34),
+        ];
+        let mut state = tank(0.4, 0.3, &line);
+        stir(&mut state);
+        state
+    }
+
+    #[test]
+    fn a_reused_amg_hierarchy_keeps_thread_independence_and_exact_restarts() {
+        assert_identical_on_one_and_two_threads(mid_tank, 10, || reusing_solver(4));
+        let run = |state: &mut State, solver: &mut Solver, steps: usize| {
+            (0..steps)
+                .map(|_| solver.step(state).unwrap().pressure.reused)
+                .collect::<Vec<bool>>()
+        };
+        let mut whole = mid_tank();
+        let reused = run(&mut whole, &mut reusing_solver(4), 8);
+        // Set up at steps 0 and 4, adapted in between.
+        assert_eq!(
+            reused,
+            [false, true, true, true, false, true, true, true],
+            "{reused:?}"
+        );
+        // A restart from step 4 (a multiple of 4: `starts_fresh`) with an empty
+        // workspace reproduces the uninterrupted run bit for bit.
+        let mut split = mid_tank();
+        let mut first = reusing_solver(4);
+        run(&mut split, &mut first, 4);
+        assert!(first.starts_fresh(&split));
+        run(&mut split, &mut reusing_solver(4), 4);
+        assert_eq!(whole.particles.position, split.particles.position);
+        assert_eq!(whole.particles.pressure, split.particles.pressure);
+        // The reuse changes the solution within the solve's tolerance only: not the bits
+        // of a run that sets up every step, but its pressure to a small fraction.
+        let mut every = mid_tank();
+        run(&mut every, &mut reusing_solver(1), 8);
+        assert_ne!(every.particles.pressure, whole.particles.pressure);
+        let scale = every
+            .particles
+            .pressure
+            .iter()
+            .fold(0.0f64, |m, p| m.max(p.abs()));
+        let worst = every
+            .particles
+            .pressure
+            .iter()
+            .zip(&whole.particles.pressure)
+            .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+        assert!(
+            worst < 1e-3 * scale,
+            "worst pressure difference {worst} of {scale}"
+        );
+    }
+
     fn shifting_solver() -> Solver {
         let mut params = Params::refined_2019(L0, TimeStep::Fixed { dt: 1e-3 });
         params.shifting = Shifting::DEFAULT_FICKIAN;
@@ -1355,7 +1432,7 @@ mod tests {
     fn assert_identical_on_one_and_two_threads(
         make: fn() -> State,
         steps: usize,
-        solver: fn() -> Solver,
+        solver: impl Fn() -> Solver + Sync,
     ) {
         let run = |threads| {
             let pool = rayon::ThreadPoolBuilder::new()

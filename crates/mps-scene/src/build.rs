@@ -792,6 +792,25 @@ pub fn build(scene: &Scene) -> Result<Simulation, SceneError> {
             PreconditionerSpec::Amg => Preconditioner::Amg,
         };
     }
+    if let Some(k) = m.amg_hierarchy_steps {
+        if k == 0 {
+            return Err(SceneError::at(
+                "model.amg_hierarchy_steps",
+                "must be at least 1 (1 sets the hierarchy up every step)",
+            ));
+        }
+        if params.pressure_solver.preconditioner != Preconditioner::Amg && k > 1 {
+            return Err(SceneError::at(
+                "model.amg_hierarchy_steps",
+                format!(
+                    "is {k}, but only the amg preconditioner reuses a hierarchy (this scene's \
+                     is {:?})",
+                    params.pressure_solver.preconditioner
+                ),
+            ));
+        }
+        params.pressure_solver.amg_hierarchy_steps = k;
+    }
     if let Some(s) = m.surface_pressure {
         params.surface_pressure = match s {
             SurfacePressureSpec::Zero => SurfacePressure::Zero,

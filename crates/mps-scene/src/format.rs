@@ -204,6 +204,10 @@ pub struct ModelSpec {
     /// CG preconditioner (preset: algebraic multigrid).
     #[serde(default)]
     pub preconditioner: Option<PreconditionerSpec>,
+    /// Steps one AMG hierarchy serves (default 1: set up every step; see
+    /// `mps_core::params::PressureSolver::amg_hierarchy_steps`).
+    #[serde(default)]
+    pub amg_hierarchy_steps: Option<usize>,
     /// Flag fixed wall particles as free surface when either test of eq. 15-16 holds
     /// (default `false`: the AND rule for every particle).
     #[serde(default)]
@@ -320,6 +324,7 @@ impl Default for ModelSpec {
             pressure_tolerance: None,
             max_pressure_iterations: None,
             preconditioner: None,
+            amg_hierarchy_steps: None,
             walls_by_either_test: false,
             stranded_clusters: None,
             turbulence: TurbulenceSpec::None,

@@ -539,3 +539,34 @@ fn the_hexagonal_lattice_key_fills_the_same_water() {
     ));
     assert!(e.to_string().contains("`hexagonal`"), "{e}");
 }
+
+#[test]
+fn the_amg_hierarchy_steps_key() {
+    let preset = "preset = \"refined_2019\"";
+    assert_eq!(
+        load(HYDROSTATIC)
+            .unwrap()
+            .params
+            .pressure_solver
+            .amg_hierarchy_steps,
+        1
+    );
+    let reusing = load(&hydrostatic_with(
+        preset,
+        &format!("{preset}\namg_hierarchy_steps = 10"),
+    ))
+    .unwrap();
+    assert_eq!(reusing.params.pressure_solver.amg_hierarchy_steps, 10);
+    let e = error(&hydrostatic_with(
+        preset,
+        &format!("{preset}\namg_hierarchy_steps = 0"),
+    ));
+    assert_eq!(e.key, "model.amg_hierarchy_steps");
+    // Only AMG reuses: asking another preconditioner to is an error, not ignored.
+    let e = error(&hydrostatic_with(
+        preset,
+        &format!("{preset}\npreconditioner = \"jacobi\"\namg_hierarchy_steps = 4"),
+    ));
+    assert_eq!(e.key, "model.amg_hierarchy_steps");
+    assert!(e.to_string().contains("only the amg preconditioner"), "{e}");
+}

@@ -24,6 +24,15 @@
 //! triangular sweep, and the same polynomial before and after the coarse correction keeps the
 //! V-cycle symmetric (CG needs that). Aggregation is sequential and every product sums each
 //! row in a fixed order, so the preconditioner does not depend on the number of threads.
+//!
+//! *Reuse* ([`Precondition::reuse`], when `model.amg_hierarchy_steps` > 1): the next step's
+//! matrix differs little from the last, so the hierarchy may serve it: the finest level takes
+//! the new matrix (its products and its diagonal), the prolongation keeps each particle's
+//! row of the last setup (a particle that was no unknown then, one that has just left the
+//! free surface, gets an empty row: the smoother alone treats it), and the coarse matrices,
+//! the smoother's interval and the coarsest factor stay as they were. Everything is still
+//! symmetric positive definite, so CG stays valid; only its iterations can grow, and the
+//! caller sets up anew when they grow too far or when many unknowns are new.
 
 use super::krylov::{block_sum, Csr};
 use super::{Precondition, PressureError};
@@ -44,6 +53,10 @@ pub const POWER_ITERATIONS: usize = 6;
 pub const CHEBYSHEV_DEGREE: usize = 2;
 /// The smoother damps the eigenvalues of `D^-1 A` in `[rho / CHEBYSHEV_RATIO, 1.1 rho]`.
 pub const CHEBYSHEV_RATIO: f64 = 4.0;
+
+/// A reuse gives up (a new setup follows) when more than one unknown in this many has an
+/// empty row in the adapted prolongation (no row in the last setup's, or an empty one).
+pub const REUSE_NEW_UNKNOWNS: usize = 10;
 
 /// Rows per parallel task of the products; systems below [`PARALLEL_ROWS`] run on one
 /// thread (waking a second costs more there).
@@ -97,6 +110,11 @@ pub(super) struct Amg {
     /// Cholesky factor of the coarsest matrix (the fine one when it is small).
     coarsest: Option<Llt<usize, f64>>,
     coarsest_n: usize,
+    /// Scratch of [`Precondition::reuse`]: each particle's row in the last unknowns, and
+    /// the arrays the adapted prolongation and restriction are built in.
+    row_of: Vec<u32>,
+    spare_p: Sparse,
+    spare_r: Sparse,
 }
 
 impl std::fmt::Debug for Amg {
@@ -196,6 +214,64 @@ impl Precondition for Amg {
             self.coarsest = Some(llt);
         }
         Ok(())
+    }
+
+    fn reuse(&mut self, a: Csr, unknowns: &[u32], last: &[u32]) -> bool {
+        const NONE: u32 = u32::MAX;
+        let n = a.n();
+        assert_eq!(unknowns.len(), n, "one particle per row");
+        // A one-level hierarchy is the factor of the last matrix: nothing to adapt.
+        let Some(level) = self.levels.first_mut() else {
+            return false;
+        };
+        if level.p.ptr.len() != last.len() + 1 {
+            return false;
+        }
+        let particles = unknowns
+            .iter()
+            .chain(last)
+            .max()
+            .map_or(0, |&i| i as usize + 1);
+        self.row_of.clear();
+        self.row_of.resize(particles, NONE);
+        for (r, &i) in last.iter().enumerate() {
+            self.row_of[i as usize] = r as u32;
+        }
+        let p = &mut self.spare_p;
+        p.ptr.clear();
+        p.col.clear();
+        p.val.clear();
+        p.ptr.push(0);
+        let mut empty = 0;
+        for &i in unknowns {
+            let r = self.row_of[i as usize];
+            if r != NONE {
+                let range = level.p.ptr[r as usize]..level.p.ptr[r as usize + 1];
+                p.col.extend_from_slice(&level.p.col[range.clone()]);
+                p.val.extend_from_slice(&level.p.val[range]);
+            }
+            if p.col.len() == *p.ptr.last().expect("starts with 0") {
+                empty += 1;
+            }
+            p.ptr.push(p.col.len());
+        }
+        // Empty rows accumulate over reuses (a row lost once stays empty).
+        if empty * REUSE_NEW_UNKNOWNS > n {
+            return false;
+        }
+        // (A failed reuse is followed by a setup, which rewrites the diagonal.)
+        level.inv_diag.clear();
+        level.inv_diag.extend((0..n).map(|i| 1.0 / a.diagonal(i)));
+        if level.inv_diag.iter().any(|d| !(d.is_finite() && *d > 0.0)) {
+            return false;
+        }
+        std::mem::swap(&mut level.p, &mut self.spare_p);
+        transpose_into(&level.p, level.coarse_b.len(), &mut self.spare_r);
+        std::mem::swap(&mut level.r, &mut self.spare_r);
+        for v in [&mut level.res, &mut level.dir, &mut level.tmp] {
+            v.resize(n, 0.0);
+        }
+        true
     }
 
     fn apply(&mut self, a: Csr, r: &[f64], z: &mut [f64]) {
@@ -425,7 +501,16 @@ fn product(a: Csr, b: Csr, ncols: usize) -> Sparse {
 
 /// The transpose of `m` (`ncols` columns), rows with sorted columns.
 fn transpose(m: &Sparse, ncols: usize) -> Sparse {
-    let mut ptr = vec![0usize; ncols + 1];
+    let mut out = Sparse::default();
+    transpose_into(m, ncols, &mut out);
+    out
+}
+
+/// [`transpose`] into the arrays of `out`.
+fn transpose_into(m: &Sparse, ncols: usize, out: &mut Sparse) {
+    let Sparse { ptr, col, val } = out;
+    ptr.clear();
+    ptr.resize(ncols + 1, 0);
     for &c in &m.col {
         ptr[c + 1] += 1;
     }
@@ -433,8 +518,10 @@ fn transpose(m: &Sparse, ncols: usize) -> Sparse {
         ptr[c + 1] += ptr[c];
     }
     let mut fill = ptr.clone();
-    let mut col = vec![0usize; m.col.len()];
-    let mut val = vec![0.0; m.col.len()];
+    col.clear();
+    col.resize(m.col.len(), 0);
+    val.clear();
+    val.resize(m.col.len(), 0.0);
     for r in 0..m.ptr.len() - 1 {
         for p in m.ptr[r]..m.ptr[r + 1] {
             let c = m.col[p];
@@ -443,7 +530,6 @@ fn transpose(m: &Sparse, ncols: usize) -> Sparse {
             fill[c] += 1;
         }
     }
-    Sparse { ptr, col, val }
 }
 
 /// A dense accumulator for one sparse row: values by column, the columns touched in order

@@ -147,6 +147,9 @@ pub struct SolveStats {
     /// Particles of small stranded clusters solved as free surface
     /// ([`SingularClusterPolicy::FreeSurface`]).
     pub released: usize,
+    /// Whether the preconditioner was an earlier step's, adapted ([`solve_step`]), rather
+    /// than set up for this matrix.
+    pub reused: bool,
 }
 
 /// Buffers that the assembly and the solve keep from one step to the next: the matrix's
@@ -167,6 +170,10 @@ pub struct Workspace {
     /// The second set of matrix arrays that mirror-wall systems alternate with (the
     /// assembled rows and their symmetrised copy).
     symmetric: (Vec<usize>, Vec<usize>, Vec<f64>),
+    /// The particle of each row the preconditioner now serves, and the iterations of the
+    /// solve after its last setup ([`solve_step`]).
+    served: Vec<u32>,
+    setup_iterations: usize,
 }
 
 /// A clone starts empty: the buffers are a cache, not state.
@@ -193,9 +200,17 @@ pub(crate) trait Precondition: Send + Sync + std::fmt::Debug {
     /// Builds `M` for the matrix `a` (sorted columns, symmetric). Fails with
     /// [`PressureError::NotPositiveDefinite`] when it cannot.
     fn setup(&mut self, a: Csr) -> Result<(), PressureError>;
-    /// `z = M^-1 r` for the matrix `a` of the last setup, each entry computed in an order
-    /// that does not depend on the threads.
+    /// `z = M^-1 r` for the matrix `a` of the last setup (or reuse), each entry computed
+    /// in an order that does not depend on the threads.
     fn apply(&mut self, a: Csr, r: &[f64], z: &mut [f64]);
+    /// Adapts the last setup to `a`, the next step's matrix, instead of a new setup, where
+    /// this preconditioner can: `unknowns` is the particle of each row of `a`, `last` that
+    /// of each row the preconditioner served. `false` where it cannot (or would serve
+    /// poorly), after which the caller sets up anew. What it builds must stay symmetric
+    /// positive definite.
+    fn reuse(&mut self, _a: Csr, _unknowns: &[u32], _last: &[u32]) -> bool {
+        false
+    }
 }
 
 /// The preconditioner a [`Preconditioner`] names, empty until its first setup.
@@ -225,8 +240,31 @@ pub fn solve_in(
     pressure: &mut [f64],
     workspace: &mut Workspace,
 ) -> Result<SolveStats, PressureError> {
+    solve_step(system, params, pressure, workspace, true)
+}
+
+/// A reused preconditioner's solve stops at this many times the iterations of the solve
+/// after its setup (at least [`REUSE_MIN_ITERATIONS`]), and the step sets up anew.
+pub const REUSE_ITERATION_FACTOR: usize = 4;
+/// See [`REUSE_ITERATION_FACTOR`].
+pub const REUSE_MIN_ITERATIONS: usize = 20;
+
+/// [`solve_in`] for one step of a run. With `fresh` false and
+/// `params.amg_hierarchy_steps` above 1, the preconditioner of the workspace's last solve
+/// serves this matrix where it can ([`Precondition::reuse`]; AMG only); the solve falls
+/// back to a new setup when it cannot, or when the reused one needs more than
+/// [`REUSE_ITERATION_FACTOR`] times the iterations of its setup's solve (or fails). The
+/// result then depends on the workspace, i.e. on the steps since the last fresh setup:
+/// the caller makes `fresh` a function of the state (the solver: the step count).
+pub fn solve_step(
+    system: &PressureSystem,
+    params: &PressureSolver,
+    pressure: &mut [f64],
+    workspace: &mut Workspace,
+    fresh: bool,
+) -> Result<SolveStats, PressureError> {
     let m = system.particle_of.len();
-    let [mut x, v1, v2, v3, v4, scratch] = std::mem::take(&mut workspace.vectors);
+    let [mut x, v1, v2, v3, v4, mut start] = std::mem::take(&mut workspace.vectors);
     let mut col32 = std::mem::take(&mut workspace.col32);
     x.clear();
     x.extend(system.particle_of.iter().map(|&i| pressure[i as usize]));
@@ -234,30 +272,59 @@ pub fn solve_in(
     let a = Csr::of(&system.matrix);
     let kind = params.preconditioner;
     let slot = &mut workspace.preconditioner;
-    if slot.as_ref().is_none_or(|(k, _)| *k != kind) {
+    let held = slot.as_ref().is_some_and(|(k, _)| *k == kind);
+    if !held {
         *slot = Some((kind, preconditioner_for(kind)));
     }
     let pc = &mut slot.as_mut().expect("set above").1;
-    let outcome = pc.setup(a).and_then(|()| match params.implementation {
-        CgImplementation::Fused => krylov::fused_pcg(
-            a,
-            &system.rhs,
-            &mut x,
-            params,
-            (&mut cg, &mut col32),
-            |r, z| pc.apply(a, r, z),
-        ),
-        CgImplementation::Faer => krylov::faer_pcg(a, &system.rhs, &mut x, params, &mut **pc),
-    });
-    if matches!(outcome, Err(PressureError::NotPositiveDefinite)) {
-        // A failed setup leaves nothing worth keeping.
-        workspace.preconditioner = None;
+    let mut run_cg =
+        |pc: &mut Box<dyn Precondition>, x: &mut Vec<f64>, params: &PressureSolver| match params
+            .implementation
+        {
+            CgImplementation::Fused => {
+                krylov::fused_pcg(a, &system.rhs, x, params, (&mut cg, &mut col32), |r, z| {
+                    pc.apply(a, r, z)
+                })
+            }
+            CgImplementation::Faer => krylov::faer_pcg(a, &system.rhs, x, params, &mut **pc),
+        };
+    let mut reused = !fresh
+        && held
+        && params.amg_hierarchy_steps > 1
+        && pc.reuse(a, &system.particle_of, &workspace.served);
+    let mut outcome = Err(PressureError::NotPositiveDefinite);
+    if reused {
+        start.clone_from(&x);
+        let limit = PressureSolver {
+            max_iterations: (REUSE_ITERATION_FACTOR * workspace.setup_iterations)
+                .max(REUSE_MIN_ITERATIONS)
+                .min(params.max_iterations),
+            ..*params
+        };
+        outcome = run_cg(pc, &mut x, &limit);
+        if outcome.is_err() {
+            // Set up anew from the same start.
+            reused = false;
+            x.clone_from(&start);
+        }
     }
-    if outcome.is_ok() {
-        scatter(system, &x, pressure);
+    if !reused {
+        outcome = pc.setup(a).and_then(|()| run_cg(pc, &mut x, params));
+        if let Ok((iterations, _)) = outcome {
+            workspace.setup_iterations = iterations;
+        }
+    }
+    match outcome {
+        Ok(_) => {
+            workspace.served.clone_from(&system.particle_of);
+            scatter(system, &x, pressure);
+        }
+        // A failed solve leaves nothing worth keeping (nor a preconditioner whose rows
+        // might not be `served`'s).
+        Err(_) => workspace.preconditioner = None,
     }
     let [v1, v2, v3, v4] = cg;
-    workspace.vectors = [x, v1, v2, v3, v4, scratch];
+    workspace.vectors = [x, v1, v2, v3, v4, start];
     workspace.col32 = col32;
     let (iterations, relative_residual) = outcome?;
     Ok(SolveStats {
@@ -265,6 +332,7 @@ pub fn solve_in(
         iterations,
         relative_residual,
         released: system.released,
+        reused,
     })
 }
 

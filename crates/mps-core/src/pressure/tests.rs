@@ -386,6 +386,7 @@ fn ghost_couplings_fold_into_a_symmetric_matrix() {
             preconditioner: Preconditioner::IncompleteCholesky,
             singular_clusters: SingularClusterPolicy::Error,
             implementation: CgImplementation::Fused,
+            amg_hierarchy_steps: 1,
         };
         let mut cg = vec![0.0; sys.row_of.len()];
         solve(sys, &params, &mut cg).unwrap();
@@ -477,6 +478,7 @@ fn conjugate_gradient_matches_sparse_cholesky() {
                 preconditioner,
                 singular_clusters: SingularClusterPolicy::Error,
                 implementation,
+                amg_hierarchy_steps: 1,
             };
             let mut cg = vec![0.0; p.len()];
             let stats = solve(&s, &params, &mut cg).unwrap();
@@ -567,6 +569,7 @@ fn amg_needs_fewer_iterations_than_ic0_and_does_not_depend_on_threads() {
             preconditioner,
             singular_clusters: SingularClusterPolicy::Error,
             implementation: CgImplementation::Fused,
+            amg_hierarchy_steps: 1,
         };
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(threads)
@@ -646,6 +649,7 @@ fn cg_that_cannot_converge_is_an_error() {
         preconditioner: Preconditioner::Jacobi,
         singular_clusters: SingularClusterPolicy::Error,
         implementation: CgImplementation::Fused,
+        amg_hierarchy_steps: 1,
     };
     for implementation in [CgImplementation::Fused, CgImplementation::Faer] {
         let params = PressureSolver {
@@ -673,4 +677,126 @@ fn non_finite_source_names_the_particle() {
     )
     .unwrap_err();
     assert_eq!(err, PressureError::NonFiniteSource { particle: 5 });
+}
+
+/// The wavy tank with its fluid moved by a smooth displacement of `amplitude` (in l0)
+/// and the particles below `surface` (a height) as the free surface's complement.
+fn moved_system(amplitude: f64, surface: f64) -> PressureSystem {
+    let (width, depth) = (0.6, 0.4);
+    let mut p = tank(width, depth);
+    for (x, k) in p.position.iter_mut().zip(&p.kind) {
+        if *k == ParticleKind::Fluid {
+            let d = amplitude * L0 * Vec2::new((x.y * 17.0).sin(), (x.x * 13.0).cos());
+            *x += d;
+        }
+    }
+    let src: Vec<f64> = p
+        .position
+        .iter()
+        .map(|x| 1e4 * (x.x * 31.0).sin() + 5e3 * x.y)
+        .collect();
+    system(
+        &p,
+        &surface_flags(&p, surface),
+        &src,
+        SingularClusterPolicy::Error,
+    )
+    .unwrap()
+}
+
+fn amg_params(hierarchy_steps: usize) -> PressureSolver {
+    PressureSolver {
+        relative_tolerance: 1e-10,
+        max_iterations: 2000,
+        preconditioner: Preconditioner::Amg,
+        singular_clusters: SingularClusterPolicy::Error,
+        implementation: CgImplementation::Fused,
+        amg_hierarchy_steps: hierarchy_steps,
+    }
+}
+
+fn max_error(system: &PressureSystem, p: &[f64]) -> f64 {
+    let mut exact = vec![0.0; p.len()];
+    solve_direct(system, &mut exact).unwrap();
+    let scale = exact.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    exact
+        .iter()
+        .zip(p)
+        .fold(0.0f64, |m, (e, v)| m.max((e - v).abs()))
+        / scale
+}
+
+#[test]
+fn a_reused_amg_hierarchy_solves_the_next_matrix_to_the_tolerance() {
+    let first = moved_system(0.0, 0.4);
+    let params = amg_params(10);
+    let mut workspace = Workspace::default();
+    let mut p = vec![0.0; first.row_of.len()];
+    let stats = solve_step(&first, &params, &mut p, &mut workspace, false).unwrap();
+    // Nothing to reuse yet: a setup.
+    assert!(!stats.reused);
+    // The next "step": particles moved by 0.05 l0 and the surface one row lower, so a row
+    // of unknowns is gone; then one row higher again, so a row is new (no row in the
+    // prolongation), then moved on.
+    for (amplitude, surface, want_reuse) in
+        [(0.05, 0.4 - L0, true), (0.1, 0.4, true), (0.15, 0.4, true)]
+    {
+        let next = moved_system(amplitude, surface);
+        let mut p = vec![0.0; next.row_of.len()];
+        let stats = solve_step(&next, &params, &mut p, &mut workspace, false).unwrap();
+        assert_eq!(stats.reused, want_reuse, "{amplitude} {surface}");
+        assert!(stats.relative_residual <= 1e-10);
+        let fresh = solve_step(
+            &next,
+            &params,
+            &mut vec![0.0; p.len()],
+            &mut Workspace::default(),
+            true,
+        )
+        .unwrap();
+        assert!(!fresh.reused);
+        assert!(
+            stats.iterations <= 2 * fresh.iterations + 2,
+            "reused {} its, fresh {}",
+            stats.iterations,
+            fresh.iterations
+        );
+        let err = max_error(&next, &p);
+        assert!(err < 1e-7, "max error {err}");
+    }
+    // `fresh` and a hierarchy of one step set up whatever the workspace holds.
+    let next = moved_system(0.2, 0.4);
+    let mut p = vec![0.0; next.row_of.len()];
+    assert!(
+        !solve_step(&next, &params, &mut p, &mut workspace, true)
+            .unwrap()
+            .reused
+    );
+    assert!(
+        !solve_step(&next, &amg_params(1), &mut p, &mut workspace, false)
+            .unwrap()
+            .reused
+    );
+}
+
+#[test]
+fn a_reuse_with_many_new_unknowns_sets_up_anew() {
+    let params = amg_params(10);
+    let mut workspace = Workspace::default();
+    // A shallow surface first (few unknowns), then the whole depth: far more than a tenth
+    // of the rows have no row in the prolongation.
+    let shallow = moved_system(0.0, 0.2);
+    solve_step(
+        &shallow,
+        &params,
+        &mut vec![0.0; shallow.row_of.len()],
+        &mut workspace,
+        false,
+    )
+    .unwrap();
+    let deep = moved_system(0.0, 0.4);
+    let mut p = vec![0.0; deep.row_of.len()];
+    let stats = solve_step(&deep, &params, &mut p, &mut workspace, false).unwrap();
+    assert!(!stats.reused);
+    assert!(max_error(&deep, &p) < 1e-7);
 }
