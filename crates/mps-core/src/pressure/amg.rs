@@ -29,7 +29,8 @@
 //! matrix differs little from the last, so the hierarchy may serve it: the finest level takes
 //! the new matrix (its products and its diagonal), the prolongation keeps each particle's
 //! row of the last setup (a particle that was no unknown then, one that has just left the
-//! free surface, gets an empty row: the smoother alone treats it), and the coarse matrices,
+//! free surface, takes the row of its most strongly coupled neighbour that has one, or an
+//! empty row, which leaves it to the smoother, if none has), and the coarse matrices,
 //! the smoother's interval and the coarsest factor stay as they were. Everything is still
 //! symmetric positive definite, so CG stays valid; only its iterations can grow, and the
 //! caller sets up anew when they grow too far or when many unknowns are new.
@@ -55,7 +56,7 @@ pub const CHEBYSHEV_DEGREE: usize = 2;
 pub const CHEBYSHEV_RATIO: f64 = 4.0;
 
 /// A reuse gives up (a new setup follows) when more than one unknown in this many has an
-/// empty row in the adapted prolongation (no row in the last setup's, or an empty one).
+/// empty row in the adapted prolongation.
 pub const REUSE_NEW_UNKNOWNS: usize = 10;
 
 /// Rows per parallel task of the products; systems below [`PARALLEL_ROWS`] run on one
@@ -243,8 +244,22 @@ impl Precondition for Amg {
         p.val.clear();
         p.ptr.push(0);
         let mut empty = 0;
-        for &i in unknowns {
-            let r = self.row_of[i as usize];
+        for (row, &i) in unknowns.iter().enumerate() {
+            let mut r = self.row_of[i as usize];
+            if r == NONE {
+                // A new unknown (just below the free surface) takes the row of its most
+                // strongly coupled neighbour that has one: the coarse space reaches it as
+                // it reaches that neighbour.
+                let mut best = 0.0;
+                for q in a.row_ptr[row]..a.row_ptr[row + 1] {
+                    let c = a.col[q];
+                    let w = -a.val[q];
+                    let src = self.row_of[unknowns[c] as usize];
+                    if c != row && src != NONE && w > best {
+                        (best, r) = (w, src);
+                    }
+                }
+            }
             if r != NONE {
                 let range = level.p.ptr[r as usize]..level.p.ptr[r as usize + 1];
                 p.col.extend_from_slice(&level.p.col[range.clone()]);
@@ -255,7 +270,6 @@ impl Precondition for Amg {
             }
             p.ptr.push(p.col.len());
         }
-        // Empty rows accumulate over reuses (a row lost once stays empty).
         if empty * REUSE_NEW_UNKNOWNS > n {
             return false;
         }

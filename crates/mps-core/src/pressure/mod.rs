@@ -170,10 +170,12 @@ pub struct Workspace {
     /// The second set of matrix arrays that mirror-wall systems alternate with (the
     /// assembled rows and their symmetrised copy).
     symmetric: (Vec<usize>, Vec<usize>, Vec<f64>),
-    /// The particle of each row the preconditioner now serves, and the iterations of the
-    /// solve after its last setup ([`solve_step`]).
+    /// The particle of each row the preconditioner now serves, the iterations of the
+    /// solve after its last setup, and whether the last reuse needed so many more that
+    /// the next solve sets up anew ([`solve_step`]).
     served: Vec<u32>,
     setup_iterations: usize,
+    stale: bool,
 }
 
 /// A clone starts empty: the buffers are a cache, not state.
@@ -248,12 +250,17 @@ pub fn solve_in(
 pub const REUSE_ITERATION_FACTOR: usize = 4;
 /// See [`REUSE_ITERATION_FACTOR`].
 pub const REUSE_MIN_ITERATIONS: usize = 20;
+/// A reused preconditioner that needed more than this many times the iterations of its
+/// setup's solve is set up anew at the next solve: at about twice the iterations the
+/// extra iterations cost what a setup saves (docs/performance.md, session 13).
+pub const REUSE_STALE_FACTOR: usize = 2;
 
 /// [`solve_in`] for one step of a run. With `fresh` false and
 /// `params.amg_hierarchy_steps` above 1, the preconditioner of the workspace's last solve
 /// serves this matrix where it can ([`Precondition::reuse`]; AMG only); the solve falls
 /// back to a new setup when it cannot, or when the reused one needs more than
-/// [`REUSE_ITERATION_FACTOR`] times the iterations of its setup's solve (or fails). The
+/// [`REUSE_ITERATION_FACTOR`] times the iterations of its setup's solve (or fails), and
+/// the next solve sets up when this one needed more than [`REUSE_STALE_FACTOR`] times. The
 /// result then depends on the workspace, i.e. on the steps since the last fresh setup:
 /// the caller makes `fresh` a function of the state (the solver: the step count).
 pub fn solve_step(
@@ -290,6 +297,7 @@ pub fn solve_step(
         };
     let mut reused = !fresh
         && held
+        && !workspace.stale
         && params.amg_hierarchy_steps > 1
         && pc.reuse(a, &system.particle_of, &workspace.served);
     let mut outcome = Err(PressureError::NotPositiveDefinite);
@@ -302,6 +310,9 @@ pub fn solve_step(
             ..*params
         };
         outcome = run_cg(pc, &mut x, &limit);
+        if let Ok((iterations, _)) = outcome {
+            workspace.stale = iterations > REUSE_STALE_FACTOR * workspace.setup_iterations.max(2);
+        }
         if outcome.is_err() {
             // Set up anew from the same start.
             reused = false;
@@ -312,6 +323,7 @@ pub fn solve_step(
         outcome = pc.setup(a).and_then(|()| run_cg(pc, &mut x, params));
         if let Ok((iterations, _)) = outcome {
             workspace.setup_iterations = iterations;
+            workspace.stale = false;
         }
     }
     match outcome {
