@@ -6,7 +6,7 @@
 //! step_profile` prints iterations, stage shares and memory beside the timings.
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
-use mps_benches::{settled_tank, Variant};
+use mps_benches::{settled_tank, settled_tank_with, Variant};
 use mps_core::params::Preconditioner;
 use mps_core::pressure;
 use mps_core::ParticleKind;
@@ -29,21 +29,26 @@ fn step(c: &mut Criterion) {
     let mut g = c.benchmark_group("step_refined");
     g.sample_size(10);
     for side in SIDES {
-        for preconditioner in [Preconditioner::IncompleteCholesky, Preconditioner::Amg] {
+        // `Amg/k10`: one hierarchy serves ten steps (`model.amg_hierarchy_steps`).
+        for (preconditioner, k) in [
+            (Preconditioner::IncompleteCholesky, 1),
+            (Preconditioner::Amg, 1),
+            (Preconditioner::Amg, 10),
+        ] {
             for threads in [1, 2] {
                 let pool = pool(threads);
-                let (mut solver, state) =
-                    pool.install(|| settled_tank(side, Variant::Refined, preconditioner, 20));
+                let (mut solver, state) = pool
+                    .install(|| settled_tank_with(side, Variant::Refined, preconditioner, k, 20));
                 let fluid = state.particles.count(ParticleKind::Fluid);
                 g.throughput(Throughput::Elements(fluid as u64));
-                g.bench_with_input(
-                    BenchmarkId::new(format!("{preconditioner:?}/threads{threads}"), fluid),
-                    &fluid,
-                    |b, _| {
-                        let mut s = state.clone();
-                        b.iter(|| pool.install(|| solver.step(&mut s).unwrap()));
-                    },
-                );
+                let name = match k {
+                    1 => format!("{preconditioner:?}/threads{threads}"),
+                    k => format!("{preconditioner:?}/k{k}/threads{threads}"),
+                };
+                g.bench_with_input(BenchmarkId::new(name, fluid), &fluid, |b, _| {
+                    let mut s = state.clone();
+                    b.iter(|| pool.install(|| solver.step(&mut s).unwrap()));
+                });
             }
         }
     }

@@ -237,11 +237,12 @@ pub struct PressureSolver {
     /// Steps one AMG hierarchy serves. 1 (the default, and every validation case) sets it
     /// up for every step's matrix. `k > 1` sets it up at the steps whose count is a
     /// multiple of `k` and adapts it in between (new finest matrix, the prolongation's rows
-    /// carried by particle, coarse levels kept: `pressure::solve_step`), setting up anew
-    /// sooner when a tenth of the unknowns have no row or the iterations grow fourfold.
-    /// Faster where the setup dominates (large scenes), at the price of results that
-    /// differ from `k = 1` by the flow's sensitivity to round-off (the solve's tolerance
-    /// is the same). Only AMG reuses; other preconditioners ignore it.
+    /// carried by particle, coarse levels kept: `pressure::solve_step`), and sets up
+    /// sooner when a tenth of the unknowns would have no row, when a reused solve needed
+    /// more than twice the iterations of its setup's (the next step sets up) or would need
+    /// four times (this step sets up again). Faster where the setup weighs (large scenes),
+    /// at the price of results that differ from `k = 1` by the flow's sensitivity to
+    /// round-off (the solve's tolerance is the same). Only AMG reuses.
     pub amg_hierarchy_steps: usize,
 }
 
