@@ -54,6 +54,17 @@ pub fn check(path: &Path, text: &str) -> Result<String, CliError> {
         "beyond the paper: surface pressure {:?}, reference density {:?}, shifting {:?}",
         sim.params.surface_pressure, sim.params.reference_density, sim.params.shifting
     );
+    let solve = &sim.params.pressure_solver;
+    let _ = writeln!(
+        out,
+        "pressure solve: {:?} preconditioner, relative tolerance {:e}{}",
+        solve.preconditioner,
+        solve.relative_tolerance,
+        match solve.amg_hierarchy_steps {
+            1 => String::new(),
+            k => format!(", one hierarchy for {k} steps (amg_hierarchy_steps)"),
+        }
+    );
     match sim.params.time_step {
         TimeStep::Fixed { dt } => {
             let steps = (sim.end_time / dt).round();

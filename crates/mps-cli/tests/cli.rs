@@ -449,6 +449,14 @@ fn check_reports_counts_without_running() {
     assert!(report.contains("6000 fluid"), "{report}");
     assert!(report.contains("6000 steps"), "{report}");
     assert!(report.contains("gauge_0.75, runup"), "{report}");
+    assert!(
+        report.contains("pressure solve: Amg preconditioner, relative tolerance 1e-5\n"),
+        "{report}"
+    );
+    let reusing =
+        scene("runup_vertical_wall").replace("[model]\n", "[model]\namg_hierarchy_steps = 10\n");
+    let report = mps_cli::check::check(&path, &reusing).unwrap();
+    assert!(report.contains("one hierarchy for 10 steps"), "{report}");
 }
 
 #[test]
