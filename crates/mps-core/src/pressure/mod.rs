@@ -140,7 +140,8 @@ pub struct GhostMap<'a> {
 pub struct SolveStats {
     /// Number of unknowns.
     pub unknowns: usize,
-    /// Conjugate-gradient iterations.
+    /// Conjugate-gradient iterations (with those of a reused preconditioner's solve that
+    /// was given up on, [`solve_step`]).
     pub iterations: usize,
     /// Final relative residual.
     pub relative_residual: f64,
@@ -301,6 +302,8 @@ pub fn solve_step(
         && params.amg_hierarchy_steps > 1
         && pc.reuse(a, &system.particle_of, &workspace.served);
     let mut outcome = Err(PressureError::NotPositiveDefinite);
+    // Iterations of a reuse given up on, counted in the step's.
+    let mut abandoned = 0;
     if reused {
         start.clone_from(&x);
         let limit = PressureSolver {
@@ -313,8 +316,11 @@ pub fn solve_step(
         if let Ok((iterations, _)) = outcome {
             workspace.stale = iterations > REUSE_STALE_FACTOR * workspace.setup_iterations.max(2);
         }
-        if outcome.is_err() {
+        if let Err(e) = &outcome {
             // Set up anew from the same start.
+            if let PressureError::NoConvergence { iterations, .. } = e {
+                abandoned = *iterations;
+            }
             reused = false;
             x.clone_from(&start);
         }
@@ -341,7 +347,7 @@ pub fn solve_step(
     let (iterations, relative_residual) = outcome?;
     Ok(SolveStats {
         unknowns: m,
-        iterations,
+        iterations: iterations + abandoned,
         relative_residual,
         released: system.released,
         reused,
