@@ -230,22 +230,28 @@ fn a_restarted_run_ends_bitwise_identical_to_the_uninterrupted_one() {
     restart_matches(&fixed, 0.2, 0.1, "runup-fixed");
 }
 
-#[test]
-fn periodic_checkpoints_restart_too() {
-    let text = scene("hydrostatic");
-    let out = tmp("periodic");
+/// Runs `text` to 0.1 s with a checkpoint every 0.05 s, then restarts from that checkpoint
+/// to 0.1 s in the same folder: the whole run, the checkpoint, the continuation.
+fn periodic_restart(text: &str, name: &str) -> (Outcome, Checkpoint, Outcome) {
+    let out = tmp(name);
     let mut o = options(&out, 0.1, 0);
     o.checkpoint_every = Some(0.05);
-    let whole = run(start(&text), &o).unwrap();
+    let whole = run(start(text), &o).unwrap();
     let c = Checkpoint::decode(&std::fs::read(out.join("checkpoint.ckpt")).unwrap()).unwrap();
-    assert!((c.state.time - 0.05).abs() < 1e-9, "{}", c.state.time);
     let again = run(
         Start::Restart(out.join("checkpoint.ckpt")),
         &options(&out, 0.1, 0),
     )
     .unwrap();
-    assert_bitwise(&whole.state, &again.state);
     let _ = std::fs::remove_dir_all(&out);
+    (whole, c, again)
+}
+
+#[test]
+fn periodic_checkpoints_restart_too() {
+    let (whole, c, again) = periodic_restart(&scene("hydrostatic"), "periodic");
+    assert!((c.state.time - 0.05).abs() < 1e-9, "{}", c.state.time);
+    assert_bitwise(&whole.state, &again.state);
 }
 
 #[test]
@@ -255,21 +261,11 @@ fn with_a_reused_amg_hierarchy_checkpoints_wait_for_a_setup_and_restart_exactly(
     // bit for bit where the uninterrupted run does.
     let text = scene("hydrostatic").replace("[model]\n", "[model]\namg_hierarchy_steps = 7\n");
     assert!(text.contains("amg_hierarchy_steps = 7"));
-    let out = tmp("periodic-reuse");
-    let mut o = options(&out, 0.1, 0);
-    o.checkpoint_every = Some(0.05);
-    let whole = run(start(&text), &o).unwrap();
+    let (whole, c, again) = periodic_restart(&text, "periodic-reuse");
     let setups = whole.summary["preconditioner_setups"].as_u64().unwrap();
     assert!(setups < 100 / 7 + 2, "{setups} setups in 100 steps");
-    let c = Checkpoint::decode(&std::fs::read(out.join("checkpoint.ckpt")).unwrap()).unwrap();
     assert_eq!(c.state.steps, 56);
-    let again = run(
-        Start::Restart(out.join("checkpoint.ckpt")),
-        &options(&out, 0.1, 0),
-    )
-    .unwrap();
     assert_bitwise(&whole.state, &again.state);
-    let _ = std::fs::remove_dir_all(&out);
 }
 
 #[test]

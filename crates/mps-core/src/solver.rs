@@ -169,8 +169,6 @@ pub struct Solver {
     /// The resting lines of fixed-particle walls, which the fluid must stay in front of
     /// (constants of the run, like the parameters; see [`Solver::with_fixed_wall_lines`]).
     fixed_wall_lines: Vec<MirrorWall>,
-    /// Whether this step's pressure solve sets up its preconditioner ([`Solver::starts_fresh`]).
-    fresh_preconditioner: bool,
 }
 
 #[derive(Clone, Debug, Default)]
@@ -224,7 +222,6 @@ impl Solver {
             ghosts: Ghosts::default(),
             fluid: Vec::new(),
             fixed_wall_lines: Vec::new(),
-            fresh_preconditioner: true,
         })
     }
 
@@ -352,10 +349,10 @@ impl Solver {
         check_input(&state.particles)?;
         self.check_walls(&state.walls)?;
         let dt = self.time_step(&state.particles);
-        self.fresh_preconditioner = self.starts_fresh(state);
+        let fresh = self.starts_fresh(state);
         let mut w = std::mem::take(&mut self.work);
         w.clone_from(&state.particles);
-        let result = self.stages_on(&mut w, &state.walls, dt);
+        let result = self.stages_on(&mut w, &state.walls, dt, fresh);
         let n = state.particles.len();
         if result.is_ok() {
             let p = &mut state.particles;
@@ -379,12 +376,14 @@ impl Solver {
         Ok(report)
     }
 
-    /// The stages on the working set: the step's particles followed by ghosts.
+    /// The stages on the working set: the step's particles followed by ghosts; `fresh`:
+    /// the pressure solve sets up its preconditioner ([`Solver::starts_fresh`]).
     fn stages_on(
         &mut self,
         w: &mut Particles,
         walls: &[MirrorWall],
         dt: f64,
+        fresh: bool,
     ) -> Result<StepReport, StepError> {
         let n = w.len();
         self.fluid.clear();
@@ -396,7 +395,7 @@ impl Solver {
         self.find_neighbours(w, n, walls)?;
         let (free_surface, gradient_fallbacks) = self.particle_state(w, dt);
         self.surface_pressure(w);
-        let pressure = self.solve_pressure(w, n)?;
+        let pressure = self.solve_pressure(w, n, fresh)?;
         self.clip_pressure(w);
         self.update_ghost_pressure(w, n);
         self.correct(w, dt);
@@ -825,7 +824,12 @@ impl Solver {
 
     /// Stage 5: assemble and solve the pressure Poisson equation, warm-started from the
     /// previous pressure.
-    fn solve_pressure(&mut self, p: &mut Particles, n: usize) -> Result<SolveStats, StepError> {
+    fn solve_pressure(
+        &mut self,
+        p: &mut Particles,
+        n: usize,
+        fresh: bool,
+    ) -> Result<SolveStats, StepError> {
         let t = Instant::now();
         let ghosts = GhostMap {
             first: n,
@@ -849,7 +853,7 @@ impl Solver {
             &self.params.pressure_solver,
             &mut p.pressure,
             &mut workspace,
-            self.fresh_preconditioner,
+            fresh,
         )
         .map_err(StepError::Pressure);
         // The surface particles are no unknowns: they hold their Dirichlet values.

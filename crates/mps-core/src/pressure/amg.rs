@@ -159,9 +159,7 @@ impl Precondition for Amg {
                 .get_mut(used)
                 .map(std::mem::take)
                 .unwrap_or_default();
-            level.inv_diag.clear();
-            level.inv_diag.extend((0..n).map(|i| 1.0 / m.diagonal(i)));
-            if level.inv_diag.iter().any(|d| !(d.is_finite() && *d > 0.0)) {
+            if !inverse_diagonal(m, &mut level.inv_diag) {
                 return Err(PressureError::NotPositiveDefinite);
             }
             let rho = spectral_radius(m, &level.inv_diag);
@@ -274,9 +272,7 @@ impl Precondition for Amg {
             return false;
         }
         // (A failed reuse is followed by a setup, which rewrites the diagonal.)
-        level.inv_diag.clear();
-        level.inv_diag.extend((0..n).map(|i| 1.0 / a.diagonal(i)));
-        if level.inv_diag.iter().any(|d| !(d.is_finite() && *d > 0.0)) {
+        if !inverse_diagonal(a, &mut level.inv_diag) {
             return false;
         }
         std::mem::swap(&mut level.p, &mut self.spare_p);
@@ -374,6 +370,13 @@ fn chebyshev(m: Csr, level: &mut Level, b: &[f64], x: &mut [f64], x_is_zero: boo
         }
         rho = rho_new;
     }
+}
+
+/// `1 / m_ii` into `out`; `false` where a diagonal entry is not positive and finite.
+fn inverse_diagonal(m: Csr, out: &mut Vec<f64>) -> bool {
+    out.clear();
+    out.extend((0..m.n()).map(|i| 1.0 / m.diagonal(i)));
+    out.iter().all(|d| d.is_finite() && *d > 0.0)
 }
 
 /// Which entries of `m` are strong connections (module step 1; the diagonal is not).

@@ -334,7 +334,9 @@ pub fn solve_step(
     }
     match outcome {
         Ok(_) => {
-            workspace.served.clone_from(&system.particle_of);
+            if params.amg_hierarchy_steps > 1 {
+                workspace.served.clone_from(&system.particle_of);
+            }
             scatter(system, &x, pressure);
         }
         // A failed solve leaves nothing worth keeping (nor a preconditioner whose rows

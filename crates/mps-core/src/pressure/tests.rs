@@ -504,15 +504,20 @@ fn conjugate_gradient_matches_sparse_cholesky() {
 
 /// A tank of `width x depth` with the top row as free surface and a wavy source.
 fn wavy_system(width: f64, depth: f64) -> PressureSystem {
-    let p = tank(width, depth);
+    wavy_system_of(&tank(width, depth), depth)
+}
+
+/// The system of particles `p` with those above `surface - l0` as free surface and a wavy
+/// source.
+fn wavy_system_of(p: &Particles, surface: f64) -> PressureSystem {
     let src: Vec<f64> = p
         .position
         .iter()
         .map(|x| 1e4 * (x.x * 31.0).sin() + 5e3 * x.y)
         .collect();
     system(
-        &p,
-        &surface_flags(&p, depth),
+        p,
+        &surface_flags(p, surface),
         &src,
         SingularClusterPolicy::Error,
     )
@@ -690,18 +695,7 @@ fn moved_system(amplitude: f64, surface: f64) -> PressureSystem {
             *x += d;
         }
     }
-    let src: Vec<f64> = p
-        .position
-        .iter()
-        .map(|x| 1e4 * (x.x * 31.0).sin() + 5e3 * x.y)
-        .collect();
-    system(
-        &p,
-        &surface_flags(&p, surface),
-        &src,
-        SingularClusterPolicy::Error,
-    )
-    .unwrap()
+    wavy_system_of(&p, surface)
 }
 
 fn amg_params(hierarchy_steps: usize) -> PressureSolver {
