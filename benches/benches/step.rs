@@ -1,12 +1,14 @@
 //! Criterion benchmarks: one full refined time step with each preconditioner, and the
 //! pressure solve alone (assembly plus conjugate gradient), on hydrostatic tanks of about
-//! 1.6k, 10k, 40k and 160k fluid particles, on 1 and 2 threads.
+//! 1.6k, 10k, 40k and 160k fluid particles, on 1 and 2 threads; and one neighbour search
+//! over the same tanks.
 //!
 //! `cargo bench -p mps-benches` runs them; `cargo run --release -p mps-benches --example
 //! step_profile` prints iterations, stage shares and memory beside the timings.
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use mps_benches::{settled_tank, settled_tank_with, Variant};
+use mps_core::neighbours::NeighbourLists;
 use mps_core::params::Preconditioner;
 use mps_core::pressure;
 use mps_core::ParticleKind;
@@ -84,5 +86,37 @@ fn ppe(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, step, ppe);
+/// The neighbour search alone: one build of the lists over a settled tank's particles
+/// (fluid and fixed wall particles) at the solver's search radius.
+fn neighbours(c: &mut Criterion) {
+    let mut g = c.benchmark_group("neighbour_search");
+    g.sample_size(20);
+    for side in SIDES {
+        let (solver, state) = settled_tank(side, Variant::Refined, Preconditioner::Amg, 2);
+        let radius = solver.neighbour_lists().radius();
+        let kind = &state.particles.kind;
+        let fluid = state.particles.count(ParticleKind::Fluid);
+        g.throughput(Throughput::Elements(fluid as u64));
+        for threads in [1, 2] {
+            let pool = pool(threads);
+            let mut lists = NeighbourLists::new();
+            g.bench_with_input(
+                BenchmarkId::new(format!("threads{threads}"), fluid),
+                &fluid,
+                |b, _| {
+                    b.iter(|| {
+                        pool.install(|| {
+                            lists
+                                .build(&state.particles.position, radius, |i| kind[i].is_target())
+                                .unwrap()
+                        })
+                    });
+                },
+            );
+        }
+    }
+    g.finish();
+}
+
+criterion_group!(benches, step, ppe, neighbours);
 criterion_main!(benches);

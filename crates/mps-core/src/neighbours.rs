@@ -55,9 +55,16 @@ pub struct NeighbourLists {
     indices: Vec<u32>,
     cell_start: Vec<u32>,
     cell_particles: Vec<u32>,
-    cell_of: Vec<u32>,
+    /// Each particle's cell as (column, row).
+    cell_of: Vec<[u32; 2]>,
+    /// `positions` in `cell_particles` order.
+    cell_positions: Vec<Vec2>,
     /// Each target's neighbours before packing, in slots sized by its block of cells.
     scratch: Vec<u32>,
+    /// Where each target's slot of `scratch` starts.
+    starts: Vec<usize>,
+    /// Each target's slot size, then its neighbour count.
+    counts: Vec<u32>,
 }
 
 /// Limit on cells per particle before the search calls the domain a blow-up (beyond a
@@ -109,20 +116,29 @@ impl NeighbourLists {
         assert!(radius > 0.0, "neighbour radius must be positive");
         self.radius = radius;
         let n = positions.len();
-        let mut lo = Vec2::repeat(f64::INFINITY);
-        let mut hi = Vec2::repeat(f64::NEG_INFINITY);
-        for (i, p) in positions.iter().enumerate() {
-            if !(p.x.is_finite() && p.y.is_finite()) {
-                return Err(NeighbourError::NonFinitePosition { particle: i });
-            }
-            lo = lo.inf(p);
-            hi = hi.sup(p);
+        if let Some(i) = positions
+            .par_iter()
+            .position_first(|p| !(p.x.is_finite() && p.y.is_finite()))
+        {
+            return Err(NeighbourError::NonFinitePosition { particle: i });
         }
         if n == 0 {
             self.offsets = vec![0];
             self.indices.clear();
             return Ok(());
         }
+        // Minimum and maximum are exact, so the parallel reduction's grouping is immaterial.
+        let (lo, hi) = positions
+            .par_iter()
+            .with_min_len(BLOCK)
+            .fold(
+                || (Vec2::repeat(f64::INFINITY), Vec2::repeat(f64::NEG_INFINITY)),
+                |(lo, hi), p| (lo.inf(p), hi.sup(p)),
+            )
+            .reduce(
+                || (Vec2::repeat(f64::INFINITY), Vec2::repeat(f64::NEG_INFINITY)),
+                |a, b| (a.0.inf(&b.0), a.1.sup(&b.1)),
+            );
         let nx = ((hi.x - lo.x) / radius).floor() as u64 + 1;
         let ny = ((hi.y - lo.y) / radius).floor() as u64 + 1;
         let cells = nx * ny;
@@ -134,22 +150,24 @@ impl NeighbourLists {
             });
         }
         let (nx, ny) = (nx as usize, ny as usize);
-        let cell = |p: &Vec2| -> (usize, usize) {
+        let cell = |p: &Vec2| -> [u32; 2] {
             let cx = (((p.x - lo.x) / radius) as usize).min(nx - 1);
             let cy = (((p.y - lo.y) / radius) as usize).min(ny - 1);
-            (cx, cy)
+            [cx as u32, cy as u32]
         };
+        let id = |[cx, cy]: [u32; 2]| cy as usize * nx + cx as usize;
 
-        // Stable counting sort of particles into cells.
-        self.cell_of.clear();
-        self.cell_of.extend(positions.iter().map(|p| {
-            let (cx, cy) = cell(p);
-            (cy * nx + cx) as u32
-        }));
+        // Stable counting sort of particles into cells, and their positions in cell order
+        // (so that the distance pass reads them contiguously).
+        positions
+            .par_iter()
+            .with_min_len(BLOCK)
+            .map(cell)
+            .collect_into_vec(&mut self.cell_of);
         self.cell_start.clear();
         self.cell_start.resize(nx * ny + 1, 0);
         for &c in &self.cell_of {
-            self.cell_start[c as usize + 1] += 1;
+            self.cell_start[id(c) + 1] += 1;
         }
         for c in 0..nx * ny {
             self.cell_start[c + 1] += self.cell_start[c];
@@ -159,134 +177,162 @@ impl NeighbourLists {
         {
             let mut fill = self.cell_start.clone();
             for (i, &c) in self.cell_of.iter().enumerate() {
-                self.cell_particles[fill[c as usize] as usize] = i as u32;
-                fill[c as usize] += 1;
+                self.cell_particles[fill[id(c)] as usize] = i as u32;
+                fill[id(c)] += 1;
             }
         }
+        self.cell_particles
+            .par_iter()
+            .with_min_len(BLOCK)
+            .map(|&j| positions[j as usize])
+            .collect_into_vec(&mut self.cell_positions);
 
         let grid = Grid {
-            lo,
             radius,
             nx,
             ny,
             cell_start: &self.cell_start,
             cell_particles: &self.cell_particles,
+            cell_positions: &self.cell_positions,
         };
+        let cell_of = &self.cell_of;
         // One distance pass: each target's slot of a scratch array is sized by the
         // particles of its 3x3 block of cells (an upper bound, without distances), filled
-        // in parallel, then the found neighbours are packed into the lists in the same
-        // order. (Counting first and filling second took two distance passes.)
-        let bounds: Vec<u32> = (0..n)
+        // in parallel by blocks of targets, then the found neighbours are packed into the
+        // lists in the same order. (Counting first and filling second took two distance
+        // passes.)
+        let mut starts = std::mem::take(&mut self.starts);
+        (0..n)
             .into_par_iter()
+            .with_min_len(BLOCK)
             .map(|i| {
                 if is_target(i) {
-                    grid.block_size(positions, i)
+                    grid.block_size(cell_of[i])
                 } else {
                     0
                 }
             })
-            .collect();
-        let mut starts = Vec::with_capacity(n + 1);
+            .collect_into_vec(&mut self.counts);
+        starts.clear();
+        starts.reserve(n + 1);
         starts.push(0usize);
-        for &b in &bounds {
+        for &b in &self.counts {
             let last = *starts.last().unwrap();
             starts.push(last + b as usize);
         }
-        self.scratch.clear();
+        // Every slot is written before it is read: no need to clear what a previous build
+        // left (zeroing it was a tenth of a build).
         self.scratch.resize(*starts.last().unwrap(), 0);
-        let mut slots: Vec<&mut [u32]> = Vec::with_capacity(n);
-        let mut rest = &mut self.scratch[..];
-        for &b in &bounds {
-            let (head, tail) = rest.split_at_mut(b as usize);
-            slots.push(head);
-            rest = tail;
-        }
-        let counts: Vec<u32> = slots
-            .into_par_iter()
-            .enumerate()
-            .map(|(i, out)| {
-                let mut k = 0;
-                if !out.is_empty() {
-                    grid.visit(positions, i, |j| {
-                        out[k] = j;
-                        k += 1;
-                    });
+        {
+            let mut pieces = Vec::with_capacity(n.div_ceil(BLOCK));
+            let mut rest = &mut self.scratch[..];
+            let mut counts = &mut self.counts[..];
+            for b in 0..n.div_ceil(BLOCK) {
+                let (first, last) = (b * BLOCK, ((b + 1) * BLOCK).min(n));
+                let (head, tail) = rest.split_at_mut(starts[last] - starts[first]);
+                let (c, c_tail) = counts.split_at_mut(last - first);
+                pieces.push((first, head, c));
+                rest = tail;
+                counts = c_tail;
+            }
+            let starts = &starts;
+            pieces.into_par_iter().for_each(|(first, out, counts)| {
+                let base = starts[first];
+                for (k, count) in counts.iter_mut().enumerate() {
+                    if *count == 0 {
+                        continue;
+                    }
+                    let i = first + k;
+                    let slot = &mut out[starts[i] - base..starts[i + 1] - base];
+                    *count = grid.fill(positions[i], cell_of[i], i as u32, slot) as u32;
                 }
-                k as u32
-            })
-            .collect();
+            });
+        }
         self.offsets.clear();
         self.offsets.reserve(n + 1);
         self.offsets.push(0);
-        for &c in &counts {
+        for &c in &self.counts {
             let last = *self.offsets.last().unwrap();
             self.offsets.push(last + c as usize);
         }
-        self.indices.clear();
         self.indices.resize(*self.offsets.last().unwrap(), 0);
-        let mut lists: Vec<&mut [u32]> = Vec::with_capacity(n);
-        let mut rest = &mut self.indices[..];
-        for &c in &counts {
-            let (head, tail) = rest.split_at_mut(c as usize);
-            lists.push(head);
-            rest = tail;
+        {
+            let mut pieces = Vec::with_capacity(n.div_ceil(BLOCK));
+            let mut rest = &mut self.indices[..];
+            for b in 0..n.div_ceil(BLOCK) {
+                let (first, last) = (b * BLOCK, ((b + 1) * BLOCK).min(n));
+                let (head, tail) = rest.split_at_mut(self.offsets[last] - self.offsets[first]);
+                pieces.push((first, last, head));
+                rest = tail;
+            }
+            let (offsets, scratch, starts) = (&self.offsets, &self.scratch, &starts);
+            pieces.into_par_iter().for_each(|(first, last, out)| {
+                let base = offsets[first];
+                for i in first..last {
+                    let len = offsets[i + 1] - offsets[i];
+                    out[offsets[i] - base..offsets[i + 1] - base]
+                        .copy_from_slice(&scratch[starts[i]..starts[i] + len]);
+                }
+            });
         }
-        let scratch = &self.scratch;
-        lists
-            .into_par_iter()
-            .with_min_len(1024)
-            .enumerate()
-            .for_each(|(i, out)| out.copy_from_slice(&scratch[starts[i]..starts[i] + out.len()]));
+        self.starts = starts;
         Ok(())
     }
 }
 
+/// Targets per parallel task of a build.
+const BLOCK: usize = 1024;
+
 /// The binned particles of one build.
 struct Grid<'a> {
-    lo: Vec2,
     radius: f64,
     nx: usize,
     ny: usize,
     cell_start: &'a [u32],
     cell_particles: &'a [u32],
+    /// The particles' positions in `cell_particles` order.
+    cell_positions: &'a [Vec2],
 }
 
 impl Grid<'_> {
-    /// The number of particles in the 3x3 block of cells around `i` (including `i`):
-    /// an upper bound on its neighbours.
+    /// The rows of the 3x3 block of cells around cell `c` (column, row), each as the range of
+    /// `cell_particles` its (up to) three consecutive cells occupy.
     #[inline]
-    fn block_size(&self, positions: &[Vec2], i: usize) -> u32 {
-        let p = positions[i];
-        let cx = (((p.x - self.lo.x) / self.radius) as usize).min(self.nx - 1);
-        let cy = (((p.y - self.lo.y) / self.radius) as usize).min(self.ny - 1);
-        let mut total = 0;
-        for yy in cy.saturating_sub(1)..=(cy + 1).min(self.ny - 1) {
+    fn block_rows(&self, [cx, cy]: [u32; 2]) -> impl Iterator<Item = std::ops::Range<usize>> + '_ {
+        let (cx, cy) = (cx as usize, cy as usize);
+        let (x0, x1) = (cx.saturating_sub(1), (cx + 1).min(self.nx - 1));
+        (cy.saturating_sub(1)..=(cy + 1).min(self.ny - 1)).map(move |yy| {
             let row = yy * self.nx;
-            let (a, b) = (row + cx.saturating_sub(1), row + (cx + 1).min(self.nx - 1));
-            total += self.cell_start[b + 1] - self.cell_start[a];
-        }
-        total
+            self.cell_start[row + x0] as usize..self.cell_start[row + x1 + 1] as usize
+        })
     }
 
-    /// Calls `f(j)` for every particle `j != i` closer than the radius, cells visited
-    /// row by row over the 3x3 block and particles in cell order.
+    /// The number of particles in the 3x3 block of cells around cell `c` (including the
+    /// target itself): an upper bound on its neighbours.
     #[inline]
-    fn visit(&self, positions: &[Vec2], i: usize, mut f: impl FnMut(u32)) {
-        let p = positions[i];
+    fn block_size(&self, c: [u32; 2]) -> u32 {
+        self.block_rows(c).map(|r| r.len() as u32).sum()
+    }
+
+    /// Writes into `slot` every particle `j != i` closer than the radius to `p` (particle
+    /// `i`, in cell `c`), cells visited row by row over the 3x3 block and particles in
+    /// cell order, and returns how many. `slot` holds the block ([`Grid::block_size`]).
+    /// Each candidate is written and kept or overwritten without a branch (about a third
+    /// of the block is kept, an unpredictable branch).
+    #[inline]
+    fn fill(&self, p: Vec2, c: [u32; 2], i: u32, slot: &mut [u32]) -> usize {
         let r2 = self.radius * self.radius;
-        let cx = (((p.x - self.lo.x) / self.radius) as usize).min(self.nx - 1);
-        let cy = (((p.y - self.lo.y) / self.radius) as usize).min(self.ny - 1);
-        for yy in cy.saturating_sub(1)..=(cy + 1).min(self.ny - 1) {
-            for xx in cx.saturating_sub(1)..=(cx + 1).min(self.nx - 1) {
-                let c = yy * self.nx + xx;
-                let (s, e) = (self.cell_start[c] as usize, self.cell_start[c + 1] as usize);
-                for &j in &self.cell_particles[s..e] {
-                    if j as usize != i && (positions[j as usize] - p).norm_squared() < r2 {
-                        f(j);
-                    }
-                }
+        let mut m = 0;
+        for range in self.block_rows(c) {
+            let js = &self.cell_particles[range.clone()];
+            let qs = &self.cell_positions[range];
+            for (&j, q) in js.iter().zip(qs) {
+                // m <= the candidates seen before this one < slot.len().
+                slot[m] = j;
+                m += usize::from(j != i && (q - p).norm_squared() < r2);
             }
         }
+        m
     }
 }
 
@@ -316,6 +362,45 @@ mod tests {
                 got.sort_unstable();
                 let want = if i % 7 == 3 { vec![] } else { brute(&positions, radius, i) };
                 prop_assert_eq!(got, want);
+            }
+        }
+    }
+
+    /// The lists' order, which every sum over neighbours follows: ascending cell of the
+    /// neighbour (cells of side `radius` from the particles' lower corner, row by row),
+    /// then ascending index.
+    fn expected_order(positions: &[Vec2], radius: f64, i: usize) -> Vec<u32> {
+        let lo = positions
+            .iter()
+            .fold(Vec2::repeat(f64::INFINITY), |a, p| a.inf(p));
+        let hi = positions
+            .iter()
+            .fold(Vec2::repeat(f64::NEG_INFINITY), |a, p| a.sup(p));
+        let nx = ((hi.x - lo.x) / radius).floor() as usize + 1;
+        let ny = ((hi.y - lo.y) / radius).floor() as usize + 1;
+        let cell = |p: Vec2| {
+            let cx = (((p.x - lo.x) / radius) as usize).min(nx - 1);
+            let cy = (((p.y - lo.y) / radius) as usize).min(ny - 1);
+            cy * nx + cx
+        };
+        let mut js = brute(positions, radius, i);
+        js.sort_by_key(|&j| (cell(positions[j as usize]), j));
+        js
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(64))]
+        #[test]
+        fn lists_follow_cell_then_index_order(
+            raw in prop::collection::vec((-1.0f64..1.0, -0.5f64..0.5), 1..1500),
+            radius in 0.01f64..0.4,
+        ) {
+            let positions: Vec<Vec2> = raw.iter().map(|&(x, y)| Vec2::new(x, y)).collect();
+            let mut lists = NeighbourLists::new();
+            lists.build(&positions, radius, |i| i % 5 != 1).unwrap();
+            for i in 0..positions.len() {
+                let want = if i % 5 == 1 { vec![] } else { expected_order(&positions, radius, i) };
+                prop_assert_eq!(lists.of(i), &want[..]);
             }
         }
     }
