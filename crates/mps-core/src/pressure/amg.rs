@@ -35,7 +35,7 @@
 //! symmetric positive definite, so CG stays valid; only its iterations can grow, and the
 //! caller sets up anew when they grow too far or when many unknowns are new.
 
-use super::krylov::{block_sum, Csr};
+use super::krylov::{block_sum, ColumnIndex, Csr};
 use super::{Precondition, PressureError};
 use faer::linalg::solvers::Solve;
 use faer::sparse::linalg::solvers::Llt;
@@ -284,7 +284,7 @@ impl Precondition for Amg {
         true
     }
 
-    fn apply(&mut self, a: Csr, r: &[f64], z: &mut [f64]) {
+    fn apply(&mut self, a: Csr<u32>, r: &[f64], z: &mut [f64]) {
         cycle(
             &mut self.levels,
             &self.coarse,
@@ -297,11 +297,11 @@ impl Precondition for Amg {
 }
 
 /// `x = V(b)`: one V-cycle from the first of `levels`, whose matrix is `m`.
-fn cycle(
+fn cycle<I: ColumnIndex>(
     levels: &mut [Level],
     coarse: &[Sparse],
     coarsest: Option<&Llt<usize, f64>>,
-    m: Csr,
+    m: Csr<I>,
     b: &[f64],
     x: &mut [f64],
 ) {
@@ -336,7 +336,13 @@ fn cycle(
 
 /// `CHEBYSHEV_DEGREE` steps of the Chebyshev iteration for `m x = b` preconditioned by the
 /// diagonal, from `x` (Saad, *Iterative Methods for Sparse Linear Systems*, alg. 12.1).
-fn chebyshev(m: Csr, level: &mut Level, b: &[f64], x: &mut [f64], x_is_zero: bool) {
+fn chebyshev<I: ColumnIndex>(
+    m: Csr<I>,
+    level: &mut Level,
+    b: &[f64],
+    x: &mut [f64],
+    x_is_zero: bool,
+) {
     let upper = level.lambda_max;
     let lower = upper / (1.1 * CHEBYSHEV_RATIO);
     let theta = 0.5 * (upper + lower);

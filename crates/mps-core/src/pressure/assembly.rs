@@ -88,8 +88,8 @@ pub(super) const ROW_BLOCK: usize = 1024;
 
 /// Consecutive assembled rows: their lengths, sorted columns and values, whether each
 /// couples to a Dirichlet particle, and each row's ghost offset term.
-#[derive(Default)]
-struct RowBlock {
+#[derive(Debug, Default)]
+pub(super) struct RowBlock {
     len: Vec<usize>,
     col: Vec<u32>,
     val: Vec<f64>,
@@ -97,6 +97,19 @@ struct RowBlock {
     extra: Vec<f64>,
     /// Whether the row has a ghost coupling (only such rows can be asymmetric).
     ghosted: Vec<bool>,
+    /// Scratch: one row's entries before sorting.
+    entries: Vec<(usize, f64)>,
+}
+
+impl RowBlock {
+    fn clear(&mut self) {
+        self.len.clear();
+        self.col.clear();
+        self.val.clear();
+        self.anchored.clear();
+        self.extra.clear();
+        self.ghosted.clear();
+    }
 }
 
 /// Assembles the rows of the given unknowns; also returns, per row, whether the row
@@ -126,74 +139,75 @@ fn assemble_unknowns(
         }
     }
     let m = particle_of.len();
-    // Rows are built in fixed blocks, in parallel, and joined in block order.
-    let blocks: Vec<RowBlock> = (0..m.div_ceil(ROW_BLOCK))
-        .into_par_iter()
-        .map(|b| {
-            let range = b * ROW_BLOCK..((b + 1) * ROW_BLOCK).min(m);
-            let mut block = RowBlock::default();
-            let mut entries: Vec<(usize, f64)> = Vec::with_capacity(64);
-            for row in range {
-                let i = particle_of[row] as usize;
-                let p = hood.position[i];
-                entries.clear();
-                let (mut diag, mut anchored, mut extra) = (0.0, false, 0.0);
-                let mut ghosted = false;
-                for &j in hood.lists.of(i) {
-                    let j = j as usize;
-                    if hood.kind[j] == ParticleKind::Dummy {
-                        continue;
-                    }
-                    let r2 = (hood.position[j] - p).norm_squared();
-                    if r2 >= re2 {
-                        continue;
-                    }
-                    let w = coef * weight_sq(r2, re2);
-                    let target = if hood.kind[j] == ParticleKind::Ghost {
-                        let g = j - ghosts.first;
-                        extra += w * ghosts.offset[g];
-                        ghosted = true;
-                        ghosts.source[g] as usize
-                    } else {
-                        j
-                    };
-                    if target == i {
-                        // A particle's own ghost: p_i cancels, only the offset remains.
-                        continue;
-                    }
-                    diag += w;
-                    if row_of[target] != NOT_UNKNOWN {
-                        entries.push((row_of[target] as usize, -w));
-                    } else {
-                        anchored = true;
-                        // A known pressure moves to the right-hand side (through a ghost
-                        // too: its pressure is its source's plus the offset above).
-                        if let Some(&v) = dirichlet_value.get(target) {
-                            extra += w * v;
-                        }
+    // Rows are built in fixed blocks, in parallel, and joined in block order. The blocks'
+    // buffers live in the workspace (allocating them anew each step cost page faults).
+    let mut blocks = std::mem::take(&mut workspace.row_blocks);
+    blocks.resize_with(m.div_ceil(ROW_BLOCK), RowBlock::default);
+    blocks.truncate(m.div_ceil(ROW_BLOCK));
+    blocks.par_iter_mut().enumerate().for_each(|(b, block)| {
+        let range = b * ROW_BLOCK..((b + 1) * ROW_BLOCK).min(m);
+        block.clear();
+        let mut entries = std::mem::take(&mut block.entries);
+        for row in range {
+            let i = particle_of[row] as usize;
+            let p = hood.position[i];
+            entries.clear();
+            let (mut diag, mut anchored, mut extra) = (0.0, false, 0.0);
+            let mut ghosted = false;
+            for &j in hood.lists.of(i) {
+                let j = j as usize;
+                if hood.kind[j] == ParticleKind::Dummy {
+                    continue;
+                }
+                let r2 = (hood.position[j] - p).norm_squared();
+                if r2 >= re2 {
+                    continue;
+                }
+                let w = coef * weight_sq(r2, re2);
+                let target = if hood.kind[j] == ParticleKind::Ghost {
+                    let g = j - ghosts.first;
+                    extra += w * ghosts.offset[g];
+                    ghosted = true;
+                    ghosts.source[g] as usize
+                } else {
+                    j
+                };
+                if target == i {
+                    // A particle's own ghost: p_i cancels, only the offset remains.
+                    continue;
+                }
+                diag += w;
+                if row_of[target] != NOT_UNKNOWN {
+                    entries.push((row_of[target] as usize, -w));
+                } else {
+                    anchored = true;
+                    // A known pressure moves to the right-hand side (through a ghost
+                    // too: its pressure is its source's plus the offset above).
+                    if let Some(&v) = dirichlet_value.get(target) {
+                        extra += w * v;
                     }
                 }
-                entries.push((row, diag));
-                entries.sort_unstable_by_key(|e| e.0);
-                // A particle and its ghost share a column: sum them.
-                entries.dedup_by(|later, kept| {
-                    if later.0 == kept.0 {
-                        kept.1 += later.1;
-                        true
-                    } else {
-                        false
-                    }
-                });
-                block.len.push(entries.len());
-                block.col.extend(entries.iter().map(|e| e.0 as u32));
-                block.val.extend(entries.iter().map(|e| e.1));
-                block.anchored.push(anchored);
-                block.extra.push(extra);
-                block.ghosted.push(ghosted);
             }
-            block
-        })
-        .collect();
+            entries.push((row, diag));
+            entries.sort_unstable_by_key(|e| e.0);
+            // A particle and its ghost share a column: sum them.
+            entries.dedup_by(|later, kept| {
+                if later.0 == kept.0 {
+                    kept.1 += later.1;
+                    true
+                } else {
+                    false
+                }
+            });
+            block.len.push(entries.len());
+            block.col.extend(entries.iter().map(|e| e.0 as u32));
+            block.val.extend(entries.iter().map(|e| e.1));
+            block.anchored.push(anchored);
+            block.extra.push(extra);
+            block.ghosted.push(ghosted);
+        }
+        block.entries = entries;
+    });
     let nnz = blocks.iter().map(|b| b.col.len()).sum();
     let mut row_ptr = std::mem::take(&mut workspace.row_ptr);
     row_ptr.clear();
@@ -211,11 +225,10 @@ fn assemble_unknowns(
         ghosted.extend_from_slice(&block.ghosted);
     }
     // The entries (most of the data) are copied block by block in parallel.
+    // Every entry is written below: what a previous step left need not be cleared.
     let mut col_idx = std::mem::take(&mut workspace.col);
-    col_idx.clear();
     col_idx.resize(nnz, 0);
     let mut values = std::mem::take(&mut workspace.val);
-    values.clear();
     values.resize(nnz, 0.0);
     {
         let mut targets = Vec::with_capacity(blocks.len());
@@ -233,6 +246,7 @@ fn assemble_unknowns(
             v.copy_from_slice(&block.val);
         });
     }
+    workspace.row_blocks = blocks;
     let mut asymmetry = 0.0;
     if !ghosts.source.is_empty() {
         // Reflections are isometries, so a pair's ghost couplings match from both sides

@@ -49,7 +49,7 @@ impl Precondition for Ic0 {
         Ok(())
     }
 
-    fn apply(&mut self, _a: Csr, r: &[f64], z: &mut [f64]) {
+    fn apply(&mut self, _a: Csr<u32>, r: &[f64], z: &mut [f64]) {
         let factor = self
             .factor
             .as_ref()

@@ -17,7 +17,7 @@ impl Precondition for Jacobi {
         Ok(())
     }
 
-    fn apply(&mut self, _a: Csr, r: &[f64], z: &mut [f64]) {
+    fn apply(&mut self, _a: Csr<u32>, r: &[f64], z: &mut [f64]) {
         z.iter_mut()
             .zip(r)
             .zip(&self.inv_diag)

@@ -38,7 +38,7 @@ pub(crate) fn sparse_dot<I: ColumnIndex>(val: &[f64], col: &[I], x: &[f64], offs
 
 /// A column index of a compressed-row matrix: `usize` (faer's) or `u32` (a quarter less
 /// memory traffic per entry in the loops that stream the matrix).
-pub(crate) trait ColumnIndex: Copy + Send + Sync {
+pub(crate) trait ColumnIndex: Copy + Send + Sync + std::fmt::Debug {
     /// The index as `usize`.
     fn index(self) -> usize;
 }
@@ -57,11 +57,13 @@ impl ColumnIndex for u32 {
     }
 }
 
-/// Borrowed compressed-row view with a row-parallel product.
+/// Borrowed compressed-row view with a row-parallel product; columns as faer's `usize`
+/// or, in the loops that stream the matrix many times a solve, as `u32`
+/// ([`Csr::with_columns`]).
 #[derive(Debug, Clone, Copy)]
-pub(crate) struct Csr<'a> {
+pub(crate) struct Csr<'a, I = usize> {
     pub(crate) row_ptr: &'a [usize],
-    pub(crate) col: &'a [usize],
+    pub(crate) col: &'a [I],
     pub(crate) val: &'a [f64],
 }
 
@@ -75,6 +77,24 @@ impl<'a> Csr<'a> {
         }
     }
 
+    /// The same matrix with its columns copied into `col32` as `u32` (the same products,
+    /// bit for bit, with a quarter less memory traffic per entry).
+    pub(crate) fn with_columns(self, col32: &'a mut Vec<u32>) -> Csr<'a, u32> {
+        assert!(
+            self.n() < u32::MAX as usize,
+            "more unknowns than u32 indices reach"
+        );
+        col32.clear();
+        col32.extend(self.col.iter().map(|&c| c as u32));
+        Csr {
+            row_ptr: self.row_ptr,
+            col: col32,
+            val: self.val,
+        }
+    }
+}
+
+impl<I: ColumnIndex> Csr<'_, I> {
     pub(crate) fn n(&self) -> usize {
         self.row_ptr.len() - 1
     }
@@ -82,7 +102,7 @@ impl<'a> Csr<'a> {
     /// `a_ii`, or zero where the row stores none.
     pub(crate) fn diagonal(&self, i: usize) -> f64 {
         (self.row_ptr[i]..self.row_ptr[i + 1])
-            .find(|&p| self.col[p] == i)
+            .find(|&p| self.col[p].index() == i)
             .map_or(0.0, |p| self.val[p])
     }
 
@@ -135,7 +155,7 @@ fn columns<'a>(
     })
 }
 
-impl LinOp<f64> for Csr<'_> {
+impl<I: ColumnIndex> LinOp<f64> for Csr<'_, I> {
     fn apply_scratch(&self, _rhs_ncols: usize, _par: Par) -> StackReq {
         StackReq::EMPTY
     }
@@ -193,18 +213,14 @@ pub(crate) fn ordered_sum<T: Send>(items: Vec<T>, f: impl Fn(T) -> f64 + Sync + 
 /// stopping rule as faer's: `||r|| <= relative_tolerance ||b||`, with the recursively
 /// updated residual. Returns `(iterations, relative residual)`.
 pub(super) fn fused_pcg(
-    a: Csr,
+    a: Csr<u32>,
     b: &[f64],
     x: &mut [f64],
     params: &PressureSolver,
-    (vectors, col32): (&mut [Vec<f64>; 4], &mut Vec<u32>),
+    vectors: &mut [Vec<f64>; 4],
     mut precondition: impl FnMut(&[f64], &mut [f64]),
 ) -> Result<(usize, f64), PressureError> {
     let n = b.len();
-    assert!(
-        n < u32::MAX as usize,
-        "more unknowns than u32 indices reach"
-    );
     let b_norm = block_sum(n, |k| b[k].iter().map(|v| v * v).sum::<f64>()).sqrt();
     if n == 0 || b_norm == 0.0 {
         x.iter_mut().for_each(|v| *v = 0.0);
@@ -225,21 +241,17 @@ pub(super) fn fused_pcg(
     precondition(r, z);
     p.copy_from_slice(z);
     let mut rz = block_sum(n, |k| dot(&r[k.clone()], &z[k]));
-    // The product streams the matrix once per iteration: u32 columns make that a quarter
-    // less memory traffic (the system has far fewer than 2^32 unknowns).
-    col32.clear();
-    col32.extend(a.col.iter().map(|&c| c as u32));
     for iter in 1..=params.max_iterations {
         // q = A p and p . q in one pass.
         let pq = {
-            let (p_ref, a_ref, col32) = (&*p, a, &*col32);
+            let (p_ref, a_ref) = (&*p, a);
             let qs: Vec<(usize, &mut [f64])> = q.chunks_mut(BLOCK).enumerate().collect();
             let part = |(c, chunk): (usize, &mut [f64])| {
                 let mut s = 0.0;
                 for (k, o) in chunk.iter_mut().enumerate() {
                     let i = c * BLOCK + k;
                     let (lo, hi) = (a_ref.row_ptr[i], a_ref.row_ptr[i + 1]);
-                    *o = sparse_dot(&a_ref.val[lo..hi], &col32[lo..hi], p_ref, 0);
+                    *o = sparse_dot(&a_ref.val[lo..hi], &a_ref.col[lo..hi], p_ref, 0);
                     s += *o * p_ref[i];
                 }
                 s
@@ -300,7 +312,7 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
 #[derive(Debug)]
 struct FaerPrecond<'a> {
     inner: Mutex<&'a mut dyn Precondition>,
-    a: Csr<'a>,
+    a: Csr<'a, u32>,
 }
 
 impl LinOp<f64> for FaerPrecond<'_> {
@@ -338,7 +350,7 @@ impl Precond<f64> for FaerPrecond<'_> {}
 /// The same solve by faer's `conjugate_gradient` (the cross-check of [`fused_pcg`]), with
 /// a preconditioner already set up for `a`.
 pub(super) fn faer_pcg<'a>(
-    a: Csr<'a>,
+    a: Csr<'a, u32>,
     rhs: &[f64],
     x: &mut [f64],
     params: &PressureSolver,
@@ -375,7 +387,7 @@ pub(super) fn faer_pcg<'a>(
 
 fn cg_with<P: Precond<f64>>(
     precond: &P,
-    a: Csr,
+    a: Csr<u32>,
     b: MatRef<'_, f64>,
     x: MatMut<'_, f64>,
     cg: CgParams<f64>,

@@ -160,6 +160,8 @@ pub struct SolveStats {
 /// A default workspace is empty; results never depend on what it held.
 #[derive(Debug, Default)]
 pub struct Workspace {
+    /// The assembly's per-block row buffers.
+    row_blocks: Vec<assembly::RowBlock>,
     row_ptr: Vec<usize>,
     col: Vec<usize>,
     val: Vec<f64>,
@@ -205,7 +207,7 @@ pub(crate) trait Precondition: Send + Sync + std::fmt::Debug {
     fn setup(&mut self, a: Csr) -> Result<(), PressureError>;
     /// `z = M^-1 r` for the matrix `a` of the last setup (or reuse), each entry computed
     /// in an order that does not depend on the threads.
-    fn apply(&mut self, a: Csr, r: &[f64], z: &mut [f64]);
+    fn apply(&mut self, a: Csr<u32>, r: &[f64], z: &mut [f64]);
     /// Adapts the last setup to `a`, the next step's matrix, instead of a new setup, where
     /// this preconditioner can: `unknowns` is the particle of each row of `a`, `last` that
     /// of each row the preconditioner served. `false` where it cannot (or would serve
@@ -278,6 +280,9 @@ pub fn solve_step(
     x.extend(system.particle_of.iter().map(|&i| pressure[i as usize]));
     let mut cg = [v1, v2, v3, v4];
     let a = Csr::of(&system.matrix);
+    // The loops that stream the matrix (CG's products, the preconditioner's) read u32
+    // columns: a quarter less memory traffic, the same sums.
+    let a32 = a.with_columns(&mut col32);
     let kind = params.preconditioner;
     let slot = &mut workspace.preconditioner;
     let held = slot.as_ref().is_some_and(|(k, _)| *k == kind);
@@ -290,11 +295,11 @@ pub fn solve_step(
             .implementation
         {
             CgImplementation::Fused => {
-                krylov::fused_pcg(a, &system.rhs, x, params, (&mut cg, &mut col32), |r, z| {
-                    pc.apply(a, r, z)
+                krylov::fused_pcg(a32, &system.rhs, x, params, &mut cg, |r, z| {
+                    pc.apply(a32, r, z)
                 })
             }
-            CgImplementation::Faer => krylov::faer_pcg(a, &system.rhs, x, params, &mut **pc),
+            CgImplementation::Faer => krylov::faer_pcg(a32, &system.rhs, x, params, &mut **pc),
         };
     let mut reused = !fresh
         && held

@@ -548,9 +548,16 @@ fn amg_coarsens_and_its_v_cycle_is_symmetric_positive_definite() {
     // u . M^-1 v = v . M^-1 u, and v . M^-1 v > 0.
     let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(a, b)| a * b).sum::<f64>();
     let (u, v) = (xs(n, 3), xs(n, 7));
+    let mut col32 = Vec::new();
+    let a32 = a.with_columns(&mut col32);
+    // The u32-column view gives the same products, bit for bit.
+    let (mut au, mut au32) = (vec![0.0; n], vec![0.0; n]);
+    a.mul(&u, &mut au);
+    a32.mul(&u, &mut au32);
+    assert_eq!(au, au32);
     let (mut mu, mut mv) = (vec![0.0; n], vec![0.0; n]);
-    amg.apply(a, &u, &mut mu);
-    amg.apply(a, &v, &mut mv);
+    amg.apply(a32, &u, &mut mu);
+    amg.apply(a32, &v, &mut mv);
     let (uv, vu) = (dot(&u, &mv), dot(&v, &mu));
     assert!(
         (uv - vu).abs() <= 1e-9 * dot(&u, &mu).abs().max(dot(&v, &mv).abs()),
@@ -559,7 +566,7 @@ fn amg_coarsens_and_its_v_cycle_is_symmetric_positive_definite() {
     assert!(dot(&u, &mu) > 0.0 && dot(&v, &mv) > 0.0);
     // Applying twice gives the same bits (no state leaks between applications).
     let mut again = vec![0.0; n];
-    amg.apply(a, &u, &mut again);
+    amg.apply(a32, &u, &mut again);
     assert_eq!(again, mu);
 }
 
