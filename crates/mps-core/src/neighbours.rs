@@ -223,20 +223,10 @@ impl NeighbourLists {
         // Every slot is written before it is read: no need to clear what a previous build
         // left (zeroing it was a tenth of a build).
         self.scratch.resize(*starts.last().unwrap(), 0);
-        {
-            let mut pieces = Vec::with_capacity(n.div_ceil(BLOCK));
-            let mut rest = &mut self.scratch[..];
-            let mut counts = &mut self.counts[..];
-            for b in 0..n.div_ceil(BLOCK) {
-                let (first, last) = (b * BLOCK, ((b + 1) * BLOCK).min(n));
-                let (head, tail) = rest.split_at_mut(starts[last] - starts[first]);
-                let (c, c_tail) = counts.split_at_mut(last - first);
-                pieces.push((first, head, c));
-                rest = tail;
-                counts = c_tail;
-            }
-            let starts = &starts;
-            pieces.into_par_iter().for_each(|(first, out, counts)| {
+        by_blocks(&mut self.scratch, &starts)
+            .into_par_iter()
+            .zip(self.counts.par_chunks_mut(BLOCK))
+            .for_each(|((first, out), counts)| {
                 let base = starts[first];
                 for (k, count) in counts.iter_mut().enumerate() {
                     if *count == 0 {
@@ -247,7 +237,6 @@ impl NeighbourLists {
                     *count = grid.fill(positions[i], cell_of[i], i as u32, slot) as u32;
                 }
             });
-        }
         self.offsets.clear();
         self.offsets.reserve(n + 1);
         self.offsets.push(0);
@@ -256,25 +245,17 @@ impl NeighbourLists {
             self.offsets.push(last + c as usize);
         }
         self.indices.resize(*self.offsets.last().unwrap(), 0);
-        {
-            let mut pieces = Vec::with_capacity(n.div_ceil(BLOCK));
-            let mut rest = &mut self.indices[..];
-            for b in 0..n.div_ceil(BLOCK) {
-                let (first, last) = (b * BLOCK, ((b + 1) * BLOCK).min(n));
-                let (head, tail) = rest.split_at_mut(self.offsets[last] - self.offsets[first]);
-                pieces.push((first, last, head));
-                rest = tail;
-            }
-            let (offsets, scratch, starts) = (&self.offsets, &self.scratch, &starts);
-            pieces.into_par_iter().for_each(|(first, last, out)| {
+        let (offsets, scratch) = (&self.offsets, &self.scratch);
+        by_blocks(&mut self.indices, offsets)
+            .into_par_iter()
+            .for_each(|(first, out)| {
                 let base = offsets[first];
-                for i in first..last {
+                for i in first..(first + BLOCK).min(n) {
                     let len = offsets[i + 1] - offsets[i];
                     out[offsets[i] - base..offsets[i + 1] - base]
                         .copy_from_slice(&scratch[starts[i]..starts[i] + len]);
                 }
             });
-        }
         self.starts = starts;
         Ok(())
     }
@@ -282,6 +263,21 @@ impl NeighbourLists {
 
 /// Targets per parallel task of a build.
 const BLOCK: usize = 1024;
+
+/// `data` cut into the pieces of consecutive blocks of [`BLOCK`] targets, target `i`'s
+/// entries starting at `bounds[i]` (`bounds` has one more entry than there are targets):
+/// each piece with its first target, for filling in parallel.
+fn by_blocks<'a, T>(mut data: &'a mut [T], bounds: &[usize]) -> Vec<(usize, &'a mut [T])> {
+    let n = bounds.len() - 1;
+    let mut pieces = Vec::with_capacity(n.div_ceil(BLOCK));
+    for first in (0..n).step_by(BLOCK) {
+        let last = (first + BLOCK).min(n);
+        let (head, tail) = data.split_at_mut(bounds[last] - bounds[first]);
+        pieces.push((first, head));
+        data = tail;
+    }
+    pieces
+}
 
 /// The binned particles of one build.
 struct Grid<'a> {

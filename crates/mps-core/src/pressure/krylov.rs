@@ -84,8 +84,11 @@ impl<'a> Csr<'a> {
             self.n() < u32::MAX as usize,
             "more unknowns than u32 indices reach"
         );
-        col32.clear();
-        col32.extend(self.col.iter().map(|&c| c as u32));
+        self.col
+            .par_iter()
+            .with_min_len(1 << 16)
+            .map(|&c| c as u32)
+            .collect_into_vec(col32);
         Csr {
             row_ptr: self.row_ptr,
             col: col32,
