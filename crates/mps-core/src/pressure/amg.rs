@@ -60,9 +60,12 @@ pub const CHEBYSHEV_RATIO: f64 = 4.0;
 pub const REUSE_NEW_UNKNOWNS: usize = 10;
 
 /// Rows per parallel task of the products; systems below [`PARALLEL_ROWS`] run on one
-/// thread (waking a second costs more there).
-const CHUNK: usize = 2048;
-const PARALLEL_ROWS: usize = 8192;
+/// thread (waking a second costs more there). Each row is built alone, so neither changes
+/// a bit of the result. 512 and 1024 (were 2048 and 8192) let the 6000-particle run-up's
+/// setup (about 5400 unknowns) use both threads and balance the 40k tank's better: 0.87
+/// and 0.90 of the wall time in pairs (docs/performance.md, session 15).
+const CHUNK: usize = 512;
+const PARALLEL_ROWS: usize = 1024;
 
 /// A compressed-row matrix owned by a level.
 #[derive(Debug, Default, Clone)]
@@ -581,17 +584,18 @@ impl Accumulator {
 /// kept). Rows are built in parallel chunks and joined in order: each row's sums run in
 /// the order `row` adds them, whatever the threads.
 fn by_rows(n: usize, ncols: usize, row: impl Fn(usize, &mut Accumulator) + Sync + Send) -> Sparse {
-    let build = |range: std::ops::Range<usize>| {
-        let mut acc = Accumulator {
-            value: vec![0.0; ncols],
-            stamp: vec![0; ncols],
-            row: 0,
-            touched: Vec::new(),
-        };
+    let accumulator = || Accumulator {
+        value: vec![0.0; ncols],
+        stamp: vec![0; ncols],
+        row: 0,
+        touched: Vec::new(),
+    };
+    // One accumulator serves many chunks: its stamps are rows + 1, which no two rows share.
+    let build = |acc: &mut Accumulator, range: std::ops::Range<usize>| {
         let (mut len, mut col, mut val) = (Vec::with_capacity(range.len()), Vec::new(), Vec::new());
         for i in range {
             acc.row = i + 1;
-            row(i, &mut acc);
+            row(i, acc);
             acc.touched.sort_unstable();
             len.push(acc.touched.len());
             for &c in &acc.touched {
@@ -606,9 +610,13 @@ fn by_rows(n: usize, ncols: usize, row: impl Fn(usize, &mut Accumulator) + Sync 
         .map(|c| c * CHUNK..((c + 1) * CHUNK).min(n))
         .collect();
     let parts: Vec<_> = if n < PARALLEL_ROWS {
-        chunks.into_iter().map(build).collect()
+        let mut acc = accumulator();
+        chunks.into_iter().map(|c| build(&mut acc, c)).collect()
     } else {
-        chunks.into_par_iter().map(build).collect()
+        chunks
+            .into_par_iter()
+            .map_init(accumulator, |acc, c| build(acc, c))
+            .collect()
     };
     let nnz = parts.iter().map(|p| p.1.len()).sum();
     let mut out = Sparse {

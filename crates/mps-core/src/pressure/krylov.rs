@@ -113,7 +113,7 @@ impl<I: ColumnIndex> Csr<'_, I> {
     /// how rows are split between threads. Small systems run on one thread: there the
     /// cost of waking a second one exceeds the product.
     pub(crate) fn mul(&self, x: &[f64], out: &mut [f64]) {
-        const CHUNK: usize = 2048;
+        const CHUNK: usize = 512;
         let rows = |c: usize, chunk: &mut [f64]| {
             for (k, o) in chunk.iter_mut().enumerate() {
                 let i = c * CHUNK + k;
@@ -121,7 +121,7 @@ impl<I: ColumnIndex> Csr<'_, I> {
                 *o = sparse_dot(&self.val[a..b], &self.col[a..b], x, 0);
             }
         };
-        if out.len() < 4 * CHUNK {
+        if out.len() < 2 * CHUNK {
             out.chunks_mut(CHUNK)
                 .enumerate()
                 .for_each(|(c, chunk)| rows(c, chunk));
