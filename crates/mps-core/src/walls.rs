@@ -22,6 +22,7 @@
 use crate::geometry::{nearest_feature as nearest, Feature};
 use crate::params::NoSlipScope;
 use crate::Vec2;
+use rayon::prelude::*;
 
 /// A moving-particle wall: a polyline (fluid on the left of the direction of travel)
 /// with each segment's current velocity and acceleration, so that a wave paddle can be
@@ -126,6 +127,15 @@ impl Ghosts {
         self.position.is_empty()
     }
 
+    /// Moves the ghosts of `other` to the end of these.
+    fn append(&mut self, mut other: Ghosts) {
+        self.position.append(&mut other.position);
+        self.velocity.append(&mut other.velocity);
+        self.viscous_velocity.append(&mut other.viscous_velocity);
+        self.source.append(&mut other.source);
+        self.pressure_offset.append(&mut other.pressure_offset);
+    }
+
     fn clear(&mut self) {
         self.position.clear();
         self.velocity.clear();
@@ -149,8 +159,13 @@ fn concave(polyline: &[Vec2], v: usize, closed: bool) -> bool {
     d1.x * d2.y - d1.y * d2.x > 0.0
 }
 
+/// Fluid particles per parallel task of [`make_ghosts`] and [`keep_off_walls`].
+const BLOCK: usize = 512;
+
 /// Makes the ghosts of `fluid` particles (given by index into `position` and `velocity`)
 /// within `reach` of the walls. `gravity` and `density` give the hydrostatic adjustment.
+/// Blocks of particles run in parallel and are joined in order: the ghosts come wall by
+/// wall, particle by particle, whatever the threads.
 #[allow(clippy::too_many_arguments)]
 pub fn make_ghosts(
     walls: &[MirrorWall],
@@ -167,65 +182,95 @@ pub fn make_ghosts(
     let everywhere = no_slip && scope == NoSlipScope::AllOperators;
     out.clear();
     for wall in walls {
-        let line = &wall.polyline;
-        let closed = line.len() > 3 && line[0] == line[line.len() - 1];
-        let segments = line.len() - 1;
-        for &j in fluid {
-            let (r, u) = (position[j as usize], velocity[j as usize]);
-            let mut push = |g: Vec2, ug: Vec2, viscous: Vec2, accel: Vec2| {
-                out.position.push(g);
-                out.velocity.push(ug);
-                out.viscous_velocity.push(viscous);
-                out.source.push(j);
-                out.pressure_offset
-                    .push((density * (gravity - accel)).dot(&(g - r)));
+        let block = |particles: &[u32], out: &mut Ghosts| {
+            for &j in particles {
+                let (r, u) = (position[j as usize], velocity[j as usize]);
+                let mut push = |g: Vec2, ug: Vec2, viscous: Vec2, accel: Vec2| {
+                    out.position.push(g);
+                    out.velocity.push(ug);
+                    out.viscous_velocity.push(viscous);
+                    out.source.push(j);
+                    out.pressure_offset
+                        .push((density * (gravity - accel)).dot(&(g - r)));
+                };
+                ghosts_of(wall, r, u, reach, no_slip, everywhere, &mut push);
+            }
+        };
+        if fluid.len() <= BLOCK {
+            block(fluid, out);
+            continue;
+        }
+        let parts: Vec<Ghosts> = fluid
+            .par_chunks(BLOCK)
+            .map(|particles| {
+                let mut part = Ghosts::default();
+                block(particles, &mut part);
+                part
+            })
+            .collect();
+        for part in parts {
+            out.append(part);
+        }
+    }
+}
+
+/// The ghosts of one fluid particle at `r` with velocity `u` across `wall`, each given to
+/// `push(position, velocity, viscous velocity, wall acceleration)`: segments first, then
+/// concave corners.
+fn ghosts_of(
+    wall: &MirrorWall,
+    r: Vec2,
+    u: Vec2,
+    reach: f64,
+    no_slip: bool,
+    everywhere: bool,
+    push: &mut impl FnMut(Vec2, Vec2, Vec2, Vec2),
+) {
+    let line = &wall.polyline;
+    let closed = line.len() > 3 && line[0] == line[line.len() - 1];
+    let segments = line.len() - 1;
+    for k in 0..segments {
+        let (a, b) = (line[k], line[k + 1]);
+        let ab = b - a;
+        let t = (r - a).dot(&ab) / ab.norm_squared();
+        if !(0.0..=1.0).contains(&t) {
+            continue;
+        }
+        let n = Vec2::new(-ab.y, ab.x).normalize();
+        let d = (r - a).dot(&n);
+        if !(d > 0.0 && d < reach) {
+            continue;
+        }
+        let g = r - n * (2.0 * d);
+        if !matches!(nearest(line, g), Some((Feature::Segment(s), sd)) if s == k && sd < 0.0) {
+            continue;
+        }
+        let vw = wall.velocity[k];
+        let (un, vn) = (n * u.dot(&n), n * vw.dot(&n));
+        let (ut, vt) = (u - un, vw - vn);
+        let normal = vn * 2.0 - un;
+        let (slip, stick) = (normal + ut, normal + vt * 2.0 - ut);
+        let viscous = if no_slip { stick } else { slip };
+        let seen = if everywhere { stick } else { slip };
+        push(g, seen, viscous, wall.acceleration[k]);
+    }
+    for v in 0..line.len() {
+        if (closed && v == line.len() - 1) || !concave(line, v, closed) {
+            continue;
+        }
+        let c = line[v];
+        if (r - c).norm() >= reach {
+            continue;
+        }
+        let g = c * 2.0 - r;
+        if matches!(nearest(line, g), Some((Feature::Vertex(w), sd)) if w == v && sd < 0.0) {
+            let (before, after) = if v == 0 {
+                (segments - 1, 0)
+            } else {
+                (v - 1, v)
             };
-            for k in 0..segments {
-                let (a, b) = (line[k], line[k + 1]);
-                let ab = b - a;
-                let t = (r - a).dot(&ab) / ab.norm_squared();
-                if !(0.0..=1.0).contains(&t) {
-                    continue;
-                }
-                let n = Vec2::new(-ab.y, ab.x).normalize();
-                let d = (r - a).dot(&n);
-                if !(d > 0.0 && d < reach) {
-                    continue;
-                }
-                let g = r - n * (2.0 * d);
-                if !matches!(nearest(line, g), Some((Feature::Segment(s), sd)) if s == k && sd < 0.0)
-                {
-                    continue;
-                }
-                let vw = wall.velocity[k];
-                let (un, vn) = (n * u.dot(&n), n * vw.dot(&n));
-                let (ut, vt) = (u - un, vw - vn);
-                let normal = vn * 2.0 - un;
-                let (slip, stick) = (normal + ut, normal + vt * 2.0 - ut);
-                let viscous = if no_slip { stick } else { slip };
-                let seen = if everywhere { stick } else { slip };
-                push(g, seen, viscous, wall.acceleration[k]);
-            }
-            for v in 0..line.len() {
-                if (closed && v == line.len() - 1) || !concave(line, v, closed) {
-                    continue;
-                }
-                let c = line[v];
-                if (r - c).norm() >= reach {
-                    continue;
-                }
-                let g = c * 2.0 - r;
-                if matches!(nearest(line, g), Some((Feature::Vertex(w), sd)) if w == v && sd < 0.0)
-                {
-                    let (before, after) = if v == 0 {
-                        (segments - 1, 0)
-                    } else {
-                        (v - 1, v)
-                    };
-                    let (vc, ac) = wall.corner_motion(before, after);
-                    push(g, vc * 2.0 - u, vc * 2.0 - u, ac);
-                }
-            }
+            let (vc, ac) = wall.corner_motion(before, after);
+            push(g, vc * 2.0 - u, vc * 2.0 - u, ac);
         }
     }
 }
@@ -244,45 +289,82 @@ pub fn keep_off_walls(
     min_distance: f64,
     reach: f64,
 ) -> usize {
-    let mut moved = 0;
-    for wall in walls {
-        let line = &wall.polyline;
-        for &j in fluid {
-            let j = j as usize;
-            let Some((feature, d)) = nearest(line, position[j]) else {
-                continue;
-            };
-            if d >= min_distance || d <= -reach {
-                continue;
-            }
-            let (normal, v_wall) = match feature {
-                Feature::Segment(k) => {
-                    let ab = line[k + 1] - line[k];
-                    (Vec2::new(-ab.y, ab.x).normalize(), wall.velocity[k])
-                }
-                Feature::Vertex(v) => {
-                    let segments = line.len() - 1;
-                    let (a, b) = if v == 0 {
-                        (segments - 1, 0)
-                    } else {
-                        (v - 1, v.min(segments - 1))
-                    };
-                    let n = |k: usize| {
-                        let ab = line[k + 1] - line[k];
-                        Vec2::new(-ab.y, ab.x).normalize()
-                    };
-                    ((n(a) + n(b)).normalize(), wall.corner_motion(a, b).0)
-                }
-            };
-            position[j] += normal * (min_distance - d);
-            let approach = (velocity[j] - v_wall).dot(&normal);
-            if approach < 0.0 {
-                velocity[j] -= normal * approach;
-            }
-            moved += 1;
-        }
+    // A particle's correction depends on no other's: each is taken through the walls in
+    // turn, blocks of particles in parallel where `fluid` is ascending (then the blocks own
+    // disjoint ranges of the arrays).
+    let one = |r: &mut Vec2, u: &mut Vec2| {
+        walls
+            .iter()
+            .filter(|wall| put_back(wall, r, u, min_distance, reach))
+            .count()
+    };
+    let ascending = fluid.windows(2).all(|w| w[0] < w[1]);
+    if fluid.len() <= BLOCK || !ascending {
+        return fluid
+            .iter()
+            .map(|&j| {
+                let j = j as usize;
+                one(&mut position[j], &mut velocity[j])
+            })
+            .sum();
     }
-    moved
+    let mut pieces = Vec::with_capacity(fluid.len().div_ceil(BLOCK));
+    let (mut position, mut velocity, mut first) = (position, velocity, 0usize);
+    for particles in fluid.chunks(BLOCK) {
+        let end = *particles.last().expect("chunks are not empty") as usize + 1;
+        let (p, rest_p) = std::mem::take(&mut position).split_at_mut(end - first);
+        let (v, rest_v) = std::mem::take(&mut velocity).split_at_mut(end - first);
+        pieces.push((particles, first, p, v));
+        (position, velocity, first) = (rest_p, rest_v, end);
+    }
+    pieces
+        .into_par_iter()
+        .map(|(particles, first, p, v)| {
+            particles
+                .iter()
+                .map(|&j| {
+                    let k = j as usize - first;
+                    one(&mut p[k], &mut v[k])
+                })
+                .sum::<usize>()
+        })
+        .sum()
+}
+
+/// [`keep_off_walls`] for one particle and one wall: whether it was put back.
+fn put_back(wall: &MirrorWall, r: &mut Vec2, u: &mut Vec2, min_distance: f64, reach: f64) -> bool {
+    let line = &wall.polyline;
+    let Some((feature, d)) = nearest(line, *r) else {
+        return false;
+    };
+    if d >= min_distance || d <= -reach {
+        return false;
+    }
+    let (normal, v_wall) = match feature {
+        Feature::Segment(k) => {
+            let ab = line[k + 1] - line[k];
+            (Vec2::new(-ab.y, ab.x).normalize(), wall.velocity[k])
+        }
+        Feature::Vertex(v) => {
+            let segments = line.len() - 1;
+            let (a, b) = if v == 0 {
+                (segments - 1, 0)
+            } else {
+                (v - 1, v.min(segments - 1))
+            };
+            let n = |k: usize| {
+                let ab = line[k + 1] - line[k];
+                Vec2::new(-ab.y, ab.x).normalize()
+            };
+            ((n(a) + n(b)).normalize(), wall.corner_motion(a, b).0)
+        }
+    };
+    *r += normal * (min_distance - d);
+    let approach = (*u - v_wall).dot(&normal);
+    if approach < 0.0 {
+        *u -= normal * approach;
+    }
+    true
 }
 
 #[cfg(test)]
@@ -307,6 +389,58 @@ mod tests {
             }
         }
         v
+    }
+
+    /// Ghosts and put-backs of a lattice large enough for several parallel blocks, with
+    /// every other particle fluid and the lattice shifted half a spacing into the walls:
+    /// the same on 1 and 2 threads, and (put-backs) the same as one particle at a time.
+    #[test]
+    fn ghosts_and_put_backs_do_not_depend_on_the_threads() {
+        let l0 = 0.01;
+        let shift = Vec2::new(-0.5 * l0, -0.5 * l0);
+        let pos: Vec<Vec2> = lattice(l0, 1.0, 0.5).iter().map(|p| p + shift).collect();
+        let fluid: Vec<u32> = (0..pos.len() as u32).step_by(2).collect();
+        assert!(fluid.len() > 4 * BLOCK);
+        let vel: Vec<Vec2> = (0..pos.len())
+            .map(|i| Vec2::new((i % 7) as f64 * 0.1 - 0.3, (i % 5) as f64 * 0.1 - 0.2))
+            .collect();
+        let run = |threads: usize| {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            pool.install(|| {
+                let mut g = Ghosts::default();
+                make_ghosts(
+                    &[tank()],
+                    &fluid,
+                    &pos,
+                    &vel,
+                    0.031,
+                    Vec2::new(0.0, -9.81),
+                    1000.0,
+                    true,
+                    NoSlipScope::Viscous,
+                    &mut g,
+                );
+                let (mut p, mut v) = (pos.clone(), vel.clone());
+                let moved = keep_off_walls(&[tank()], &fluid, &mut p, &mut v, 0.0025, 0.031);
+                (g, p, v, moved)
+            })
+        };
+        let (one, two) = (run(1), run(2));
+        assert!(
+            one.0.len() > 200 && one.3 > 50,
+            "walls reached: {} {}",
+            one.0.len(),
+            one.3
+        );
+        assert_eq!(one, two);
+        // Descending indices take the one-at-a-time path.
+        let (mut p, mut v) = (pos.clone(), vel.clone());
+        let reversed: Vec<u32> = fluid.iter().rev().copied().collect();
+        let moved = keep_off_walls(&[tank()], &reversed, &mut p, &mut v, 0.0025, 0.031);
+        assert_eq!((p, v, moved), (one.1, one.2, one.3));
     }
 
     #[test]

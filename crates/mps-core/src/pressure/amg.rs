@@ -35,7 +35,7 @@
 //! symmetric positive definite, so CG stays valid; only its iterations can grow, and the
 //! caller sets up anew when they grow too far or when many unknowns are new.
 
-use super::krylov::{block_sum, ColumnIndex, Csr};
+use super::krylov::{block_sum, each, each2, ColumnIndex, Csr};
 use super::{Precondition, PressureError};
 use faer::linalg::solvers::Solve;
 use faer::sparse::linalg::solvers::Llt;
@@ -59,13 +59,19 @@ pub const CHEBYSHEV_RATIO: f64 = 4.0;
 /// empty row in the adapted prolongation.
 pub const REUSE_NEW_UNKNOWNS: usize = 10;
 
-/// Rows per parallel task of the products; systems below [`PARALLEL_ROWS`] run on one
-/// thread (waking a second costs more there). Each row is built alone, so neither changes
-/// a bit of the result. 512 and 1024 (were 2048 and 8192) let the 6000-particle run-up's
-/// setup (about 5400 unknowns) use both threads and balance the 40k tank's better: 0.87
-/// and 0.90 of the wall time in pairs (docs/performance.md, session 15).
-const CHUNK: usize = 512;
-const PARALLEL_ROWS: usize = 1024;
+/// Systems below `PARALLEL_ROWS` rows are built on one thread (waking a second costs more
+/// there); above, in about 16 tasks of between `MIN_CHUNK` and `MAX_CHUNK` rows (see
+/// [`chunk_rows`]). Each row is built alone, so none of them changes a bit of the result.
+const PARALLEL_ROWS: usize = 256;
+const MIN_CHUNK: usize = 64;
+const MAX_CHUNK: usize = 512;
+
+/// Rows per parallel task for a system of `n` rows: coarse products have few rows but many
+/// entries per row (in the 6000-particle run-up the Galerkin products `P^T (A P)` are half
+/// of a setup, and `P^T` has about 600 rows), so they are cut finer than the fine level's.
+fn chunk_rows(n: usize) -> usize {
+    (n / 16).clamp(MIN_CHUNK, MAX_CHUNK)
+}
 
 /// A compressed-row matrix owned by a level.
 #[derive(Debug, Default, Clone)]
@@ -318,11 +324,11 @@ fn cycle<I: ColumnIndex>(
         }
         return;
     };
-    x.iter_mut().for_each(|v| *v = 0.0);
+    each(x, |_, v| *v = 0.0);
     chebyshev(m, level, b, x, true);
     // The residual, restricted, solved for on the level below, and prolonged back.
     m.mul(x, &mut level.tmp);
-    level.tmp.iter_mut().zip(b).for_each(|(t, b)| *t = b - *t);
+    each(&mut level.tmp, |i, t| *t = b[i] - *t);
     level.r.view().mul(&level.tmp, &mut level.coarse_b);
     cycle(
         below,
@@ -333,7 +339,8 @@ fn cycle<I: ColumnIndex>(
         &mut level.coarse_x,
     );
     level.p.view().mul(&level.coarse_x, &mut level.tmp);
-    x.iter_mut().zip(&level.tmp).for_each(|(x, c)| *x += c);
+    let tmp = &level.tmp;
+    each(x, |i, x| *x += tmp[i]);
     chebyshev(m, level, b, x, false);
 }
 
@@ -353,30 +360,34 @@ fn chebyshev<I: ColumnIndex>(
     let sigma = theta / delta;
     let mut rho = 1.0 / sigma;
     let (res, dir, tmp) = (&mut level.res, &mut level.dir, &mut level.tmp);
+    let inv_diag = &level.inv_diag;
     if x_is_zero {
-        for i in 0..b.len() {
-            res[i] = level.inv_diag[i] * b[i];
-            dir[i] = res[i] / theta;
-        }
+        each2(res, dir, |i, res, dir| {
+            *res = inv_diag[i] * b[i];
+            *dir = *res / theta;
+        });
     } else {
         m.mul(x, tmp);
-        for i in 0..b.len() {
-            res[i] = level.inv_diag[i] * (b[i] - tmp[i]);
-            dir[i] = res[i] / theta;
-        }
+        let tmp = &*tmp;
+        each2(res, dir, |i, res, dir| {
+            *res = inv_diag[i] * (b[i] - tmp[i]);
+            *dir = *res / theta;
+        });
     }
     for step in 1..=CHEBYSHEV_DEGREE {
-        x.iter_mut().zip(dir.iter()).for_each(|(x, d)| *x += d);
+        let d = &*dir;
+        each(x, |i, x| *x += d[i]);
         if step == CHEBYSHEV_DEGREE {
             break;
         }
         m.mul(dir, tmp);
         let rho_new = 1.0 / (2.0 * sigma - rho);
         let (c_dir, c_res) = (rho_new * rho, 2.0 * rho_new / delta);
-        for i in 0..b.len() {
-            res[i] -= level.inv_diag[i] * tmp[i];
-            dir[i] = c_dir * dir[i] + c_res * res[i];
-        }
+        let tmp = &*tmp;
+        each2(res, dir, |i, res, dir| {
+            *res -= inv_diag[i] * tmp[i];
+            *dir = c_dir * *dir + c_res * *res;
+        });
         rho = rho_new;
     }
 }
@@ -391,21 +402,48 @@ fn inverse_diagonal(m: Csr, out: &mut Vec<f64>) -> bool {
 /// Which entries of `m` are strong connections (module step 1; the diagonal is not).
 fn strength(m: Csr) -> Vec<bool> {
     let n = m.n();
-    let strongest: Vec<f64> = (0..n)
-        .map(|i| {
-            (m.row_ptr[i]..m.row_ptr[i + 1])
-                .filter(|&p| m.col[p] != i)
-                .map(|p| -m.val[p])
-                .fold(0.0, f64::max)
-        })
-        .collect();
+    let strongest_of = |i: usize| {
+        (m.row_ptr[i]..m.row_ptr[i + 1])
+            .filter(|&p| m.col[p] != i)
+            .map(|p| -m.val[p])
+            .fold(0.0, f64::max)
+    };
+    let strongest: Vec<f64> = if n < PARALLEL_ROWS {
+        (0..n).map(strongest_of).collect()
+    } else {
+        let chunk = chunk_rows(n);
+        (0..n)
+            .into_par_iter()
+            .with_min_len(chunk)
+            .map(strongest_of)
+            .collect()
+    };
     let mut strong = vec![false; m.col.len()];
-    for i in 0..n {
-        for p in m.row_ptr[i]..m.row_ptr[i + 1] {
-            let j = m.col[p];
-            let w = -m.val[p];
-            strong[p] = j != i && w > 0.0 && w >= THETA * (strongest[i] * strongest[j]).sqrt();
+    // Rows in chunks, each with its own piece of `strong`.
+    let rows = |rows: std::ops::Range<usize>, out: &mut [bool]| {
+        let base = m.row_ptr[rows.start];
+        for i in rows {
+            for p in m.row_ptr[i]..m.row_ptr[i + 1] {
+                let j = m.col[p];
+                let w = -m.val[p];
+                out[p - base] =
+                    j != i && w > 0.0 && w >= THETA * (strongest[i] * strongest[j]).sqrt();
+            }
         }
+    };
+    if n < PARALLEL_ROWS {
+        rows(0..n, &mut strong);
+    } else {
+        let chunk = chunk_rows(n);
+        let mut pieces = Vec::with_capacity(n.div_ceil(chunk));
+        let mut rest = &mut strong[..];
+        for first in (0..n).step_by(chunk) {
+            let last = (first + chunk).min(n);
+            let (head, tail) = rest.split_at_mut(m.row_ptr[last] - m.row_ptr[first]);
+            pieces.push((first..last, head));
+            rest = tail;
+        }
+        pieces.into_par_iter().for_each(|(r, out)| rows(r, out));
     }
     strong
 }
@@ -606,18 +644,24 @@ fn by_rows(n: usize, ncols: usize, row: impl Fn(usize, &mut Accumulator) + Sync 
         }
         (len, col, val)
     };
-    let chunks: Vec<_> = (0..n.div_ceil(CHUNK))
-        .map(|c| c * CHUNK..((c + 1) * CHUNK).min(n))
+    // One thread (a small system, or a pool of one): one piece, no copies.
+    if n < PARALLEL_ROWS || rayon::current_num_threads() == 1 {
+        let (len, col, val) = build(&mut accumulator(), 0..n);
+        let mut ptr = Vec::with_capacity(n + 1);
+        ptr.push(0);
+        for l in len {
+            ptr.push(ptr[ptr.len() - 1] + l);
+        }
+        return Sparse { ptr, col, val };
+    }
+    let chunk = chunk_rows(n);
+    let chunks: Vec<_> = (0..n.div_ceil(chunk))
+        .map(|c| c * chunk..((c + 1) * chunk).min(n))
         .collect();
-    let parts: Vec<_> = if n < PARALLEL_ROWS {
-        let mut acc = accumulator();
-        chunks.into_iter().map(|c| build(&mut acc, c)).collect()
-    } else {
-        chunks
-            .into_par_iter()
-            .map_init(accumulator, |acc, c| build(acc, c))
-            .collect()
-    };
+    let parts: Vec<_> = chunks
+        .into_par_iter()
+        .map_init(accumulator, |acc, c| build(acc, c))
+        .collect();
     let nnz = parts.iter().map(|p| p.1.len()).sum();
     let mut out = Sparse {
         ptr: Vec::with_capacity(n + 1),

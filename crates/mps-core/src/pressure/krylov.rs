@@ -294,14 +294,56 @@ pub(super) fn fused_pcg(
         let rz_new = block_sum(n, |k| dot(&r[k.clone()], &z[k]));
         let beta = rz_new / rz;
         rz = rz_new;
-        p.iter_mut()
-            .zip(z.iter())
-            .for_each(|(p, z)| *p = z + beta * *p);
+        let z = &*z;
+        each(p, |i, p| *p = z[i] + beta * *p);
     }
     Err(PressureError::NoConvergence {
         iterations: params.max_iterations,
         relative_residual: r_norm / b_norm,
     })
+}
+
+/// Elements per parallel task of the element-wise loops; vectors shorter than two run on
+/// one thread.
+const ELEMENTS: usize = 4096;
+
+/// `f(i, &mut a[i])` for every `i`, in parallel blocks for long vectors. Each element is
+/// computed alone, so the result does not depend on the threads.
+pub(crate) fn each(a: &mut [f64], f: impl Fn(usize, &mut f64) + Sync + Send) {
+    if a.len() < 2 * ELEMENTS {
+        a.iter_mut().enumerate().for_each(|(i, v)| f(i, v));
+    } else {
+        a.par_chunks_mut(ELEMENTS)
+            .enumerate()
+            .for_each(|(c, chunk)| {
+                for (k, v) in chunk.iter_mut().enumerate() {
+                    f(c * ELEMENTS + k, v);
+                }
+            });
+    }
+}
+
+/// `f(i, &mut a[i], &mut b[i])` for every `i`, as [`each`].
+pub(crate) fn each2(
+    a: &mut [f64],
+    b: &mut [f64],
+    f: impl Fn(usize, &mut f64, &mut f64) + Sync + Send,
+) {
+    assert_eq!(a.len(), b.len(), "element-wise over vectors of one length");
+    if a.len() < 2 * ELEMENTS {
+        for (i, (a, b)) in a.iter_mut().zip(b.iter_mut()).enumerate() {
+            f(i, a, b);
+        }
+    } else {
+        a.par_chunks_mut(ELEMENTS)
+            .zip(b.par_chunks_mut(ELEMENTS))
+            .enumerate()
+            .for_each(|(c, (a, b))| {
+                for (k, (a, b)) in a.iter_mut().zip(b.iter_mut()).enumerate() {
+                    f(c * ELEMENTS + k, a, b);
+                }
+            });
+    }
 }
 
 /// One block of the `x` and `r` update: `((x, r), (p, q))`.
