@@ -153,6 +153,9 @@ pub enum Figure {
         x_log: bool,
         /// Logarithmic y axis.
         y_log: bool,
+        /// The y axis's range, where the data's own would hide what matters (a spike at
+        /// the first step); the curves are clipped to it. `None`: the data's.
+        y_range: Option<(f64, f64)>,
         /// The curves.
         curves: Vec<Curve>,
     },

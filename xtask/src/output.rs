@@ -77,6 +77,7 @@ pub fn draw(dir: &Path, report: &CaseReport, figure: &Figure) -> Result<PathBuf>
             y_label,
             x_log,
             y_log,
+            y_range,
             curves,
         } => {
             let series = series_of(report, curves)?;
@@ -92,7 +93,7 @@ pub fn draw(dir: &Path, report: &CaseReport, figure: &Figure) -> Result<PathBuf>
                 &Axis {
                     label: y_label.clone(),
                     log: *y_log,
-                    range: None,
+                    range: *y_range,
                 },
                 &series,
             )?;

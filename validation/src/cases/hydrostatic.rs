@@ -44,6 +44,8 @@ const WIDTH: f64 = 0.4;
 const DEPTH: f64 = 0.4;
 const RHO: f64 = 1000.0;
 const G: f64 = 9.81;
+/// The pressure axis of the P1 histories: 0 to twice the hydrostatic value.
+const P1_AXIS: (f64, f64) = (0.0, 2.0 * RHO * G * DEPTH);
 
 /// The scene file (the geometry and the standard-tier setup).
 pub const SCENE: &str = include_str!("../../scenes/hydrostatic.toml");
@@ -600,6 +602,7 @@ fn study_report(rows: &[StudyRow]) -> (Value, Table, Figure) {
         // Linear axes: three sizes within one decade, and the eye extrapolates to l0 = 0.
         x_log: false,
         y_log: false,
+        y_range: None,
         curves: vec![
             curve(
                 "refined, fixed walls",
@@ -924,11 +927,14 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
         },
         Figure::Lines {
             name: "p1_history".into(),
-            title: "Pressure at P1 (bottom centre)".into(),
+            title: "Pressure at P1 (bottom centre; axis cut at 2 rho g h)".into(),
             x_label: "t [s]".into(),
             y_label: "p [Pa]".into(),
             x_log: false,
             y_log: false,
+            // The first step's pressure (4.6 rho g h with recommended_2026) would set the axis and flatten
+            // the history that the case is about.
+            y_range: Some(P1_AXIS),
             curves: variants
                 .iter()
                 .map(|v| Curve {
@@ -953,13 +959,14 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
         figures.push(Figure::Lines {
             name: "p1_history_long".into(),
             title: format!(
-                "Pressure at P1 over {} s (issue #13's long still-water run)",
+                "Pressure at P1 over {} s (issue #13's long still-water run; axis cut at 2 rho g h)",
                 LONG_RUN.0
             ),
             x_label: "t [s]".into(),
             y_label: "p [Pa]".into(),
             x_log: false,
             y_log: false,
+            y_range: Some(P1_AXIS),
             curves: long_variants
                 .iter()
                 .map(|v| Curve {

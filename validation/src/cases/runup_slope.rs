@@ -391,6 +391,7 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
             y_label: "R/h".into(),
             x_log: false,
             y_log: false,
+            y_range: None,
             curves,
         });
     }
@@ -415,6 +416,7 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
         y_label: "|R - R_law| / R_law".into(),
         x_log: true,
         y_log: true,
+        y_range: None,
         curves: by_slope
             .iter()
             .zip(&SLOPES)

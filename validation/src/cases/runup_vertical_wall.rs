@@ -358,6 +358,7 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
             y_label: "R/h".into(),
             x_log: false,
             y_log: false,
+            y_range: None,
             curves,
         },
         Figure::Lines {
@@ -367,6 +368,7 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
             y_label: "|R - R_Su-Mirie| / R_Su-Mirie".into(),
             x_log: true,
             y_log: true,
+            y_range: None,
             curves: vec![Curve {
                 label: "refined, moving walls".into(),
                 table: "cost".into(),
@@ -397,6 +399,7 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
             y_label: "R/h".into(),
             x_log: true,
             y_log: false,
+            y_range: None,
             curves: per_eps_tables
                 .iter()
                 .map(|t| Curve {

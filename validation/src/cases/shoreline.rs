@@ -128,6 +128,7 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
         y_label: "(z_tip - h) / h".into(),
         x_log: false,
         y_log: false,
+        y_range: None,
         curves,
     }];
     let metrics = json!({"case": NAME, "tier": tier.name(), "h_over_h": EPS, "beach_slope": "1:20",

@@ -465,6 +465,7 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
             y_label: "eta / h".into(),
             x_log: false,
             y_log: false,
+            y_range: None,
             curves: vec![
                 Curve {
                     label: "MPS (refined, moving walls)".into(),

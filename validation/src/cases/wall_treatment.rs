@@ -177,6 +177,7 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
                 y_label: "y [m]".into(),
                 x_log: false,
                 y_log: false,
+                y_range: None,
                 curves: vec![
                     Curve {
                         label: "fluid particles".into(),
