@@ -48,3 +48,31 @@ pub const DIM: usize = 2;
 pub use params::{Params, Physics};
 pub use particles::{ParticleKind, Particles};
 pub use solver::{Solver, StepError, StepReport};
+
+/// `data` cut into the pieces of consecutive blocks of `block` items, item `i`'s entries
+/// starting at `bounds[i]` (`bounds` has one more entry than there are items, and starts
+/// at 0): each piece with its first item, for filling in parallel.
+pub(crate) fn pieces<'a, T>(
+    mut data: &'a mut [T],
+    bounds: &[usize],
+    block: usize,
+) -> Vec<(usize, &'a mut [T])> {
+    let n = bounds.len() - 1;
+    let mut out = Vec::with_capacity(n.div_ceil(block));
+    for first in (0..n).step_by(block) {
+        let last = (first + block).min(n);
+        let (head, tail) = data.split_at_mut(bounds[last] - bounds[first]);
+        out.push((first, head));
+        data = tail;
+    }
+    out
+}
+
+/// A rayon pool of `threads` workers, for the tests that compare thread counts.
+#[cfg(test)]
+pub(crate) fn test_pool(threads: usize) -> rayon::ThreadPool {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap()
+}

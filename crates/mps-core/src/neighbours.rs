@@ -5,7 +5,7 @@
 //! index order, and each list visits the 3x3 block of cells in a fixed order. The lists
 //! therefore do not depend on the number of threads that built them.
 
-use crate::Vec2;
+use crate::{pieces, Vec2};
 use rayon::prelude::*;
 
 /// Why a neighbour search could not run.
@@ -223,7 +223,7 @@ impl NeighbourLists {
         // Every slot is written before it is read: no need to clear what a previous build
         // left (zeroing it was a tenth of a build).
         self.scratch.resize(*starts.last().unwrap(), 0);
-        by_blocks(&mut self.scratch, &starts)
+        pieces(&mut self.scratch, &starts, BLOCK)
             .into_par_iter()
             .zip(self.counts.par_chunks_mut(BLOCK))
             .for_each(|((first, out), counts)| {
@@ -246,7 +246,7 @@ impl NeighbourLists {
         }
         self.indices.resize(*self.offsets.last().unwrap(), 0);
         let (offsets, scratch) = (&self.offsets, &self.scratch);
-        by_blocks(&mut self.indices, offsets)
+        pieces(&mut self.indices, offsets, BLOCK)
             .into_par_iter()
             .for_each(|(first, out)| {
                 let base = offsets[first];
@@ -263,21 +263,6 @@ impl NeighbourLists {
 
 /// Targets per parallel task of a build.
 const BLOCK: usize = 1024;
-
-/// `data` cut into the pieces of consecutive blocks of [`BLOCK`] targets, target `i`'s
-/// entries starting at `bounds[i]` (`bounds` has one more entry than there are targets):
-/// each piece with its first target, for filling in parallel.
-fn by_blocks<'a, T>(mut data: &'a mut [T], bounds: &[usize]) -> Vec<(usize, &'a mut [T])> {
-    let n = bounds.len() - 1;
-    let mut pieces = Vec::with_capacity(n.div_ceil(BLOCK));
-    for first in (0..n).step_by(BLOCK) {
-        let last = (first + BLOCK).min(n);
-        let (head, tail) = data.split_at_mut(bounds[last] - bounds[first]);
-        pieces.push((first, head));
-        data = tail;
-    }
-    pieces
-}
 
 /// The binned particles of one build.
 struct Grid<'a> {
@@ -410,10 +395,7 @@ mod tests {
             })
             .collect();
         let run = |threads| {
-            let pool = rayon::ThreadPoolBuilder::new()
-                .num_threads(threads)
-                .build()
-                .unwrap();
+            let pool = crate::test_pool(threads);
             pool.install(|| {
                 let mut l = NeighbourLists::new();
                 l.build(&positions, 0.05, |_| true).unwrap();

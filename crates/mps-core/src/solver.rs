@@ -1439,10 +1439,7 @@ mod tests {
         solver: impl Fn() -> Solver + Sync,
     ) {
         let run = |threads| {
-            let pool = rayon::ThreadPoolBuilder::new()
-                .num_threads(threads)
-                .build()
-                .unwrap();
+            let pool = crate::test_pool(threads);
             pool.install(|| {
                 let mut state = make();
                 // Stir it so that every operator sees a non-trivial field.

@@ -405,10 +405,7 @@ mod tests {
             .map(|i| Vec2::new((i % 7) as f64 * 0.1 - 0.3, (i % 5) as f64 * 0.1 - 0.2))
             .collect();
         let run = |threads: usize| {
-            let pool = rayon::ThreadPoolBuilder::new()
-                .num_threads(threads)
-                .build()
-                .unwrap();
+            let pool = crate::test_pool(threads);
             pool.install(|| {
                 let mut g = Ghosts::default();
                 make_ghosts(

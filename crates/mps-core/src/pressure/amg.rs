@@ -435,15 +435,9 @@ fn strength(m: Csr) -> Vec<bool> {
         rows(0..n, &mut strong);
     } else {
         let chunk = chunk_rows(n);
-        let mut pieces = Vec::with_capacity(n.div_ceil(chunk));
-        let mut rest = &mut strong[..];
-        for first in (0..n).step_by(chunk) {
-            let last = (first + chunk).min(n);
-            let (head, tail) = rest.split_at_mut(m.row_ptr[last] - m.row_ptr[first]);
-            pieces.push((first..last, head));
-            rest = tail;
-        }
-        pieces.into_par_iter().for_each(|(r, out)| rows(r, out));
+        crate::pieces(&mut strong, m.row_ptr, chunk)
+            .into_par_iter()
+            .for_each(|(first, out)| rows(first..(first + chunk).min(n), out));
     }
     strong
 }
@@ -644,38 +638,35 @@ fn by_rows(n: usize, ncols: usize, row: impl Fn(usize, &mut Accumulator) + Sync 
         }
         (len, col, val)
     };
-    // One thread (a small system, or a pool of one): one piece, no copies.
-    if n < PARALLEL_ROWS || rayon::current_num_threads() == 1 {
-        let (len, col, val) = build(&mut accumulator(), 0..n);
-        let mut ptr = Vec::with_capacity(n + 1);
-        ptr.push(0);
-        for l in len {
-            ptr.push(ptr[ptr.len() - 1] + l);
-        }
-        return Sparse { ptr, col, val };
-    }
-    let chunk = chunk_rows(n);
-    let chunks: Vec<_> = (0..n.div_ceil(chunk))
-        .map(|c| c * chunk..((c + 1) * chunk).min(n))
-        .collect();
-    let parts: Vec<_> = chunks
-        .into_par_iter()
-        .map_init(accumulator, |acc, c| build(acc, c))
-        .collect();
-    let nnz = parts.iter().map(|p| p.1.len()).sum();
-    let mut out = Sparse {
-        ptr: Vec::with_capacity(n + 1),
-        col: Vec::with_capacity(nnz),
-        val: Vec::with_capacity(nnz),
+    // One thread (a small system, or a pool of one): one piece, moved, not copied.
+    let parts: Vec<_> = if n < PARALLEL_ROWS || rayon::current_num_threads() == 1 {
+        vec![build(&mut accumulator(), 0..n)]
+    } else {
+        let chunk = chunk_rows(n);
+        let chunks: Vec<_> = (0..n.div_ceil(chunk))
+            .map(|c| c * chunk..((c + 1) * chunk).min(n))
+            .collect();
+        chunks
+            .into_par_iter()
+            .map_init(accumulator, |acc, c| build(acc, c))
+            .collect()
     };
-    out.ptr.push(0);
-    for (len, col, val) in parts {
-        for l in len {
-            let last = *out.ptr.last().expect("starts with 0");
-            out.ptr.push(last + l);
-        }
-        out.col.extend(col);
-        out.val.extend(val);
+    let mut ptr = Vec::with_capacity(n + 1);
+    ptr.push(0);
+    for l in parts.iter().flat_map(|p| &p.0) {
+        ptr.push(ptr[ptr.len() - 1] + l);
     }
-    out
+    let (col, val) = if parts.len() == 1 {
+        let (_, col, val) = parts.into_iter().next().expect("one part");
+        (col, val)
+    } else {
+        let nnz = ptr[n];
+        let (mut col, mut val) = (Vec::with_capacity(nnz), Vec::with_capacity(nnz));
+        for (_, c, v) in parts {
+            col.extend(c);
+            val.extend(v);
+        }
+        (col, val)
+    };
+    Sparse { ptr, col, val }
 }

@@ -606,10 +606,7 @@ mod tests {
         let (ptr, col, val) = banded(n, 4);
         let b: Vec<f64> = (0..n).map(|i| ((i * 31) % 17) as f64).collect();
         let run = |threads: usize| {
-            let pool = rayon::ThreadPoolBuilder::new()
-                .num_threads(threads)
-                .build()
-                .unwrap();
+            let pool = crate::test_pool(threads);
             pool.install(|| {
                 let ic = IncompleteCholesky::new(&ptr, &col, &val).unwrap();
                 let mut y = vec![0.0; n];

@@ -346,10 +346,7 @@ fn parallel_symmetrisation_equals_the_sequential_merge_bit_for_bit() {
     let reference = symmetrize_reference(&ptr, &col, &val);
     assert!(reference.3 > 0.0);
     for threads in [1, 2] {
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .unwrap();
+        let pool = crate::test_pool(threads);
         let mut out = (vec![7], vec![1, 2], vec![3.0]);
         let a = pool
             .install(|| symmetrize_into(&ptr, &col, &val, (&mut out.0, &mut out.1, &mut out.2)));
@@ -583,10 +580,7 @@ fn amg_needs_fewer_iterations_than_ic0_and_does_not_depend_on_threads() {
             implementation: CgImplementation::Fused,
             amg_hierarchy_steps: 1,
         };
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .unwrap();
+        let pool = crate::test_pool(threads);
         let mut x = vec![0.0; s.row_of.len()];
         let stats = pool.install(|| solve(&s, &params, &mut x)).unwrap();
         (stats.iterations, x)
