@@ -7,7 +7,7 @@
 
 use std::time::Instant;
 
-use mps_benches::{settled_tank_with, Variant};
+use mps_benches::{settled_tank_skinned, Variant};
 use mps_core::params::Preconditioner;
 use mps_core::ParticleKind;
 
@@ -58,6 +58,10 @@ fn main() {
     // (`model.amg_hierarchy_steps`; default 1, set up every step).
     let hierarchy_steps: usize = std::env::var("PROFILE_AMG_STEPS")
         .map_or(1, |s| s.parse().expect("PROFILE_AMG_STEPS is a number"));
+    // `PROFILE_SKIN=1`: neighbour lists from candidates with a skin of one `l0`
+    // (`model.neighbour_skin_over_l0`; default 0, a fresh search every time).
+    let skin: f64 =
+        std::env::var("PROFILE_SKIN").map_or(0.0, |s| s.parse().expect("PROFILE_SKIN is a number"));
     for &side in &sides {
         for &preconditioner in &preconditioners {
             for &threads in &thread_counts {
@@ -67,7 +71,14 @@ fn main() {
                     .unwrap();
                 let before = rss_kib();
                 let (mut solver, mut state) = pool.install(|| {
-                    settled_tank_with(side, Variant::Refined, preconditioner, hierarchy_steps, 20)
+                    settled_tank_skinned(
+                        side,
+                        Variant::Refined,
+                        preconditioner,
+                        hierarchy_steps,
+                        skin,
+                        20,
+                    )
                 });
                 let t0 = solver.stage_times();
                 let start = Instant::now();

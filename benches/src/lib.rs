@@ -42,6 +42,18 @@ pub fn settled_tank_with(
     hierarchy_steps: usize,
     settle: usize,
 ) -> (Solver, State) {
+    settled_tank_skinned(side, variant, preconditioner, hierarchy_steps, 0.0, settle)
+}
+
+/// [`settled_tank_with`] with a neighbour skin (`model.neighbour_skin_over_l0`).
+pub fn settled_tank_skinned(
+    side: usize,
+    variant: Variant,
+    preconditioner: Preconditioner,
+    hierarchy_steps: usize,
+    skin_over_l0: f64,
+    settle: usize,
+) -> (Solver, State) {
     let width = side as f64 * L0;
     let mut scene = Scene::from_toml(hydrostatic::SCENE).expect("the hydrostatic scene parses");
     scene.particles.size = L0;
@@ -64,6 +76,7 @@ pub fn settled_tank_with(
     let mut params = sim.params;
     params.pressure_solver.preconditioner = preconditioner;
     params.pressure_solver.amg_hierarchy_steps = hierarchy_steps;
+    params.neighbour_skin_over_l0 = skin_over_l0;
     let mut solver = Solver::new(params, sim.physics).expect("benchmark parameters are valid");
     for _ in 0..settle {
         solver.step(&mut state).expect("benchmark tank steps");

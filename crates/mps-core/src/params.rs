@@ -362,6 +362,10 @@ impl Shifting {
     };
 }
 
+/// The largest neighbour skin (`Params::neighbour_skin_over_l0`): beyond about one spacing
+/// the candidates outgrow what the reuse saves (docs/performance.md, session 16).
+pub const MAX_SKIN_OVER_L0: f64 = 3.0;
+
 /// Every numerical choice of the solver. Build one from a preset and change fields.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Params {
@@ -401,6 +405,15 @@ pub struct Params {
     pub shifting: Shifting,
     /// Pressure solve.
     pub pressure_solver: PressureSolver,
+    /// Skin of the neighbour search's candidate lists over `l0` (0, the default: a fresh
+    /// search twice a step). Above 0 the lists come from candidates within the search
+    /// radius plus the skin, rebuilt once a particle has moved about half the skin, and
+    /// every list is in ascending index order instead of a fresh build's cell order: the
+    /// same neighbours, summed in another order (round-off; any positive skin gives the
+    /// same bits). See [`crate::neighbours::NeighbourLists::update`] and
+    /// docs/performance.md (session 16). Absent in checkpoints before session 16: 0.
+    #[serde(default)]
+    pub neighbour_skin_over_l0: f64,
     /// Time-step control.
     pub time_step: TimeStep,
     /// Blow-up detection.
@@ -456,6 +469,7 @@ impl Params {
                 implementation: CgImplementation::Fused,
                 amg_hierarchy_steps: 1,
             },
+            neighbour_skin_over_l0: 0.0,
             time_step,
             blow_up: BlowUpLimits {
                 max_courant: 1.0,
@@ -503,6 +517,12 @@ impl Params {
             }
         };
         positive("particle_size", self.particle_size)?;
+        let skin = self.neighbour_skin_over_l0;
+        if !(skin.is_finite() && (0.0..=MAX_SKIN_OVER_L0).contains(&skin)) {
+            return Err(format!(
+                "neighbour_skin_over_l0 must be between 0 and {MAX_SKIN_OVER_L0}, got {skin}"
+            ));
+        }
         positive("density_radius_over_l0", self.density_radius_over_l0)?;
         positive("laplacian_radius_over_l0", self.laplacian_radius_over_l0)?;
         if let DivergenceModel::Staggered { offset_over_l0 } = self.divergence {

@@ -530,9 +530,10 @@ impl Solver {
             self.ghosts = Ghosts::default();
         }
         let kind = &w.kind;
+        let skin = self.params.neighbour_skin_over_l0 * self.params.particle_size;
         let r = self
             .lists
-            .build(&w.position, radius, |i| kind[i].is_target());
+            .update(&w.position, n, radius, skin, |i| kind[i].is_target());
         self.times.neighbours += t.elapsed();
         r.map_err(StepError::Neighbours)
     }
@@ -1431,6 +1432,73 @@ mod tests {
         assert!(nu_max > 1e-8 && nu_max < 1e-4, "{nu_max}");
         assert!(laminar.particles.eddy_viscosity.iter().all(|&v| v == 0.0));
         assert_ne!(laminar.particles.velocity, turbulent.particles.velocity);
+    }
+
+    /// Water in a mirror-wall tank (ghosts every step), stirred.
+    fn mirror_tank() -> State {
+        let mut p = Particles::new();
+        p.extend(
+            ParticleKind::Fluid,
+            fill_rectangle(Vec2::zeros(), Vec2::new(0.2, 0.1), L0),
+        );
+        let mut state = State {
+            particles: p,
+            walls: vec![MirrorWall::fixed(vec![
+                Vec2::new(0.0, 0.2),
+                Vec2::zeros(),
+                Vec2::new(0.2, 0.0),
+                Vec2::new(0.2, 0.2),
+            ])],
+            ..State::default()
+        };
+        stir(&mut state);
+        state
+    }
+
+    fn skinned_solver(skin_over_l0: f64) -> Solver {
+        let mut params = Params::refined_2019(L0, TimeStep::Fixed { dt: 1e-3 });
+        params.walls = WallModel::MirrorGhosts {
+            no_slip: true,
+            no_slip_scope: crate::params::NoSlipScope::Viscous,
+        };
+        params.neighbour_skin_over_l0 = skin_over_l0;
+        Solver::new(params, physics()).unwrap()
+    }
+
+    #[test]
+    fn a_neighbour_skin_changes_the_summation_order_only() {
+        let run = |skin: f64, split: bool| {
+            let mut state = mirror_tank();
+            let mut s = skinned_solver(skin);
+            for k in 0..30 {
+                if split && k == 13 {
+                    // A restart: a new solver, no candidate lists.
+                    s = skinned_solver(skin);
+                }
+                s.step(&mut state).unwrap();
+            }
+            (state, s.neighbour_lists().reuse_counts())
+        };
+        let (a, counts) = run(0.5, false);
+        assert!(counts.candidate_builds < counts.updates, "{counts:?}");
+        // Any positive skin, and a restart, give the same bits.
+        for (b, _) in [run(1.5, false), run(0.5, true)] {
+            assert_eq!(a.particles.position, b.particles.position);
+            assert_eq!(a.particles.pressure, b.particles.pressure);
+        }
+        // A fresh search's order sums the same terms otherwise: round-off, not a change
+        // of the model (pressures of about rho g h = 1 kPa agree to 1e-9 of it).
+        let (fresh, _) = run(0.0, false);
+        assert_ne!(a.particles.pressure, fresh.particles.pressure);
+        let worst = a
+            .particles
+            .pressure
+            .iter()
+            .zip(&fresh.particles.pressure)
+            .map(|(x, y)| (x - y).abs())
+            .fold(0.0, f64::max);
+        assert!(worst < 1e-6, "{worst} Pa (6e-12 Pa when written)");
+        assert_identical_on_one_and_two_threads(mirror_tank, 10, || skinned_solver(0.75));
     }
 
     fn assert_identical_on_one_and_two_threads(

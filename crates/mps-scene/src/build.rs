@@ -811,6 +811,16 @@ pub fn build(scene: &Scene) -> Result<Simulation, SceneError> {
         }
         params.pressure_solver.amg_hierarchy_steps = k;
     }
+    if let Some(skin) = m.neighbour_skin_over_l0 {
+        let max = mps_core::params::MAX_SKIN_OVER_L0;
+        if !(skin.is_finite() && (0.0..=max).contains(&skin)) {
+            return Err(SceneError::at(
+                "model.neighbour_skin_over_l0",
+                format!("is {skin}; it must be between 0 (a fresh search every time) and {max}"),
+            ));
+        }
+        params.neighbour_skin_over_l0 = skin;
+    }
     if let Some(s) = m.surface_pressure {
         params.surface_pressure = match s {
             SurfacePressureSpec::Zero => SurfacePressure::Zero,

@@ -208,6 +208,10 @@ pub struct ModelSpec {
     /// `mps_core::params::PressureSolver::amg_hierarchy_steps`).
     #[serde(default)]
     pub amg_hierarchy_steps: Option<usize>,
+    /// Skin of the neighbour search's candidate lists over `l0` (default 0: a fresh search
+    /// every time; see `mps_core::params::Params::neighbour_skin_over_l0`).
+    #[serde(default)]
+    pub neighbour_skin_over_l0: Option<f64>,
     /// Flag fixed wall particles as free surface when either test of eq. 15-16 holds
     /// (default `false`: the AND rule for every particle).
     #[serde(default)]
@@ -325,6 +329,7 @@ impl Default for ModelSpec {
             max_pressure_iterations: None,
             preconditioner: None,
             amg_hierarchy_steps: None,
+            neighbour_skin_over_l0: None,
             walls_by_either_test: false,
             stranded_clusters: None,
             turbulence: TurbulenceSpec::None,

@@ -541,6 +541,29 @@ fn the_hexagonal_lattice_key_fills_the_same_water() {
 }
 
 #[test]
+fn the_neighbour_skin_key() {
+    let preset = "preset = \"refined_2019\"";
+    assert_eq!(
+        load(HYDROSTATIC).unwrap().params.neighbour_skin_over_l0,
+        0.0
+    );
+    let skinned = load(&hydrostatic_with(
+        preset,
+        &format!("{preset}\nneighbour_skin_over_l0 = 0.75"),
+    ))
+    .unwrap();
+    assert_eq!(skinned.params.neighbour_skin_over_l0, 0.75);
+    for bad in ["-0.5", "nan", "4.0"] {
+        let e = error(&hydrostatic_with(
+            preset,
+            &format!("{preset}\nneighbour_skin_over_l0 = {bad}"),
+        ));
+        assert_eq!(e.key, "model.neighbour_skin_over_l0", "{bad}");
+        assert!(e.to_string().contains("between 0"), "{e}");
+    }
+}
+
+#[test]
 fn the_amg_hierarchy_steps_key() {
     let preset = "preset = \"refined_2019\"";
     assert_eq!(
