@@ -87,7 +87,8 @@ fn ppe(c: &mut Criterion) {
 }
 
 /// The neighbour search alone: one build of the lists over a settled tank's particles
-/// (fluid and fixed wall particles) at the solver's search radius.
+/// (fluid and fixed wall particles) at the solver's search radius, and one update from
+/// candidates with a skin of `l0`.
 fn neighbours(c: &mut Criterion) {
     let mut g = c.benchmark_group("neighbour_search");
     g.sample_size(20);
@@ -108,6 +109,25 @@ fn neighbours(c: &mut Criterion) {
                         pool.install(|| {
                             lists
                                 .build(&state.particles.position, radius, |i| kind[i].is_target())
+                                .unwrap()
+                        })
+                    });
+                },
+            );
+            // `model.neighbour_skin_over_l0 = 1`: the lists filtered from candidates built
+            // once (the particles do not move here, so this is the filter alone; the
+            // `neighbour_reuse` example times rebuilds in a moving set).
+            let l0 = solver.params().particle_size;
+            let mut lists = NeighbourLists::new();
+            g.bench_with_input(
+                BenchmarkId::new(format!("skin1/threads{threads}"), fluid),
+                &fluid,
+                |b, _| {
+                    b.iter(|| {
+                        pool.install(|| {
+                            let p = &state.particles;
+                            lists
+                                .update(&p.position, p.len(), radius, l0, |i| kind[i].is_target())
                                 .unwrap()
                         })
                     });

@@ -1,6 +1,8 @@
-//! Times a fresh neighbour build against an update from candidate lists (skin), over a
-//! settled tank whose fluid particles drift by a random walk between calls.
-//! `cargo run --release -p mps-benches --example neighbour_reuse [-- SIDE CALLS]`
+//! Times a fresh neighbour build against updates from candidate lists with skins of 0.25
+//! to 1 `l0` (`model.neighbour_skin_over_l0`), over a settled tank whose fluid particles
+//! take a random walk between calls (STEP `l0` at most per coordinate and call), and
+//! counts the candidate rebuilds. Timings are this machine's, not assertions.
+//! `cargo run --release -p mps-benches --example neighbour_reuse [-- SIDE CALLS STEP]`
 use std::time::Instant;
 
 use mps_benches::{settled_tank, Variant};

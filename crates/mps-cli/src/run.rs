@@ -492,6 +492,7 @@ pub fn run(start: Start, options: &RunOptions) -> Result<Outcome, CliError> {
     writer.book.wall_time_s = wall;
     let steps = state.steps;
     let p = &state.particles;
+    let reuse = solver.neighbour_lists().reuse_counts();
     let mut summary = json!({
         "scene": sim.scene.name,
         "scene_fnv1a": format!("{:016x}", fnv1a(scene_text.as_bytes())),
@@ -517,6 +518,12 @@ pub fn run(start: Start, options: &RunOptions) -> Result<Outcome, CliError> {
         // Of this session: steps whose solve set up its preconditioner (the others adapted
         // an earlier step's: `model.amg_hierarchy_steps`).
         "preconditioner_setups": setups,
+        // Of this session: neighbour searches (two a step), and those that built their
+        // candidate lists anew (every one with `model.neighbour_skin_over_l0 = 0`).
+        "neighbour_searches": {
+            "total": reuse.updates,
+            "candidate_builds": reuse.candidate_builds,
+        },
         "probes": sim.probes.iter().map(|(n, _)| n.clone()).collect::<Vec<_>>(),
     });
     let write_summary = |summary: &serde_json::Value| {

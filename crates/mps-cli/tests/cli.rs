@@ -269,6 +269,23 @@ fn with_a_reused_amg_hierarchy_checkpoints_wait_for_a_setup_and_restart_exactly(
 }
 
 #[test]
+fn with_a_neighbour_skin_restarts_are_exact_and_the_summary_counts_the_rebuilds() {
+    // Candidate lists are not checkpointed: the restart builds them anew, and the lists'
+    // index order, which no rebuild history changes, gives the uninterrupted run's bits.
+    let text = scene("hydrostatic").replace("[model]\n", "[model]\nneighbour_skin_over_l0 = 1.0\n");
+    assert!(text.contains("neighbour_skin_over_l0 = 1.0"));
+    let (whole, _, again) = periodic_restart(&text, "periodic-skin");
+    let searches = &whole.summary["neighbour_searches"];
+    let (total, builds) = (
+        searches["total"].as_u64().unwrap(),
+        searches["candidate_builds"].as_u64().unwrap(),
+    );
+    assert_eq!(total, 2 * whole.state.steps);
+    assert!((1..total / 4).contains(&builds), "{builds} of {total}");
+    assert_bitwise(&whole.state, &again.state);
+}
+
+#[test]
 fn ctrl_c_stops_after_the_step_and_the_run_continues_from_there() {
     let text = scene("hydrostatic");
     let out = tmp("interrupt");
