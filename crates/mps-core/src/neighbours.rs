@@ -187,9 +187,16 @@ impl NeighbourLists {
             self.candidates.forget();
             return Ok(());
         };
-        shape.cells_into(positions, &mut self.cell_of);
         let moving = &positions[..persistent];
-        if !self.candidates.serve(moving, radius, skin, &is_target) {
+        let rebuild = !self.candidates.serve(moving, radius, skin, &is_target);
+        // The particles made anew (ghosts), searched in their own cells; none in most
+        // scenes. Cells are needed only to bin particles: neither without a rebuild or
+        // ghosts.
+        let ghosts = persistent < n;
+        if rebuild || ghosts {
+            shape.cells_into(positions, &mut self.cell_of);
+        }
+        if rebuild {
             self.candidates.counts.candidate_builds += 1;
             self.bins
                 .bin(&shape, positions, 0..persistent, &self.cell_of);
@@ -213,8 +220,6 @@ impl NeighbourLists {
             );
             self.candidates.keep(moving, radius, skin, &is_target);
         }
-        // The particles made anew (ghosts), in their own cells; none in most scenes.
-        let ghosts = persistent < n;
         if ghosts {
             self.bins
                 .bin(&shape, positions, persistent..n, &self.cell_of);
@@ -284,9 +289,8 @@ impl Packed {
 
     /// Lists for particles `0..n`: each particle's slot of a scratch array is sized by
     /// `bound(i)` (0: no list), filled by `fill(i, slot)` (which returns how many it
-    /// wrote) in parallel by blocks of particles, then
-    /// packed in the same order. (Counting first and filling second would take two
-    /// passes.)
+    /// wrote) in parallel by blocks of particles, then packed in the same order.
+    /// (Counting first and filling second would take two distance passes.)
     fn fill(
         &mut self,
         n: usize,
@@ -347,7 +351,7 @@ impl Packed {
 }
 
 /// Candidate lists (Verlet lists): every particle within `radius + skin` of each target
-/// at the positions `anchor`, in the order of their build.
+/// at the positions `anchor`, in ascending index order.
 #[derive(Clone, Debug, Default)]
 struct Candidates {
     lists: Packed,
