@@ -51,8 +51,15 @@ pub fn check(path: &Path, text: &str) -> Result<String, CliError> {
     );
     let _ = writeln!(
         out,
-        "beyond the paper: surface pressure {:?}, reference density {:?}, shifting {:?}",
-        sim.params.surface_pressure, sim.params.reference_density, sim.params.shifting
+        "beyond the paper: surface pressure {:?}, reference density {:?}, shifting {:?}, wall shear {}",
+        sim.params.surface_pressure,
+        sim.params.reference_density,
+        sim.params.shifting,
+        match sim.params.wall_shear {
+            mps_core::params::WallShear::WallImage => "from the wall image".to_string(),
+            mps_core::params::WallShear::LogLaw { roughness } =>
+                format!("log-law wall function (roughness {roughness} m)"),
+        }
     );
     let solve = &sim.params.pressure_solver;
     let _ = writeln!(

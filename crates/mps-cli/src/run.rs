@@ -169,6 +169,33 @@ fn load(start: &Start) -> Result<(Simulation, String, Checkpoint), CliError> {
     }
 }
 
+/// `{name: {"max_m", "time_s"}}` of every run-up probe over the probe rows (`null`
+/// values where a probe never read water).
+fn runup_maxima(sim: &Simulation, rows: &[Vec<f64>]) -> serde_json::Value {
+    let mut out = serde_json::Map::new();
+    for (k, (name, probe)) in sim.probes.iter().enumerate() {
+        if !matches!(probe, mps_scene::build::Probe::Runup { .. }) {
+            continue;
+        }
+        // The first reading of the maximum.
+        let best = rows.iter().filter(|row| row[k + 1].is_finite()).fold(
+            None::<&Vec<f64>>,
+            |best, row| match best {
+                Some(b) if b[k + 1] >= row[k + 1] => Some(b),
+                _ => Some(row),
+            },
+        );
+        out.insert(
+            name.clone(),
+            match best {
+                Some(row) => json!({"max_m": row[k + 1], "time_s": row[0]}),
+                None => json!({"max_m": null, "time_s": null}),
+            },
+        );
+    }
+    serde_json::Value::Object(out)
+}
+
 /// Writes what `state` looks like now: one frame of particles (and walls) and the
 /// collection.
 struct Writer<'a> {
@@ -525,6 +552,8 @@ pub fn run(start: Start, options: &RunOptions) -> Result<Outcome, CliError> {
             "candidate_builds": reuse.candidate_builds,
         },
         "probes": sim.probes.iter().map(|(n, _)| n.clone()).collect::<Vec<_>>(),
+        // Each run-up probe's highest reading so far and when it was read.
+        "runup_maxima": runup_maxima(&sim, &writer.rows),
     });
     let write_summary = |summary: &serde_json::Value| {
         write_atomic(

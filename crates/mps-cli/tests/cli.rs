@@ -646,3 +646,39 @@ fn a_restart_after_sigkill_continues_in_the_checkpoints_folder() {
     assert!(!pvd_files(&other).is_empty());
     let _ = std::fs::remove_dir_all(dir);
 }
+
+#[test]
+fn the_summary_gives_each_runup_maximum_and_its_time_and_the_wall_function_restarts_exactly() {
+    // The small run-up tank with the wall function, and the three run-up measures.
+    let text = small_runup().replace(
+        "walls = \"mirror\"",
+        "walls = \"mirror\"\nwall_shear = \"log_law\"",
+    ) + "\n[[probe]]\nkind = \"runup\"\nname = \"layer\"\nmeasure = \"layer\"\nline = [[1.5, 0.3], [1.5, 0.0]]\n";
+    let out = tmp("runup-maxima");
+    let whole = run(start(&text), &options(&out, 0.3, 1)).unwrap();
+    let csv = std::fs::read_to_string(out.join("probes.csv")).unwrap();
+    let rows: Vec<Vec<f64>> = csv
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
+        .collect();
+    let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
+    let maxima = &whole.summary["runup_maxima"];
+    for name in ["runup", "layer"] {
+        let k = header.iter().position(|h| *h == name).unwrap();
+        let best = rows
+            .iter()
+            .filter(|r| r[k].is_finite())
+            .fold(None::<&Vec<f64>>, |b, r| match b {
+                Some(b) if b[k] >= r[k] => Some(b),
+                _ => Some(r),
+            })
+            .unwrap();
+        assert_eq!(maxima[name]["max_m"].as_f64().unwrap(), best[k], "{name}");
+        assert_eq!(maxima[name]["time_s"].as_f64().unwrap(), best[0], "{name}");
+    }
+    // The gauge is not a run-up probe.
+    assert!(maxima.get("gauge_0.75").is_none());
+    let _ = std::fs::remove_dir_all(&out);
+    restart_matches(&text, 0.2, 0.1, "runup-wall-function");
+}

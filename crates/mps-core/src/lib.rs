@@ -18,6 +18,8 @@
 //! - [`free_surface`]: the free-surface test (eq. 15-16).
 //! - [`collision`]: the anti-clustering collision model.
 //! - [`shifting`]: Fickian particle shifting (an option beyond the paper).
+//! - [`wall_shear`]: the bed's shear stress on the water next to a wall (a wall function
+//!   for thin films; an option beyond the paper).
 //! - [`pressure`]: the pressure Poisson equation (eq. 8) and its preconditioned conjugate-gradient
 //!   solve (Jacobi, IC(0) or algebraic multigrid).
 //! - [`solver`]: the two-stage time step that strings the stages together.
@@ -34,6 +36,7 @@ pub mod particles;
 pub mod pressure;
 pub mod shifting;
 pub mod solver;
+pub mod wall_shear;
 pub mod walls;
 pub mod wavemaker;
 

@@ -95,6 +95,27 @@ pub enum NoSlipScope {
     AllOperators,
 }
 
+/// The wall's shear on the water next to it.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub enum WallShear {
+    /// The wall image alone (the paper's): a no-slip mirror wall's reversed tangential
+    /// ghost velocity in the viscous term and the SPS closure, the wall particles' own
+    /// velocity with fixed-particle walls. How much the bed then slows the water depends
+    /// on `l0` and on the closure, not on the bed.
+    #[default]
+    WallImage,
+    /// The bed's stress from a wall function ([`crate::wall_shear`]): the larger of the
+    /// laminar film's `3 nu U / h` and the depth-averaged log law's `u*^2` (Keulegan 1938;
+    /// roughness length of Christoffersen & Jonsson 1985), on the fluid particles within
+    /// `l0` of a wall. The mirror ghosts' viscous term and the SPS closure then see the
+    /// free-slip image, so the wall's shear comes from this term alone (the wall particles
+    /// of fixed-particle walls keep their own velocity in those operators).
+    LogLaw {
+        /// Nikuradse roughness `k_s` of the walls, metres (0: hydraulically smooth).
+        roughness: f64,
+    },
+}
+
 /// Turbulence closure.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub enum TurbulenceModel {
@@ -384,6 +405,10 @@ pub struct Params {
     pub walls: WallModel,
     /// Turbulence closure.
     pub turbulence: TurbulenceModel,
+    /// The wall's shear on the water next to it (absent in older checkpoints: the wall
+    /// image, as before the wall function existed).
+    #[serde(default)]
+    pub wall_shear: WallShear,
     /// Pressure source.
     pub source: PressureSource,
     /// Free-surface detection.
@@ -435,6 +460,7 @@ impl Params {
             },
             walls: WallModel::FixedParticles,
             turbulence: TurbulenceModel::None,
+            wall_shear: WallShear::WallImage,
             source: PressureSource {
                 gamma: 0.01,
                 scale_divergence_by_one_minus_gamma: true,
@@ -570,6 +596,13 @@ impl Params {
                 return Err(format!(
                     "turbulence sps isotropic (C_I) must be finite and non-negative, got {}",
                     m.isotropic
+                ));
+            }
+        }
+        if let WallShear::LogLaw { roughness } = self.wall_shear {
+            if !(roughness.is_finite() && roughness >= 0.0) {
+                return Err(format!(
+                    "wall_shear roughness must be finite and non-negative (metres), got {roughness}"
                 ));
             }
         }

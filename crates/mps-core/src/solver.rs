@@ -9,10 +9,11 @@ use crate::neighbours::{NeighbourError, NeighbourLists};
 use crate::operators::{self, Neighbourhood};
 use crate::params::{
     DensityDeviationAt, DivergenceModel, GradientModel, Params, Physics, ReferenceDensity,
-    Shifting, SpsModel, SurfacePressure, TimeStep, TurbulenceModel, WallModel,
+    Shifting, SpsModel, SurfacePressure, TimeStep, TurbulenceModel, WallModel, WallShear,
 };
 use crate::particles::{ParticleKind, Particles};
 use crate::pressure::{self, GhostMap, PressureError, SolveStats};
+use crate::wall_shear;
 use crate::walls::{make_ghosts, Ghosts, MirrorWall};
 use crate::{Mat2, Vec2, DIM};
 
@@ -390,7 +391,7 @@ impl Solver {
         self.fluid
             .extend((0..n as u32).filter(|&i| w.kind[i as usize] == ParticleKind::Fluid));
         self.find_neighbours(w, n, walls)?;
-        self.predict(w, dt);
+        self.predict(w, walls, dt);
         let collisions = self.collide(w, dt);
         self.find_neighbours(w, n, walls)?;
         let (free_surface, gradient_fallbacks) = self.particle_state(w, dt);
@@ -556,21 +557,28 @@ impl Solver {
         }
     }
 
-    /// Stage 2: explicit predictor, `u* = u + dt (nu lap u + g)`, `r* = r + dt u*`.
-    fn predict(&mut self, p: &mut Particles, dt: f64) {
+    /// Stage 2: explicit predictor, `u* = u + du_w + dt (nu lap u + div(tau / rho) + g)`,
+    /// `r* = r + dt u*`, with `du_w` the bed's shear of the start of the step's velocities
+    /// where a wall function is on ([`crate::wall_shear`]).
+    fn predict(&mut self, p: &mut Particles, walls: &[MirrorWall], dt: f64) {
         let t = Instant::now();
         let n = p.len();
         let mut lap = std::mem::take(&mut self.scratch.vectors);
         lap.clear();
         lap.resize(n, Vec2::zeros());
         let k = self.laplacian;
-        // The viscous term sees the ghosts' viscous image (no-slip on a no-slip wall);
-        // every other operator the image they were made with.
+        // The viscous term (and the SPS closure) sees the ghosts' viscous image (no-slip
+        // on a no-slip wall); every other operator the image they were made with. With a
+        // wall function the wall's shear is its own term, and every operator sees the
+        // free-slip image.
         let first_ghost = n - self.ghosts.len();
-        swap_ghost_velocities(
-            &mut p.velocity[first_ghost..],
-            &mut self.ghosts.viscous_velocity,
-        );
+        let wall_image = self.params.wall_shear == WallShear::WallImage;
+        if wall_image {
+            swap_ghost_velocities(
+                &mut p.velocity[first_ghost..],
+                &mut self.ghosts.viscous_velocity,
+            );
+        }
         operators::vector_laplacian(
             self.hood(p),
             &p.velocity,
@@ -587,10 +595,12 @@ impl Solver {
             }
             TurbulenceModel::None => false,
         };
-        swap_ghost_velocities(
-            &mut p.velocity[first_ghost..],
-            &mut self.ghosts.viscous_velocity,
-        );
+        if wall_image {
+            swap_ghost_velocities(
+                &mut p.velocity[first_ghost..],
+                &mut self.ghosts.viscous_velocity,
+            );
+        }
         if self.params.source.density_deviation_at == DensityDeviationAt::StartOfStep {
             let s = &mut self.scratch;
             s.start_density.resize(n, 0.0);
@@ -608,6 +618,28 @@ impl Solver {
             );
         }
         let (nu, g) = (self.physics.kinematic_viscosity, self.physics.gravity);
+        if let WallShear::LogLaw { roughness } = self.params.wall_shear {
+            // From the start of the step's velocities, which still water holds at rest
+            // (the predicted ones carry gravity along a side wall that pressure balances).
+            let walls = if walls.is_empty() {
+                &self.fixed_wall_lines[..]
+            } else {
+                walls
+            };
+            let friction = wall_shear::BedFriction {
+                walls,
+                roughness,
+                viscosity: nu,
+                particle_size: self.params.particle_size,
+                dt,
+            };
+            let hood = Neighbourhood {
+                position: &p.position,
+                kind: &p.kind,
+                lists: &self.lists,
+            };
+            wall_shear::apply(&friction, &self.fluid, hood, &mut p.velocity);
+        }
         let turbulent = &self.scratch.sps_acceleration;
         for i in 0..n {
             if p.kind[i] == ParticleKind::Fluid {
@@ -1453,6 +1485,83 @@ mod tests {
         };
         stir(&mut state);
         state
+    }
+
+    fn wall_function_solver(shear: WallShear, sps: bool) -> Solver {
+        let mut params = Params::refined_2019(L0, TimeStep::Fixed { dt: 1e-3 });
+        params.walls = WallModel::MirrorGhosts {
+            no_slip: true,
+            no_slip_scope: crate::params::NoSlipScope::Viscous,
+        };
+        params.wall_shear = shear;
+        if sps {
+            params.turbulence = TurbulenceModel::Sps(SpsModel::PAPER);
+        }
+        Solver::new(params, physics()).unwrap()
+    }
+
+    #[test]
+    fn the_wall_function_slows_flow_along_the_bed_and_leaves_still_water_still() {
+        let log_law = WallShear::LogLaw { roughness: 0.0 };
+        // Still water: nothing moves along a wall, and ghosts at rest look the same in
+        // either image, so the step is the one without the wall function.
+        let still = || {
+            let mut state = mirror_tank();
+            state
+                .particles
+                .velocity
+                .iter_mut()
+                .for_each(|v| *v = Vec2::zeros());
+            state
+        };
+        let (mut a, mut b) = (still(), still());
+        wall_function_solver(log_law, false).step(&mut a).unwrap();
+        wall_function_solver(WallShear::WallImage, false)
+            .step(&mut b)
+            .unwrap();
+        assert_eq!(a.particles.velocity, b.particles.velocity);
+        assert_eq!(a.particles.position, b.particles.position);
+        // Water sliding along the bed at 0.5 m/s: the layer next to the bed is slowed by the
+        // bed's stress, the water above it is not (a rough bed slows it more).
+        let sliding = || {
+            let mut state = mirror_tank();
+            state
+                .particles
+                .velocity
+                .iter_mut()
+                .for_each(|v| *v = Vec2::new(0.5, 0.0));
+            state
+        };
+        let bed_speed = |roughness: Option<f64>| {
+            let mut state = sliding();
+            let shear = roughness.map_or(WallShear::WallImage, |roughness| WallShear::LogLaw {
+                roughness,
+            });
+            let mut solver = wall_function_solver(shear, false);
+            // 20 ms: the smooth bed's stress, about 6e-4 m^2/s^2 on a 3.6 l0 layer at
+            // 0.5 m/s, slows the layer next to it by about 1e-3 m/s.
+            for _ in 0..20 {
+                solver.step(&mut state).unwrap();
+            }
+            let p = &state.particles;
+            let (mut bed, mut n) = (0.0, 0);
+            for i in p.indices_of(ParticleKind::Fluid) {
+                let x = p.position[i];
+                if x.y < L0 && x.x > 0.05 && x.x < 0.15 {
+                    bed += p.velocity[i].x;
+                    n += 1;
+                }
+            }
+            bed / n as f64
+        };
+        let (image, smooth, rough) = (bed_speed(None), bed_speed(Some(0.0)), bed_speed(Some(1e-3)));
+        assert!(
+            smooth < image - 5e-4 && rough < smooth,
+            "{image} {smooth} {rough}"
+        );
+        assert_identical_on_one_and_two_threads(mirror_tank, 10, || {
+            wall_function_solver(log_law, true)
+        });
     }
 
     fn skinned_solver(skin_over_l0: f64) -> Solver {

@@ -52,7 +52,7 @@ impl MirrorWall {
     /// Velocity and acceleration of a corner between segments `a` and `b`: the vectors
     /// whose components along the two segment normals are those of the two segments
     /// (for a piston over a bed at rest: the piston's velocity).
-    fn corner_motion(&self, a: usize, b: usize) -> (Vec2, Vec2) {
+    pub(crate) fn corner_motion(&self, a: usize, b: usize) -> (Vec2, Vec2) {
         let normal = |k: usize| {
             let d = self.polyline[k + 1] - self.polyline[k];
             Vec2::new(-d.y, d.x).normalize()

@@ -8,7 +8,7 @@ use mps_core::geometry::{
 use mps_core::params::{
     DivergenceModel, GradientModel, GradientReference, Params, Preconditioner, ReferenceDensity,
     Shifting, SingularClusterPolicy, SpsModel, SurfacePressure, TimeStep, TurbulenceModel,
-    WallModel,
+    WallModel, WallShear,
 };
 use mps_core::solver::State;
 use mps_core::walls::MirrorWall;
@@ -19,7 +19,10 @@ use mps_core::{ParticleKind, Particles, Physics, Solver, Vec2};
 
 use crate::error::SceneError;
 use crate::format::*;
-use crate::probes::{kernel_average, runup_tip, surface_elevation_in};
+use crate::probes::{
+    kernel_average, runup_film, runup_layer, runup_tip, surface_elevation_in, LayerRule,
+    RunupMeasure,
+};
 
 /// Layers of a fixed-particle wall (wall layer plus dummies): `ceil(re_lap / l0) = 4` for
 /// the Laplacian radius 3.1 l0 (METHOD.md section 5).
@@ -98,8 +101,10 @@ pub enum Probe {
         line: Vec<Vec2>,
         /// Still level.
         still_level: f64,
-        /// Height below which fluid is the water body.
+        /// Height below which fluid is the water body (tip and film).
         body_below: f64,
+        /// Which measure.
+        measure: RunupMeasure,
     },
 }
 
@@ -208,8 +213,19 @@ impl Simulation {
                     line,
                     still_level,
                     body_below,
-                } => runup_tip(particles, line, 1.5 * l0, 1.5 * l0, *body_below)
-                    .map(|tip| tip + 0.5 * l0 - still_level),
+                    measure,
+                } => match measure {
+                    RunupMeasure::Tip => {
+                        runup_tip(particles, line, 1.5 * l0, 1.5 * l0, *body_below)
+                            .map(|tip| tip + 0.5 * l0)
+                    }
+                    RunupMeasure::Film => {
+                        runup_film(particles, line, 1.5 * l0, 1.5 * l0, *body_below, l0)
+                            .map(|film| film + 0.5 * l0)
+                    }
+                    RunupMeasure::Layer(rule) => runup_layer(particles, line, l0, *rule),
+                }
+                .map(|height| height - still_level),
             })
             .map(|v| v.unwrap_or(f64::NAN))
             .collect()
@@ -834,6 +850,7 @@ pub fn build(scene: &Scene) -> Result<Simulation, SceneError> {
         };
     }
     params.shifting = shifting(m, params.shifting)?;
+    params.wall_shear = wall_shear(m)?;
     params.blow_up.domain = Some(match &scene.domain {
         Some(d) => {
             let (lo, hi) = (
@@ -963,7 +980,12 @@ pub fn build(scene: &Scene) -> Result<Simulation, SceneError> {
                 }
             }
             ProbeSpec::Runup {
-                line, still_level, ..
+                line,
+                still_level,
+                measure,
+                min_thickness,
+                strip,
+                ..
             } => {
                 if line.len() < 2 {
                     return Err(SceneError::at(
@@ -981,6 +1003,7 @@ pub fn build(scene: &Scene) -> Result<Simulation, SceneError> {
                     line: points,
                     still_level: s,
                     body_below: s - 0.5 * (s - floor),
+                    measure: runup_measure(&key, *measure, *min_thickness, *strip)?,
                 }
             }
         };
@@ -1280,6 +1303,56 @@ fn fixed_wall_particles(w: &Wall, l0: f64, particles: &mut Particles, drivers: &
         },
         rest: block,
     });
+}
+
+/// A run-up probe's measure, and the layer rule that only the layer measure reads.
+fn runup_measure(
+    key: &str,
+    measure: RunupMeasureSpec,
+    min_thickness: Option<f64>,
+    strip: Option<f64>,
+) -> Result<RunupMeasure, SceneError> {
+    for (name, v) in [("min_thickness", min_thickness), ("strip", strip)] {
+        if let Some(v) = v {
+            if measure != RunupMeasureSpec::Layer {
+                return Err(SceneError::at(
+                    format!("{key}.{name}"),
+                    "is read only with `measure = \"layer\"`",
+                ));
+            }
+            positive(&format!("{key}.{name}"), v)?;
+        }
+    }
+    Ok(match measure {
+        RunupMeasureSpec::Tip => RunupMeasure::Tip,
+        RunupMeasureSpec::Film => RunupMeasure::Film,
+        RunupMeasureSpec::Layer => RunupMeasure::Layer(LayerRule {
+            min_thickness: min_thickness.unwrap_or(LayerRule::DEFAULT.min_thickness),
+            strip: strip.unwrap_or(LayerRule::DEFAULT.strip),
+        }),
+    })
+}
+
+/// `model.wall_shear` and the roughness that only the log law reads.
+fn wall_shear(m: &ModelSpec) -> Result<WallShear, SceneError> {
+    let key = "model.wall_roughness";
+    match (m.wall_shear, m.wall_roughness) {
+        (WallShearSpec::WallImage, None) => Ok(WallShear::WallImage),
+        (WallShearSpec::WallImage, Some(_)) => Err(SceneError::at(
+            key,
+            "is read only with `model.wall_shear = \"log_law\"`; the wall shear is the wall image",
+        )),
+        (WallShearSpec::LogLaw, roughness) => {
+            let roughness = roughness.unwrap_or(0.0);
+            if !(roughness.is_finite() && roughness >= 0.0) {
+                return Err(SceneError::at(
+                    key,
+                    format!("must be a non-negative length in metres, got {roughness}"),
+                ));
+            }
+            Ok(WallShear::LogLaw { roughness })
+        }
+    }
 }
 
 /// `model.shifting` (else the preset's) and its two strengths, which only Fickian

@@ -247,6 +247,27 @@ pub struct ModelSpec {
     /// Fickian shifting's largest displacement of one step over `l0` (default 0.05).
     #[serde(default)]
     pub shifting_max_over_l0: Option<f64>,
+    /// The wall's shear on the water next to it (default `wall_image`, the paper's; see
+    /// `mps_core::params::WallShear`).
+    #[serde(default)]
+    pub wall_shear: WallShearSpec,
+    /// The walls' Nikuradse roughness `k_s` in metres for `wall_shear = "log_law"`
+    /// (default 0: a hydraulically smooth laboratory flume).
+    #[serde(default)]
+    pub wall_roughness: Option<f64>,
+}
+
+/// `model.wall_shear` (see `mps_core::params::WallShear`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum WallShearSpec {
+    /// The wall image alone: a no-slip mirror wall's reversed ghost velocity in the
+    /// viscous term and the SPS closure (the paper's).
+    #[default]
+    WallImage,
+    /// The bed's stress from the log-law wall function with a laminar floor; the viscous
+    /// term and the SPS closure see the free-slip image.
+    LogLaw,
 }
 
 /// `model.shifting` (see `mps_core::params::Shifting`).
@@ -340,6 +361,8 @@ impl Default for ModelSpec {
             shifting: None,
             shifting_coefficient: None,
             shifting_max_over_l0: None,
+            wall_shear: WallShearSpec::WallImage,
+            wall_roughness: None,
         }
     }
 }
@@ -537,6 +560,15 @@ pub enum ProbeSpec {
         /// Still level, metres (default: the still-water level of the scene).
         #[serde(default)]
         still_level: Option<f64>,
+        /// Which measure (default `tip`; docs/runup-measures.md).
+        #[serde(default)]
+        measure: RunupMeasureSpec,
+        /// The layer measure's least water depth, metres (default 0.002).
+        #[serde(default)]
+        min_thickness: Option<f64>,
+        /// The layer measure's strip along the wall, metres (default 0.02).
+        #[serde(default)]
+        strip: Option<f64>,
     },
 }
 
@@ -551,6 +583,20 @@ impl ProbeSpec {
             | ProbeSpec::Runup { name, .. } => name,
         }
     }
+}
+
+/// `measure` of a run-up probe (docs/runup-measures.md).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RunupMeasureSpec {
+    /// The highest connected particle near the wall, plus l0/2 (METHOD.md section 9).
+    #[default]
+    Tip,
+    /// The top of a continuous film at least one particle thick, plus l0/2.
+    Film,
+    /// The highest wall point where a layer of `min_thickness` metres, averaged over a
+    /// strip of `strip` metres, is continuous from the water body.
+    Layer,
 }
 
 /// A particle field written to snapshots.

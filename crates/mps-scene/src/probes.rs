@@ -114,6 +114,88 @@ pub fn runup_tip_and_film(
     }
 }
 
+/// Which run-up measure a probe reads (docs/runup-measures.md).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum RunupMeasure {
+    /// [`runup_tip`], plus `l0 / 2`.
+    Tip,
+    /// [`runup_film`], plus `l0 / 2`.
+    Film,
+    /// [`runup_layer`].
+    Layer(LayerRule),
+}
+
+/// The rule of the layer run-up measure ([`runup_layer`]), in metres so that it reads the
+/// same at every particle size.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LayerRule {
+    /// The least water depth normal to the wall, averaged over a strip, that counts as
+    /// wet, metres.
+    pub min_thickness: f64,
+    /// The strip's length along the wall, metres. Particles within half of it of the wall
+    /// count; a dry stretch longer than half of it (beyond one particle's length) ends
+    /// the wetted band.
+    pub strip: f64,
+}
+
+impl LayerRule {
+    /// The defaults: a layer of 2 mm over a strip of 2 cm (docs/runup-measures.md).
+    pub const DEFAULT: LayerRule = LayerRule {
+        min_thickness: 0.002,
+        strip: 0.02,
+    };
+}
+
+/// Layer run-up (docs/runup-measures.md): the height reached by the water where the layer
+/// on the wall is at least `rule.min_thickness` deep, over the band of such places that is
+/// continuous from the water body: the highest of the band's particles, plus `l0 / 2`
+/// (as the tip and film measures, so that still water reads its level).
+///
+/// Every fluid particle within `rule.strip / 2` of the wall line (on either side,
+/// whichever way the line runs), its foot point on the line inside the line's ends,
+/// stands for a layer `l0^2 / strip` deep over a strip of the wall. A particle is wet when
+/// the particles whose feet lie within `rule.strip` below its own (itself included) make
+/// at least `min_thickness`: `count l0^2 / strip >= min_thickness`. Going up the wall from
+/// its lowest wet particle, the band goes on while the next wet particle's foot lies within
+/// `l0 + rule.strip / 2` of the band's top: a dry stretch longer than half the strip
+/// beyond a particle's own length ends it (a drop, a sheet cut off). A sparse string of particles thinner than the threshold never counts.
+/// `None` when no particle is wet.
+pub fn runup_layer(p: &Particles, wall: &[Vec2], l0: f64, rule: LayerRule) -> Option<f64> {
+    let reach = 0.5 * rule.strip;
+    let total: f64 = wall.windows(2).map(|w| (w[1] - w[0]).norm()).sum();
+    let rising = wall[wall.len() - 1].y >= wall[0].y;
+    // (arc length from the lower end, height) of each particle near the wall.
+    let mut feet: Vec<(f64, f64)> = p
+        .indices_of(ParticleKind::Fluid)
+        .map(|i| p.position[i])
+        .filter(
+            |x| matches!(mps_core::geometry::signed_distance(wall, *x), Some(d) if d.abs() < reach),
+        )
+        .filter_map(|x| arc_length(wall, x).map(|s| (if rising { s } else { total - s }, x.y)))
+        .collect();
+    feet.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let needed = (rule.min_thickness * rule.strip / (l0 * l0))
+        .ceil()
+        .max(1.0) as usize;
+    // The band's top arc length and its highest particle.
+    let mut band: Option<(f64, f64)> = None;
+    let mut first = 0;
+    for (k, &(s, y)) in feet.iter().enumerate() {
+        while feet[first].0 <= s - rule.strip {
+            first += 1;
+        }
+        if k + 1 - first < needed {
+            continue;
+        }
+        match band {
+            Some((top, _)) if s - top > l0 + reach => break,
+            Some((_, high)) => band = Some((s, high.max(y))),
+            None => band = Some((s, y)),
+        }
+    }
+    band.map(|(_, high)| high + 0.5 * l0)
+}
+
 /// The film measure over the connected particles near the wall.
 fn film_of(near: &[Vec2], wall: &[Vec2], l0: f64) -> Option<f64> {
     // Arc length along the wall of each particle's foot point.
@@ -275,6 +357,127 @@ mod tests {
         let film = runup_film(&q, &wall, 1.5 * l0, 2.5 * l0, 0.05, l0).unwrap();
         assert!((film - 0.195).abs() < 1e-12, "{film}");
         assert!((runup_tip(&q, &wall, 1.5 * l0, 2.5 * l0, 0.05).unwrap() - 0.215).abs() < 1e-12);
+    }
+
+    /// A 1:2 slope from the origin, its unit tangent and normal, and the point at arc
+    /// length `s` and distance `d` from it.
+    fn slope() -> ([Vec2; 2], impl Fn(f64, f64) -> Vec2) {
+        let t = Vec2::new(2.0, 1.0) / 5f64.sqrt();
+        let n = Vec2::new(-1.0, 2.0) / 5f64.sqrt();
+        (
+            [Vec2::new(0.0, 0.0), Vec2::new(2.0, 1.0)],
+            move |s: f64, d: f64| t * s + n * d,
+        )
+    }
+
+    /// A sheet `layers` particles thick along the slope from arc length 0 to `end`.
+    fn sheet(l0: f64, layers: usize, end: f64) -> Particles {
+        let (_, at) = slope();
+        let mut p = Particles::new();
+        let mut k = 0;
+        while k as f64 * l0 <= end + 1e-12 {
+            for m in 0..layers {
+                p.push(
+                    ParticleKind::Fluid,
+                    at(k as f64 * l0, (m as f64 + 0.5) * l0),
+                );
+            }
+            k += 1;
+        }
+        p
+    }
+
+    #[test]
+    fn layer_runup_reads_the_top_of_a_sheet_at_every_particle_size() {
+        let (line, at) = slope();
+        for l0 in [0.01, 0.005, 0.0025] {
+            // Three layers: the highest particle within the reach (1 cm) of the slope.
+            let p = sheet(l0, 3, 0.5);
+            let layers_within = ((0.01 / l0 - 0.5).ceil() as usize).min(3);
+            let expected = at(0.5, (layers_within as f64 - 0.5) * l0).y + 0.5 * l0;
+            let r = runup_layer(&p, &line, l0, LayerRule::DEFAULT).unwrap();
+            assert!((r - expected).abs() < 1e-9, "l0 {l0}: {r} vs {expected}");
+            // The line given downwards reads the same.
+            let down = [line[1], line[0]];
+            let r = runup_layer(&p, &down, l0, LayerRule::DEFAULT).unwrap();
+            assert!((r - expected).abs() < 1e-9, "l0 {l0}: {r}");
+        }
+    }
+
+    #[test]
+    fn layer_runup_ignores_a_sparse_string_and_detached_drops() {
+        let (line, at) = slope();
+        let l0 = 0.005;
+        let top = at(0.5, 1.5 * l0).y + 0.5 * l0;
+        // A string of single particles 5 l0 apart ahead of the sheet: 1 mm of water on
+        // average, below the 2 mm threshold.
+        let mut p = sheet(l0, 2, 0.5);
+        for k in 1..=20 {
+            p.push(ParticleKind::Fluid, at(0.5 + 5.0 * l0 * k as f64, 0.5 * l0));
+        }
+        let r = runup_layer(&p, &line, l0, LayerRule::DEFAULT).unwrap();
+        assert!((r - top).abs() < 1e-9, "{r}");
+        // A thick drop resting on the slope 5 cm above the sheet is splash: a dry stretch
+        // longer than half the strip separates it.
+        let mut q = sheet(l0, 2, 0.5);
+        for k in 0..4 {
+            for m in 0..2 {
+                q.push(
+                    ParticleKind::Fluid,
+                    at(0.55 + k as f64 * l0, (m as f64 + 0.5) * l0),
+                );
+            }
+        }
+        // And a drop flying 3 cm off the slope, beyond the reach, right above the sheet.
+        for k in 0..4 {
+            q.push(ParticleKind::Fluid, at(0.45 + k as f64 * l0, 0.03));
+        }
+        let r = runup_layer(&q, &line, l0, LayerRule::DEFAULT).unwrap();
+        assert!((r - top).abs() < 1e-9, "{r}");
+        // The same drop 8 mm above the sheet's top is part of the band.
+        let mut c = sheet(l0, 2, 0.5);
+        for k in 0..4 {
+            for m in 0..2 {
+                c.push(
+                    ParticleKind::Fluid,
+                    at(0.508 + k as f64 * l0, (m as f64 + 0.5) * l0),
+                );
+            }
+        }
+        let r = runup_layer(&c, &line, l0, LayerRule::DEFAULT).unwrap();
+        assert!(
+            (r - (at(0.508 + 3.0 * l0, 1.5 * l0).y + 0.5 * l0)).abs() < 1e-9,
+            "{r}"
+        );
+        // Nothing wet: no reading.
+        let mut lone = Particles::new();
+        lone.push(ParticleKind::Fluid, at(0.3, 0.5 * l0));
+        assert!(runup_layer(&lone, &line, l0, LayerRule::DEFAULT).is_none());
+    }
+
+    #[test]
+    fn layer_runup_of_a_still_wedge_is_its_shoreline_at_every_particle_size() {
+        // Still water at y = 0.3 over the 1:2 slope: the shoreline is at y = 0.3.
+        let (line, _) = slope();
+        let mut readings = Vec::new();
+        for l0 in [0.005, 0.0025] {
+            let polygon = [
+                Vec2::new(-0.2, -0.1),
+                Vec2::new(0.6, 0.3),
+                Vec2::new(-0.2, 0.3),
+            ];
+            let mut p = Particles::new();
+            for x in mps_core::geometry::fill_polygon(&polygon, l0) {
+                if mps_core::geometry::signed_distance(&line, x).is_none_or(|d| d > 0.25 * l0) {
+                    p.push(ParticleKind::Fluid, x);
+                }
+            }
+            // Still water reads its level, the top row's centres plus l0 / 2.
+            let r = runup_layer(&p, &line, l0, LayerRule::DEFAULT).unwrap();
+            assert!((r - 0.3).abs() < 1e-9, "l0 {l0}: {r}");
+            readings.push(r);
+        }
+        assert!((readings[0] - readings[1]).abs() < 1e-9, "{readings:?}");
     }
 
     #[test]

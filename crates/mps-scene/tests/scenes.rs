@@ -593,3 +593,65 @@ fn the_amg_hierarchy_steps_key() {
     assert_eq!(e.key, "model.amg_hierarchy_steps");
     assert!(e.to_string().contains("only the amg preconditioner"), "{e}");
 }
+
+#[test]
+fn wall_shear_and_its_roughness_are_read_and_checked() {
+    use mps_core::params::WallShear;
+    let paper = load(HYDROSTATIC).unwrap();
+    assert_eq!(paper.params.wall_shear, WallShear::WallImage);
+    let with = |keys: &str| {
+        hydrostatic_with(
+            "preset = \"refined_2019\"",
+            &format!("preset = \"refined_2019\"\n{keys}"),
+        )
+    };
+    let smooth = load(&with("wall_shear = \"log_law\"")).unwrap();
+    assert_eq!(
+        smooth.params.wall_shear,
+        WallShear::LogLaw { roughness: 0.0 }
+    );
+    let mut same = smooth.params;
+    same.wall_shear = WallShear::WallImage;
+    assert_eq!(same, paper.params);
+    let rough = load(&with("wall_shear = \"log_law\"\nwall_roughness = 0.001")).unwrap();
+    assert_eq!(
+        rough.params.wall_shear,
+        WallShear::LogLaw { roughness: 0.001 }
+    );
+    // A roughness without the wall function, a negative one, an unknown model.
+    let e = error(&with("wall_roughness = 0.001"));
+    assert!(
+        e.to_string().contains("model.wall_roughness") && e.to_string().contains("log_law"),
+        "{e}"
+    );
+    let e = error(&with("wall_shear = \"log_law\"\nwall_roughness = -0.001"));
+    assert!(e.to_string().contains("non-negative"), "{e}");
+    let e = error(&with("wall_shear = \"manning\""));
+    assert!(e.to_string().contains("`log_law`"), "{e}");
+}
+
+#[test]
+fn runup_probes_take_a_measure_and_its_rule() {
+    let with = |keys: &str| {
+        format!(
+            "{RUNUP}\n[[probe]]\nkind = \"runup\"\nname = \"r2\"\nline = [[1.5, 0.3], [1.5, 0.0]]\n{keys}\n"
+        )
+    };
+    for measure in ["tip", "film", "layer"] {
+        let sim = load(&with(&format!("measure = \"{measure}\""))).unwrap();
+        assert!(sim.probes.iter().any(|(n, _)| n == "r2"));
+    }
+    assert!(load(&with(
+        "measure = \"layer\"\nmin_thickness = 0.001\nstrip = 0.01"
+    ))
+    .is_ok());
+    let e = error(&with("min_thickness = 0.001"));
+    assert!(
+        e.key.ends_with(".min_thickness") && e.message.contains("layer"),
+        "{e}"
+    );
+    let e = error(&with("measure = \"layer\"\nstrip = 0.0"));
+    assert!(e.key.ends_with(".strip"), "{e}");
+    let e = error(&with("measure = \"wire\""));
+    assert!(e.to_string().contains("`layer`"), "{e}");
+}
