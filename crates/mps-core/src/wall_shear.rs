@@ -121,17 +121,9 @@ fn nearest_wall(walls: &[MirrorWall], r: Vec2, band: f64) -> Option<(f64, Vec2, 
             continue;
         }
         let (normal, velocity) = match feature {
-            Feature::Segment(k) => {
-                let ab = line[k + 1] - line[k];
-                (Vec2::new(-ab.y, ab.x).normalize(), wall.velocity[k])
-            }
+            Feature::Segment(k) => wall.segment_normal_and_velocity(k),
             Feature::Vertex(v) => {
-                let segments = line.len() - 1;
-                let (a, b) = if v == 0 {
-                    (segments - 1, 0)
-                } else {
-                    (v - 1, v.min(segments - 1))
-                };
+                let (a, b) = wall.segments_at(v);
                 // Nearest to a vertex, the wall is the circle about it: its normal points
                 // from the vertex to the particle.
                 ((r - line[v]) / d, wall.corner_motion(a, b).0)

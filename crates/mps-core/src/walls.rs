@@ -69,6 +69,24 @@ impl MirrorWall {
         )
     }
 
+    /// The unit normal into the fluid (the left of the direction of travel) of segment `k`,
+    /// and its velocity.
+    pub(crate) fn segment_normal_and_velocity(&self, k: usize) -> (Vec2, Vec2) {
+        let ab = self.polyline[k + 1] - self.polyline[k];
+        (Vec2::new(-ab.y, ab.x).normalize(), self.velocity[k])
+    }
+
+    /// The segments before and after vertex `v` (the last and the first at the joint of a
+    /// closed polyline; an open end's one segment twice).
+    pub(crate) fn segments_at(&self, v: usize) -> (usize, usize) {
+        let segments = self.polyline.len() - 1;
+        if v == 0 {
+            (segments - 1, 0)
+        } else {
+            (v - 1, v.min(segments - 1))
+        }
+    }
+
     /// Checks that the wall is usable, naming what is wrong.
     pub fn validate(&self) -> Result<(), String> {
         if self.polyline.len() < 2 {
@@ -341,17 +359,9 @@ fn put_back(wall: &MirrorWall, r: &mut Vec2, u: &mut Vec2, min_distance: f64, re
         return false;
     }
     let (normal, v_wall) = match feature {
-        Feature::Segment(k) => {
-            let ab = line[k + 1] - line[k];
-            (Vec2::new(-ab.y, ab.x).normalize(), wall.velocity[k])
-        }
+        Feature::Segment(k) => wall.segment_normal_and_velocity(k),
         Feature::Vertex(v) => {
-            let segments = line.len() - 1;
-            let (a, b) = if v == 0 {
-                (segments - 1, 0)
-            } else {
-                (v - 1, v.min(segments - 1))
-            };
+            let (a, b) = wall.segments_at(v);
             let n = |k: usize| {
                 let ab = line[k + 1] - line[k];
                 Vec2::new(-ab.y, ab.x).normalize()
