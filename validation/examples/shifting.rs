@@ -161,7 +161,7 @@ fn main() {
             let gauges = composite_beach::gauge_metrics(&r, &measured);
             let crest =
                 gauges.iter().map(|g| g.peak_error.abs()).sum::<f64>() / gauges.len() as f64;
-            let (tip, _) = composite_beach::wall_runup(&r);
+            let (_, tip, _) = composite_beach::wall_runup(&r);
             Ok(format!(
                 "composite {wave:?} {l0} {}: wall R/d {:.3} ({:+.1}%), mean abs crest error {:.2}% (G4-G10 {}), {:.0} s",
                 job.label,

@@ -158,6 +158,9 @@ pub enum Figure {
         y_range: Option<(f64, f64)>,
         /// The curves.
         curves: Vec<Curve>,
+        /// A frame of particles drawn beside the curves (a run-up figure's moment of
+        /// maximum, with the measured point).
+        frame: Option<FrameSpec>,
     },
     /// Line panels on a grid (`columns` wide), each with its own curves and y range.
     Grid {
@@ -197,6 +200,24 @@ pub enum Figure {
         #[serde(default)]
         stacked: bool,
     },
+}
+
+/// The frame beside a [`Figure::Lines`]: particles around a measured point, the wall
+/// through them and the point, on equal axes.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct FrameSpec {
+    /// Caption.
+    pub title: String,
+    /// The table of the particles, with columns `x [m]` and `y [m]`.
+    pub table: String,
+    /// Particle size, m.
+    pub particle_size: f64,
+    /// The wall or slope, a polyline, m.
+    pub wall: Vec<[f64; 2]>,
+    /// The measured point, m.
+    pub point: [f64; 2],
+    /// Half the side of the square window around the point, m.
+    pub half_width: f64,
 }
 
 /// One panel of a [`Figure::Grid`].

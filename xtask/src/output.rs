@@ -79,24 +79,39 @@ pub fn draw(dir: &Path, report: &CaseReport, figure: &Figure) -> Result<PathBuf>
             y_log,
             y_range,
             curves,
+            frame,
         } => {
             let series = series_of(report, curves)?;
             let path = dir.join(format!("{name}.svg"));
-            plot::line_chart(
-                &path,
-                title,
-                &Axis {
-                    label: x_label.clone(),
-                    log: *x_log,
-                    range: None,
-                },
-                &Axis {
-                    label: y_label.clone(),
-                    log: *y_log,
-                    range: *y_range,
-                },
-                &series,
-            )?;
+            let x = Axis {
+                label: x_label.clone(),
+                log: *x_log,
+                range: None,
+            };
+            let y = Axis {
+                label: y_label.clone(),
+                log: *y_log,
+                range: *y_range,
+            };
+            match frame {
+                None => plot::line_chart(&path, title, &x, &y, &series)?,
+                Some(f) => {
+                    let t = table(report, &f.table)?;
+                    let inset = plot::FrameInset {
+                        title: f.title.clone(),
+                        particles: t
+                            .values("x [m]")
+                            .into_iter()
+                            .zip(t.values("y [m]"))
+                            .collect(),
+                        particle_size: f.particle_size,
+                        wall: f.wall.iter().map(|p| (p[0], p[1])).collect(),
+                        point: (f.point[0], f.point[1]),
+                        half_width: f.half_width,
+                    };
+                    plot::line_chart_with_frame(&path, title, &x, &y, &series, &inset)?
+                }
+            }
             Ok(path)
         }
         Figure::Fields {

@@ -55,6 +55,24 @@ pub struct Axis {
     pub range: Option<(f64, f64)>,
 }
 
+/// The frame drawn beside a [`line_chart_with_frame`]: the particles around a measured
+/// point, the wall through them and the point itself, on equal axes.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FrameInset {
+    /// Caption (e.g. `"at the maximum, t = 1.23 s"`).
+    pub title: String,
+    /// Particle centres, m.
+    pub particles: Vec<(f64, f64)>,
+    /// Particle size, m (the markers' diameter).
+    pub particle_size: f64,
+    /// The wall or slope, a polyline, m.
+    pub wall: Vec<(f64, f64)>,
+    /// The measured point, m.
+    pub point: (f64, f64),
+    /// Half the side of the square window around the point, m.
+    pub half_width: f64,
+}
+
 /// One panel of a particle scatter plot: each particle is a small filled square or
 /// circle at (x, y) coloured by `value` on a shared colour map.
 #[derive(Debug, Clone, PartialEq)]
@@ -483,6 +501,128 @@ pub fn line_chart(
         root.present().map_err(pe)?;
     }
     write_atomic(path, &svg)
+}
+
+/// Width of the frame beside a [`line_chart_with_frame`], px.
+const FRAME_INSET_WIDTH: u32 = 460;
+
+/// [`line_chart`] with the frame of `frame` beside it, on the right: the particles as
+/// circles of their size, the wall as a black line and the measured point as a red cross
+/// on a white-filled circle, axes in metres at one scale.
+pub fn line_chart_with_frame(
+    path: &Path,
+    title: &str,
+    x: &Axis,
+    y: &Axis,
+    series: &[Series],
+    frame: &FrameInset,
+) -> anyhow::Result<()> {
+    if series.is_empty() {
+        bail!("line chart {}: no series to plot", path.display());
+    }
+    let finite =
+        frame.half_width.is_finite() && frame.point.0.is_finite() && frame.point.1.is_finite();
+    if !(finite && frame.half_width > 0.0) {
+        bail!(
+            "line chart {}: the frame needs a finite point and a positive window, got {:?} and {}",
+            path.display(),
+            frame.point,
+            frame.half_width
+        );
+    }
+    let (xr, yr) = line_ranges(&format!("line chart {}", path.display()), x, y, series)?;
+    let mut svg = String::new();
+    {
+        let size = (LINE_CHART_SIZE.0 + FRAME_INSET_WIDTH, LINE_CHART_SIZE.1);
+        let root = SVGBackend::with_string(&mut svg, size).into_drawing_area();
+        root.fill(&WHITE).map_err(pe)?;
+        let (left, right) = root.split_horizontally(LINE_CHART_SIZE.0);
+        let colours: Vec<usize> = (0..series.len()).collect();
+        draw_lines(&left, title, x, y, series, (xr, yr), &colours, true)?;
+        draw_frame(&right, frame)?;
+        root.present().map_err(pe)?;
+    }
+    write_atomic(path, &svg)
+}
+
+/// Draws a [`FrameInset`] on `area`, a square plot box under its caption.
+fn draw_frame(area: &DrawingArea<SVGBackend<'_>, Shift>, f: &FrameInset) -> anyhow::Result<()> {
+    let (aw, ah) = area.dim_in_pixel();
+    // A square plot box as wide as the area allows, centred vertically under its caption.
+    let side = aw
+        .saturating_sub(PANEL_Y_LABEL_AREA + 3 * PANEL_MARGIN)
+        .max(50);
+    let chart_h = side + PANEL_X_LABEL_AREA + 2 * PANEL_MARGIN;
+    let top = ah.saturating_sub(chart_h + PANEL_CAPTION_H) / 2;
+    let inner = area.clone().shrink(
+        (0, top + PANEL_CAPTION_H),
+        (side + PANEL_Y_LABEL_AREA + 2 * PANEL_MARGIN, chart_h),
+    );
+    let (px0, py0) = f.point;
+    let w = f.half_width;
+    let (xr, yr) = ((px0 - w)..(px0 + w), (py0 - w)..(py0 + w));
+    let mut chart = ChartBuilder::on(&inner)
+        .margin(PANEL_MARGIN)
+        .x_label_area_size(PANEL_X_LABEL_AREA)
+        .y_label_area_size(PANEL_Y_LABEL_AREA)
+        .build_cartesian_2d(xr, yr)
+        .map_err(pe)?;
+    let step = 2.0 * w / 4.0;
+    let fmt = move |v: &f64| tick_label(*v, Some(step));
+    chart
+        .configure_mesh()
+        .bold_line_style(GRID_BOLD)
+        .light_line_style(GRID_LIGHT)
+        .axis_style(BLACK)
+        .x_labels(4)
+        .y_labels(4)
+        .x_label_formatter(&fmt)
+        .y_label_formatter(&fmt)
+        .label_style(font(TICK_PX))
+        .axis_desc_style(font(AXIS_DESC_PX))
+        .x_desc("x [m]")
+        .y_desc("y [m]")
+        .draw()
+        .map_err(pe)?;
+    let (pxr, _) = chart.plotting_area().get_pixel_range();
+    let scale = (pxr.end - pxr.start) as f64 / (2.0 * w);
+    let r = ((0.5 * f.particle_size * scale).round() as i32).max(1);
+    let inside = |&(x, y): &(f64, f64)| (x - px0).abs() <= w && (y - py0).abs() <= w;
+    chart
+        .draw_series(
+            f.particles
+                .iter()
+                .filter(|p| inside(p))
+                .map(|&p| Circle::new(p, r, palette(0).mix(0.8).filled())),
+        )
+        .map_err(pe)?;
+    // Each wall segment clipped to the window (plotters would pin a point outside it to
+    // the edge, and tilt the line).
+    let window = ((px0 - w, px0 + w), (py0 - w, py0 + w));
+    chart
+        .draw_series(f.wall.windows(2).filter_map(|seg| {
+            let (a, b, _, _) = clip_segment(seg[0], seg[1], window.0, window.1)?;
+            Some(PathElement::new(vec![a, b], BLACK.stroke_width(2)))
+        }))
+        .map_err(pe)?;
+    let mark = r.max(6);
+    chart
+        .draw_series(std::iter::once(
+            EmptyElement::at(f.point)
+                + Circle::new((0, 0), mark, WHITE.filled())
+                + Circle::new((0, 0), mark, RED.stroke_width(2))
+                + Cross::new((0, 0), mark - 2, RED.stroke_width(2)),
+        ))
+        .map_err(pe)?;
+    if !f.title.is_empty() {
+        let style = font(LEGEND_PX).pos(Pos::new(HPos::Center, VPos::Center));
+        let (ppx, _) = chart.plotting_area().get_pixel_range();
+        let (bx, _) = area.get_base_pixel();
+        let cx = (ppx.start + ppx.end) / 2 - bx;
+        area.draw_text(&f.title, &style, (cx, (top + PANEL_CAPTION_H / 2) as i32))
+            .map_err(pe)?;
+    }
+    Ok(())
 }
 
 /// The ranges of a line chart: the axes' own, or the data's (padded).
@@ -1438,6 +1578,43 @@ mod tests {
                 && text.contains("time [s]")
                 && text.contains("cos (dashed)")
         );
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn a_frame_beside_a_chart_draws_its_particles_wall_and_point() {
+        let dir = temp_dir("frame");
+        let path = dir.join("frame.svg");
+        let frame = FrameInset {
+            title: "at the maximum, t = 1.00 s".into(),
+            // Three particles inside the window, one outside it.
+            particles: vec![(1.49, 0.15), (1.48, 0.14), (1.495, 0.16), (1.2, 0.1)],
+            particle_size: 0.01,
+            wall: vec![(1.5, 0.3), (1.5, 0.0)],
+            point: (1.5, 0.165),
+            half_width: 0.05,
+        };
+        let x = axis("H/h", false);
+        let y = axis("R/h", false);
+        line_chart_with_frame(&path, "Run-up", &x, &y, &sample_series(), &frame).unwrap();
+        check_svg(&path);
+        let text = std::fs::read_to_string(&path).unwrap();
+        assert!(text.contains("at the maximum, t = 1.00 s") && text.contains("x [m]"));
+        // The particles inside the window are drawn; the one outside is not.
+        let circles = text.matches("<circle").count();
+        let plain = dir.join("plain.svg");
+        line_chart(&plain, "Run-up", &x, &y, &sample_series()).unwrap();
+        let without = std::fs::read_to_string(&plain)
+            .unwrap()
+            .matches("<circle")
+            .count();
+        // Three particles and the point's two circles.
+        assert_eq!(circles - without, 3 + 2);
+        let bad = FrameInset {
+            half_width: 0.0,
+            ..frame
+        };
+        assert!(line_chart_with_frame(&path, "t", &x, &y, &sample_series(), &bad).is_err());
         std::fs::remove_dir_all(&dir).unwrap();
     }
 

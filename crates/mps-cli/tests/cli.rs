@@ -649,11 +649,11 @@ fn a_restart_after_sigkill_continues_in_the_checkpoints_folder() {
 
 #[test]
 fn the_summary_gives_each_runup_maximum_and_its_time_and_the_wall_function_restarts_exactly() {
-    // The small run-up tank with the wall function, and the three run-up measures.
-    let text = small_runup().replace(
-        "walls = \"mirror\"",
-        "walls = \"mirror\"\nwall_shear = \"log_law\"",
-    ) + "\n[[probe]]\nkind = \"runup\"\nname = \"layer\"\nmeasure = \"layer\"\nline = [[1.5, 0.3], [1.5, 0.0]]\n";
+    // The small run-up tank (its scene asks for the wall function), its run-up probe (the
+    // default measure) and one more with the layer measure named.
+    let text = small_runup()
+        + "\n[[probe]]\nkind = \"runup\"\nname = \"layer\"\nmeasure = \"layer\"\nline = [[1.5, 0.3], [1.5, 0.0]]\n";
+    assert!(text.contains("wall_shear = \"log_law\""));
     let out = tmp("runup-maxima");
     let whole = run(start(&text), &options(&out, 0.3, 1)).unwrap();
     let csv = std::fs::read_to_string(out.join("probes.csv")).unwrap();

@@ -560,7 +560,8 @@ pub enum ProbeSpec {
         /// Still level, metres (default: the still-water level of the scene).
         #[serde(default)]
         still_level: Option<f64>,
-        /// Which measure (default `tip`; docs/runup-measures.md).
+        /// Which measure (default `layer`, the one the validation cases judge;
+        /// docs/runup-measures.md).
         #[serde(default)]
         measure: RunupMeasureSpec,
         /// The layer measure's least water depth, metres (default 0.002).
@@ -590,12 +591,12 @@ impl ProbeSpec {
 #[serde(rename_all = "snake_case")]
 pub enum RunupMeasureSpec {
     /// The highest connected particle near the wall, plus l0/2 (METHOD.md section 9).
-    #[default]
     Tip,
     /// The top of a continuous film at least one particle thick, plus l0/2.
     Film,
     /// The highest wall point where a layer of `min_thickness` metres, averaged over a
     /// strip of `strip` metres, is continuous from the water body.
+    #[default]
     Layer,
 }
 

@@ -132,8 +132,8 @@ pub struct LayerRule {
     /// The least water depth normal to the wall, averaged over a strip, that counts as
     /// wet, metres.
     pub min_thickness: f64,
-    /// The strip's length along the wall, metres. Particles within half of it of the wall
-    /// count; a dry stretch longer than half of it (beyond one particle's length) ends
+    /// The strip's length along the wall, metres. Particles whose near edge lies within
+    /// half of it of the wall count; a dry stretch longer than half of it (beyond one particle's length) ends
     /// the wetted band.
     pub strip: f64,
 }
@@ -144,6 +144,12 @@ impl LayerRule {
         min_thickness: 0.002,
         strip: 0.02,
     };
+
+    /// How far from the wall line a particle's centre may lie and count, m: its near edge
+    /// within half the strip.
+    pub fn reach(&self, l0: f64) -> f64 {
+        0.5 * (self.strip + l0)
+    }
 }
 
 /// Layer run-up (docs/runup-measures.md): the height reached by the water where the layer
@@ -151,7 +157,9 @@ impl LayerRule {
 /// continuous from the water body: the highest of the band's particles, plus `l0 / 2`
 /// (as the tip and film measures, so that still water reads its level).
 ///
-/// Every fluid particle within `rule.strip / 2` of the wall line (on either side,
+/// Every fluid particle whose near edge lies within `rule.strip / 2` of the wall line (its
+/// centre within `(rule.strip + l0) / 2`, so that the first layer counts at every size and
+/// on a fixed-particle wall's staircase; on either side,
 /// whichever way the line runs), its foot point on the line inside the line's ends,
 /// stands for a layer `l0^2 / strip` deep over a strip of the wall. A particle is wet when
 /// the particles whose feet lie within `rule.strip` below its own (itself included) make
@@ -161,7 +169,7 @@ impl LayerRule {
 /// beyond a particle's own length ends it (a drop, a sheet cut off). A sparse string of particles thinner than the threshold never counts.
 /// `None` when no particle is wet.
 pub fn runup_layer(p: &Particles, wall: &[Vec2], l0: f64, rule: LayerRule) -> Option<f64> {
-    let reach = 0.5 * rule.strip;
+    let reach = rule.reach(l0);
     let total: f64 = wall.windows(2).map(|w| (w[1] - w[0]).norm()).sum();
     let rising = wall[wall.len() - 1].y >= wall[0].y;
     // (arc length from the lower end, height) of each particle near the wall.
@@ -188,7 +196,7 @@ pub fn runup_layer(p: &Particles, wall: &[Vec2], l0: f64, rule: LayerRule) -> Op
             continue;
         }
         match band {
-            Some((top, _)) if s - top > l0 + reach => break,
+            Some((top, _)) if s - top > l0 + 0.5 * rule.strip => break,
             Some((_, high)) => band = Some((s, high.max(y))),
             None => band = Some((s, y)),
         }
@@ -391,15 +399,21 @@ mod tests {
     fn layer_runup_reads_the_top_of_a_sheet_at_every_particle_size() {
         let (line, at) = slope();
         for l0 in [0.01, 0.005, 0.0025] {
-            // Three layers: the highest particle within the reach (1 cm) of the slope.
+            // Three layers: the highest particle whose near edge lies within half the
+            // strip (9 mm, so that no layer sits on the limit) of the slope: the layer m,
+            // centre (m - 1/2) l0 off, counts while m l0 < 9 mm + l0.
+            let rule = LayerRule {
+                strip: 0.018,
+                ..LayerRule::DEFAULT
+            };
             let p = sheet(l0, 3, 0.5);
-            let layers_within = ((0.01 / l0 - 0.5).ceil() as usize).min(3);
+            let layers_within = ((0.009 / l0 + 1.0).ceil() as usize - 1).min(3);
             let expected = at(0.5, (layers_within as f64 - 0.5) * l0).y + 0.5 * l0;
-            let r = runup_layer(&p, &line, l0, LayerRule::DEFAULT).unwrap();
+            let r = runup_layer(&p, &line, l0, rule).unwrap();
             assert!((r - expected).abs() < 1e-9, "l0 {l0}: {r} vs {expected}");
             // The line given downwards reads the same.
             let down = [line[1], line[0]];
-            let r = runup_layer(&p, &down, l0, LayerRule::DEFAULT).unwrap();
+            let r = runup_layer(&p, &down, l0, rule).unwrap();
             assert!((r - expected).abs() < 1e-9, "l0 {l0}: {r}");
         }
     }

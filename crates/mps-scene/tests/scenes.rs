@@ -645,7 +645,9 @@ fn runup_probes_take_a_measure_and_its_rule() {
         "measure = \"layer\"\nmin_thickness = 0.001\nstrip = 0.01"
     ))
     .is_ok());
-    let e = error(&with("min_thickness = 0.001"));
+    // Without a measure, the layer (the validation cases' measure): its rule is accepted.
+    assert!(load(&with("min_thickness = 0.001")).is_ok());
+    let e = error(&with("measure = \"tip\"\nmin_thickness = 0.001"));
     assert!(
         e.key.ends_with(".min_thickness") && e.message.contains("layer"),
         "{e}"

@@ -8,12 +8,13 @@
 //! validate ablation`). The changes ([`Change`]): the corrected gradient, the staggered
 //! divergence, the moving-particle walls, the mixed source's density term (`gamma = 0`),
 //! SPS (on the composite beach, the one scene that runs it), the surface-distance
-//! free-surface pressure, the relaxed reference density and Fickian particle shifting, each
-//! switched off alone; and `refined_2019`. The scenes ([`Scenario`]) and their key errors:
+//! free-surface pressure, the relaxed reference density, Fickian particle shifting and the
+//! log-law bed shear (on the run-up scenes, which ask for it; off, the walls' no-slip
+//! image gives the shear), each switched off alone; and `refined_2019`. The scenes ([`Scenario`]) and their key errors:
 //! - hydrostatic tank (the case's setup of the tier): P1 mean error, P1 oscillation, field
 //!   RMS (fractions of the exact);
 //! - solitary wave (the case's size): crest height and crest speed errors;
-//! - vertical-wall run-up, H/h = 0.3: the tip run-up against Su & Mirie at the target
+//! - vertical-wall run-up, H/h = 0.3: the (layer) run-up against Su & Mirie at the target
 //!   height, and the generated height;
 //! - 45-degree slope, H/h = 0.3: the run-up against Synolakis's law;
 //! - composite beach, case B (tanh paddle): the wall run-up against the measured R/d =
@@ -35,7 +36,7 @@
 
 use mps_scene::format::{
     DivergenceSpec, GradientSpec, Preset, ReferenceDensitySpec, ShiftingSpec, SurfacePressureSpec,
-    TurbulenceSpec, WallTreatment,
+    TurbulenceSpec, WallShearSpec, WallTreatment,
 };
 use mps_scene::Scene;
 use serde::{Deserialize, Serialize};
@@ -77,13 +78,16 @@ pub enum Change {
     NoRelaxedDensity,
     /// No particle shifting.
     NoShifting,
+    /// The no-slip image's viscous shear at the walls instead of the log-law bed shear
+    /// (only where the scene asks for the wall function).
+    NoWallFunction,
     /// The paper's refined model: the three options above off together.
     Refined2019,
 }
 
 impl Change {
     /// Every change, the base model first.
-    pub const ALL: [Change; 10] = [
+    pub const ALL: [Change; 11] = [
         Change::None,
         Change::OriginalGradient,
         Change::OriginalDivergence,
@@ -93,6 +97,7 @@ impl Change {
         Change::NoSurfaceDistance,
         Change::NoRelaxedDensity,
         Change::NoShifting,
+        Change::NoWallFunction,
         Change::Refined2019,
     ];
 
@@ -108,6 +113,7 @@ impl Change {
             Change::NoSurfaceDistance => "no_surface_distance",
             Change::NoRelaxedDensity => "no_relaxed_density",
             Change::NoShifting => "no_shifting",
+            Change::NoWallFunction => "no_wall_function",
             Change::Refined2019 => "refined_2019",
         }
     }
@@ -124,6 +130,7 @@ impl Change {
             Change::NoSurfaceDistance => "- surface-distance pressure",
             Change::NoRelaxedDensity => "- relaxed n0",
             Change::NoShifting => "- particle shifting",
+            Change::NoWallFunction => "- log-law bed shear",
             Change::Refined2019 => "refined_2019 (all three off)",
         }
     }
@@ -145,6 +152,7 @@ impl Change {
                 m.reference_density = Some(ReferenceDensitySpec::SquareLattice)
             }
             Change::NoShifting => m.shifting = Some(ShiftingSpec::Off),
+            Change::NoWallFunction => m.wall_shear = WallShearSpec::WallImage,
             Change::Refined2019 => m.preset = Preset::Refined2019,
         }
     }
@@ -181,6 +189,14 @@ impl Scenario {
     /// asks for it).
     fn has_sps(self) -> bool {
         self == Scenario::CompositeB
+    }
+
+    /// Whether the scene asks for the log-law bed shear (the run-up scenes).
+    fn has_wall_function(self) -> bool {
+        matches!(
+            self,
+            Scenario::VerticalWall | Scenario::Slope45 | Scenario::CompositeB
+        )
     }
 }
 
@@ -245,6 +261,7 @@ pub fn items(tier: Tier) -> Vec<Item> {
             Change::ALL
                 .into_iter()
                 .filter(move |&c| c != Change::NoSps || scenario.has_sps())
+                .filter(move |&c| c != Change::NoWallFunction || scenario.has_wall_function())
                 .map(move |change| Item {
                     scenario,
                     l0,
@@ -340,10 +357,13 @@ fn run_item(tier: Tier, item: &Item, threads: usize) -> Result<Row, String> {
                 let gauges = composite_beach::gauge_metrics(&r, &measured);
                 let crest =
                     gauges.iter().map(|g| g.peak_error.abs()).sum::<f64>() / gauges.len() as f64;
-                let (tip, _) = composite_beach::wall_runup(&r);
+                let (runup, _, _) = composite_beach::wall_runup(&r);
                 row(
                     vec![
-                        ("wall_runup_rel_error", tip / Wave::B.measured_runup() - 1.0),
+                        (
+                            "wall_runup_rel_error",
+                            runup / Wave::B.measured_runup() - 1.0,
+                        ),
                         ("mean_abs_crest_error", crest),
                     ],
                     &r.stats,
@@ -644,14 +664,20 @@ mod tests {
     use super::*;
 
     #[test]
-    fn every_change_but_sps_runs_on_every_scene_and_sps_only_where_it_exists() {
+    fn every_change_runs_on_every_scene_but_sps_and_the_wall_function_only_where_they_exist() {
         let list = items(Tier::Standard);
-        assert_eq!(list.len(), 4 * 9 + 10);
+        // Nine changes everywhere; the wall function's on the three run-up scenes; SPS's
+        // on the composite beach.
+        assert_eq!(list.len(), 5 * 9 + 3 + 1);
         assert!(list
             .iter()
             .filter(|i| i.change == Change::NoSps)
             .all(|i| i.scenario == Scenario::CompositeB));
-        assert_eq!(items(Tier::Smoke).len(), 2 * 9);
+        assert!(list
+            .iter()
+            .filter(|i| i.change == Change::NoWallFunction)
+            .all(|i| i.scenario.has_wall_function()));
+        assert_eq!(items(Tier::Smoke).len(), 2 * 9 + 1);
         // The composite beach at the standard case's size in the paper tier only.
         assert!(items(Tier::Paper)
             .iter()
@@ -683,6 +709,7 @@ mod tests {
             undone.surface_pressure = base.model.surface_pressure;
             undone.reference_density = base.model.reference_density;
             undone.shifting = base.model.shifting;
+            undone.wall_shear = base.model.wall_shear;
             assert_eq!(undone, base.model);
         }
         // The paper's row is the base with its three options off, and nothing else.

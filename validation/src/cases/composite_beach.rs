@@ -10,8 +10,8 @@
 //! paper's configuration, and the measured trajectory (`fdbk3abc.txt`), which separates
 //! the paddle fit's error from the model's. SPS turbulence is on in both scenes.
 //!
-//! Per run: the seven gauges G4-G10 sampled every 0.01 s, the wall run-up (tip and film
-//! measures of docs/runup-measures.md), and for each gauge the incident crest's height
+//! Per run: the seven gauges G4-G10 sampled every 0.01 s, the wall run-up (the judged
+//! layer, the tip and the film of docs/runup-measures.md), and for each gauge the incident crest's height
 //! and arrival error, the normalised RMS error and Willmott's skill over the incident
 //! window and over the compared record, the gauge pair between which the crest first
 //! falls by more than [`BREAK_DROP`], the fastest particle, the wall corrections,
@@ -34,7 +34,7 @@ use serde_json::json;
 
 use crate::cases::runup::with_cost;
 use crate::cases::{fnv1a, run_concurrently, CaseError, Context, Scheduled};
-use crate::probes::{runup_tip_and_film, surface_elevation_in};
+use crate::probes::{runup_layer, runup_tip_and_film, surface_elevation_in, LayerRule};
 use crate::report::{
     CaseReport, Check, Curve, CurveStyle, Figure, Limit, Panel, SummaryRow, Table,
 };
@@ -390,7 +390,8 @@ pub struct RunResult {
     /// The model's still level (top particle layer plus l0/2), m.
     pub still_level: f64,
     /// Every [`SAMPLE`] s: model time, the seven gauges' elevations, the wall run-up
-    /// (tip, then film) above the still level, m (NaN where a probe sees no water).
+    /// (tip, film, then the judged layer) above the still level, m (NaN where a probe
+    /// sees no water).
     pub samples: Vec<Vec<f64>>,
     /// Laboratory time minus model time, from the G4 crests.
     pub clock_offset: f64,
@@ -544,6 +545,9 @@ pub fn run_one_with(
                 let (tip, film) = runup_tip_and_film(p, &line, band, link, body, l0);
                 row.push(to_runup(tip));
                 row.push(to_runup(film));
+                // The layer measure gives the water's top, not a particle's centre.
+                let layer = runup_layer(p, &line, l0, LayerRule::DEFAULT);
+                row.push(layer.map_or(f64::NAN, |y| y - still));
                 let g4 = row[1];
                 samples.push(row);
                 max_nu = p
@@ -658,8 +662,8 @@ fn fig16_frames(r: &RunResult, m: &Measured, stored: Vec<Frame>) -> Vec<Frame> {
             phases.push((name.into(), tm - r.clock_offset));
         }
     }
-    let tip = lab_series(r, 8);
-    if let Some((t, _)) = peak(&tip, RECORD.0, RECORD.1) {
+    let layer = lab_series(r, 10);
+    if let Some((t, _)) = peak(&layer, RECORD.0, RECORD.1) {
         let t = t - r.clock_offset;
         phases.push(("largest wall run-up".into(), t));
         phases.push(("1 s after it".into(), t + 1.0));
@@ -751,17 +755,23 @@ fn pair_name(i: Option<usize>) -> String {
     })
 }
 
-/// The largest tip run-up over d in the compared record, and that of the film.
-pub fn wall_runup(r: &RunResult) -> (f64, f64) {
+/// The largest wall run-up over d in the compared record: the judged layer measure,
+/// then the tip and the film (NaN for a record without the layer column).
+pub fn wall_runup(r: &RunResult) -> (f64, f64, f64) {
     let max = |c: usize| {
-        r.samples
+        let m = r
+            .samples
             .iter()
-            .map(|row| row[c])
+            .filter_map(|row| row.get(c).copied())
             .filter(|v| v.is_finite())
-            .fold(f64::NEG_INFINITY, f64::max)
-            / DEPTH
+            .fold(f64::NEG_INFINITY, f64::max);
+        if m.is_finite() {
+            m / DEPTH
+        } else {
+            f64::NAN
+        }
     };
-    (max(8), max(9))
+    (max(10), max(8), max(9))
 }
 
 /// Runs the case.
@@ -856,7 +866,7 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
         let m = measured(r.wave);
         let key = spec.label();
         let gauges = gauge_metrics(r, m);
-        let (runup, film) = wall_runup(r);
+        let (runup, tip, film) = wall_runup(r);
         let runup_error = runup / r.wave.measured_runup() - 1.0;
         let crests_model: Vec<f64> = gauges.iter().map(|g| g.model_crest.1).collect();
         let crests_measured: Vec<f64> = gauges.iter().map(|g| g.measured_crest.1).collect();
@@ -873,7 +883,10 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
                 "clock_offset_s": r.clock_offset,
                 "clock_note": "laboratory time = model time + clock_offset_s, from the G4 crests; the model's flat is 11.04 m shorter",
                 "gauges": gauges,
-                "wall_runup_over_d": runup, "wall_film_runup_over_d": film,
+                "wall_runup_over_d": runup, "wall_tip_runup_over_d": tip,
+                "wall_film_runup_over_d": film,
+                "wall_runup_measure": "layer, 2 mm over 2 cm (docs/runup-measures.md)",
+                "wall_tip_runup_error": tip / r.wave.measured_runup() - 1.0,
                 "measured_wall_runup_over_d": r.wave.measured_runup(),
                 "wall_runup_error": runup_error,
                 "breaking_pair_model": pair_name(pair_model),
@@ -905,6 +918,7 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
             snapshot.push((format!("{key}.{}.peak_error", g.gauge), g.peak_error, 2));
         }
         snapshot.push((format!("{key}.wall_runup_over_d"), runup, 1));
+        snapshot.push((format!("{key}.wall_tip_runup_over_d"), tip, 1));
         if r.l0 == JUDGED_L0 && r.paddle == Paddle::Tanh {
             judge(
                 &mut checks,
@@ -941,6 +955,7 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
         t.columns.extend(GAUGES.iter().map(|g| g.to_string()));
         t.columns.push("R tip [m]".into());
         t.columns.push("R film [m]".into());
+        t.columns.push("R [m]".into());
         let smoothed: Vec<Vec<(f64, f64)>> =
             (0..GAUGES.len()).map(|g| gauge_series(r, g)).collect();
         t.rows = r
@@ -1135,12 +1150,18 @@ fn figures(results: &[RunResult], list: &[Spec]) -> Vec<Figure> {
             y_range: None,
             curves: runs
                 .iter()
-                .map(|(r, s)| Curve {
-                    label: format!("MPS tip, {} paddle, l0 = {} m", r.paddle.key(), r.l0),
-                    table: format!("model_{}", s.label()),
-                    x: "t [s]".into(),
-                    y: "R tip [m]".into(),
-                    style: CurveStyle::Line,
+                .flat_map(|(r, s)| {
+                    [
+                        ("layer", "R [m]", CurveStyle::Line),
+                        ("tip", "R tip [m]", CurveStyle::Dashed),
+                    ]
+                    .map(|(measure, column, style)| Curve {
+                        label: format!("MPS {measure}, {} paddle, l0 = {} m", r.paddle.key(), r.l0),
+                        table: format!("model_{}", s.label()),
+                        x: "t [s]".into(),
+                        y: column.into(),
+                        style,
+                    })
                 })
                 .chain(std::iter::once(Curve {
                     label: "measured maximum".into(),

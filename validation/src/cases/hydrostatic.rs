@@ -625,6 +625,7 @@ fn study_report(rows: &[StudyRow]) -> (Value, Table, Figure) {
                 CurveStyle::Dashed,
             ),
         ],
+        frame: None,
     };
     (metrics, table, figure)
 }
@@ -952,6 +953,7 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
                     style: CurveStyle::Dashed,
                 }))
                 .collect(),
+            frame: None,
         },
     ];
     figures.extend(study_figure);
@@ -984,6 +986,7 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
                     style: CurveStyle::Dashed,
                 }))
                 .collect(),
+            frame: None,
         });
     }
     let summary = variants

@@ -5,8 +5,9 @@
 //! A run is a [`RunSpec`]: the target height `H/h`, the particle size, the wall treatment
 //! and an ensemble [`Member`]. The scene comes from a [`Tank`] (a scene file whose first
 //! wall is the tank: the piston segment first, then the bed and the wall or slope). Per
-//! run: the generated crest height at a gauge half way to the toe, both run-up measures
-//! of docs/runup-measures.md (the sheet's tip and the top of the film), the fastest crest
+//! run: the generated crest height at a gauge half way to the toe, the three run-up
+//! measures of docs/runup-measures.md (the layer, which the cases judge, the sheet's tip
+//! and the top of the film), the fastest crest
 //! particle against the crest speed (kinematic breaking), the fluid behind a wall at the
 //! end, and the cost.
 
@@ -18,11 +19,14 @@ use mps_scene::Scene;
 use serde::{Deserialize, Serialize};
 
 use crate::cases::{fnv1a, run_concurrently, RunStore, Scheduled};
-use crate::probes::{runup_tip_and_film, surface_elevation};
+use crate::probes::{runup_layer, runup_tip_and_film, surface_elevation, LayerRule};
+use crate::report::{FrameSpec, Table};
 use crate::runner::{run_prepared_with_threads, RunStats};
 
 /// The still depth of every run-up tank, m.
 pub const DEPTH: f64 = 0.1;
+/// The radius of the frame kept around the point of maximum run-up, m.
+pub const INSET_RADIUS: f64 = 0.1;
 const G: f64 = 9.81;
 
 /// A run-up tank: its scene and where the structure stands.
@@ -39,7 +43,7 @@ pub struct Tank {
     pub line: [[f64; 2]; 2],
     /// Simulated time after the crest reaches the toe, s.
     pub after_toe: f64,
-    /// Keep the fluid right of this x at the moment of maximum (tip) run-up, for a
+    /// Keep the fluid right of this x at the moment of maximum (layer) run-up, for a
     /// profile figure.
     pub peak_frame_from_x: Option<f64>,
 }
@@ -179,8 +183,13 @@ pub struct RunResult {
     pub member: Member,
     /// Incident crest height at the gauge over h.
     pub generated: f64,
-    /// Maximum run-up over h: the sheet's tip (METHOD.md section 9).
+    /// Maximum run-up over h, the judged measure: the top of the water layer at least
+    /// [`LayerRule::DEFAULT`] thick, continuous from the water body (docs/runup-measures.md,
+    /// "Layer").
     pub runup: f64,
+    /// Maximum run-up over h: the sheet's tip (METHOD.md section 9).
+    #[serde(default)]
+    pub runup_tip: f64,
     /// Maximum run-up over h: the top of the film (docs/runup-measures.md).
     pub runup_film: f64,
     /// Fastest horizontal velocity of a fluid particle above the still level and more
@@ -189,7 +198,7 @@ pub struct RunResult {
     pub crest_speed_ratio: f64,
     /// Fluid particles behind the bed, wall or slope, or behind the paddle, at the end.
     pub outside: usize,
-    /// Lowest tip height over h after the maximum run-up (the run-down; negative below
+    /// Lowest layer height over h after the maximum run-up (the run-down; negative below
     /// the still level).
     #[serde(default)]
     pub rundown: f64,
@@ -205,13 +214,27 @@ pub struct RunResult {
     /// Collisions, summed over the steps.
     #[serde(default)]
     pub collisions: u64,
-    /// Run-up time history: (t, tip R/h, film R/h).
-    pub history: Vec<(f64, f64, f64)>,
-    /// Time of the maximum tip run-up, s.
+    /// Run-up time history: (t, layer R/h, tip R/h, film R/h), NaN where a measure finds
+    /// no water.
+    pub history: Vec<(f64, f64, f64, f64)>,
+    /// Time of the maximum (layer) run-up, s.
     pub time_of_max: f64,
     /// The fluid particles' positions at that moment (only where the tank asks).
     #[serde(default)]
     pub peak_frame: Vec<[f64; 2]>,
+    /// The highest fluid particle within [`LayerRule::reach`] of the wall or slope
+    /// (its centre plus l0/2, as the tip) over h, at each history time (NaN where none): the sheet that no measure
+    /// counts, and whether it stops.
+    #[serde(default)]
+    pub highest_near_wall: Vec<f64>,
+    /// Where the maximum (layer) run-up was read: the point of the wall or slope at its
+    /// height, m.
+    #[serde(default)]
+    pub runup_point: Option<[f64; 2]>,
+    /// The fluid particles within [`INSET_RADIUS`] of [`RunResult::runup_point`] at that
+    /// moment (the frame a figure's inset draws).
+    #[serde(default)]
+    pub runup_window: Vec<[f64; 2]>,
     /// Cost.
     pub stats: RunStats,
 }
@@ -308,13 +331,20 @@ pub fn run_one_with(
     // The reflection returns to the gauge no earlier than (toe + L_half + toe / 2) / c.
     let incident_until = (tank.toe + piston.half_length + 0.5 * tank.toe) / piston.celerity;
     let crest_speed = (G * (DEPTH + spec.eps * DEPTH)).sqrt();
-    let (mut generated, mut runup, mut film) =
-        (f64::NEG_INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY);
+    let (mut generated, mut runup, mut tip_max, mut film) = (
+        f64::NEG_INFINITY,
+        f64::NEG_INFINITY,
+        f64::NEG_INFINITY,
+        f64::NEG_INFINITY,
+    );
     let (mut fastest, mut time_of_max) = (0.0f64, f64::NAN);
     let mut peak_frame = Vec::new();
     let mut rundown = f64::INFINITY;
     let (mut max_speed, mut corrections, mut released, mut collisions) = (0.0f64, 0u64, 0u64, 0u64);
     let mut history = Vec::new();
+    let mut highest_near_wall = Vec::new();
+    let (mut runup_point, mut runup_window) = (None, Vec::new());
+    let rule = LayerRule::DEFAULT;
     let every = ((0.01 / dt).round() as u64).max(1);
     let stats = run_prepared_with_threads(
         threads,
@@ -337,12 +367,26 @@ pub fn run_one_with(
                 // Band and links 1.5 l0; the body is the lower half of the water.
                 let (band, link, body) = (1.5 * l0, 1.5 * l0, 0.5 * DEPTH);
                 let (tip, top) = runup_tip_and_film(p, &line, band, link, body, l0);
+                let layer = runup_layer(p, &line, l0, rule);
+                // The tip and the film give a particle's centre; the layer its top.
                 let to_h = |y: f64| (y + 0.5 * l0 - DEPTH) / DEPTH;
-                if let Some(tip) = tip {
-                    if to_h(tip) > runup {
-                        runup = to_h(tip);
+                let layer_to_h = |y: f64| (y - DEPTH) / DEPTH;
+                if let Some(y) = layer {
+                    if layer_to_h(y) > runup {
+                        runup = layer_to_h(y);
                         time_of_max = s.time;
                         rundown = runup;
+                        runup_point = point_at_height(&line, y);
+                        if let Some(c) = runup_point {
+                            let c = Vec2::new(c[0], c[1]);
+                            runup_window.clear();
+                            runup_window.extend(
+                                p.indices_of(ParticleKind::Fluid)
+                                    .map(|i| p.position[i])
+                                    .filter(|x| (x - c).norm() <= INSET_RADIUS)
+                                    .map(|x| [x.x, x.y]),
+                            );
+                        }
                         if let Some(x0) = tank.peak_frame_from_x {
                             peak_frame.clear();
                             peak_frame.extend(
@@ -353,18 +397,31 @@ pub fn run_one_with(
                             );
                         }
                     }
+                    rundown = rundown.min(layer_to_h(y));
                 }
                 if let Some(tip) = tip {
-                    rundown = rundown.min(to_h(tip));
+                    tip_max = tip_max.max(to_h(tip));
                 }
                 if let Some(top) = top {
                     film = film.max(to_h(top));
                 }
                 history.push((
                     s.time,
+                    layer.map_or(f64::NAN, layer_to_h),
                     tip.map_or(f64::NAN, to_h),
                     top.map_or(f64::NAN, to_h),
                 ));
+                let highest = p
+                    .indices_of(ParticleKind::Fluid)
+                    .map(|i| p.position[i])
+                    .filter(|x| matches!(mps_core::geometry::signed_distance(&line, *x), Some(d) if d.abs() < rule.reach(l0)))
+                    .map(|x| x.y)
+                    .fold(f64::NEG_INFINITY, f64::max);
+                highest_near_wall.push(if highest.is_finite() {
+                    to_h(highest)
+                } else {
+                    f64::NAN
+                });
                 for i in p.indices_of(ParticleKind::Fluid) {
                     let x = p.position[i];
                     if x.y > DEPTH
@@ -405,6 +462,7 @@ pub fn run_one_with(
         member: spec.member,
         generated: generated / DEPTH,
         runup,
+        runup_tip: tip_max,
         runup_film: film,
         crest_speed_ratio: fastest / crest_speed,
         outside,
@@ -416,8 +474,24 @@ pub fn run_one_with(
         history,
         time_of_max,
         peak_frame,
+        highest_near_wall,
+        runup_point,
+        runup_window,
         stats,
     })
+}
+
+/// The point of a wall or slope line (from its top down to its foot) at height `y`: the
+/// wall's x at that height, clamped to the line's ends.
+pub fn point_at_height(line: &[Vec2; 2], y: f64) -> Option<[f64; 2]> {
+    let (top, foot) = (line[0], line[1]);
+    let rise = top.y - foot.y;
+    if rise <= 0.0 || rise.is_nan() || !y.is_finite() {
+        return None;
+    }
+    let f = ((y - foot.y) / rise).clamp(0.0, 1.0);
+    let x = foot + (top - foot) * f;
+    Some([x.x, x.y])
 }
 
 /// Key of a run in a [`RunStore`]: the spec and the hash of the scene file.
@@ -450,8 +524,8 @@ pub fn run_all(
         |spec, threads| run_one(tank, spec, threads),
         |r: &RunResult| {
             format!(
-                "R/h = {:.3} (film {:.3}) in {:.0} s",
-                r.runup, r.runup_film, r.stats.wall_time_s
+                "R/h = {:.3} (tip {:.3}, film {:.3}) in {:.0} s",
+                r.runup, r.runup_tip, r.runup_film, r.stats.wall_time_s
             )
         },
     )
@@ -513,11 +587,13 @@ pub fn both_walls(eps: f64, sizes: &[f64], order: [WallTreatment; 2]) -> Vec<Run
         .collect()
 }
 
-/// The members of one run that a tier ran: mean, minimum and maximum of both measures.
+/// The members of one run that a tier ran: mean, minimum and maximum of each measure.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Ensemble {
     /// Members.
     pub members: usize,
+    /// The judged (layer) R/h: mean, min, max.
+    pub runup: (f64, f64, f64),
     /// Tip R/h: mean, min, max.
     pub tip: (f64, f64, f64),
     /// Film R/h: mean, min, max.
@@ -527,6 +603,11 @@ pub struct Ensemble {
 }
 
 impl Ensemble {
+    /// The judged run-up's spread over its mean, (max - min) / mean.
+    pub fn relative_spread(&self) -> f64 {
+        (self.runup.2 - self.runup.1) / self.runup.0
+    }
+
     /// Over the results with the same height, size and walls as `of`.
     pub fn of(results: &[RunResult], of: &RunResult) -> Ensemble {
         let same: Vec<&RunResult> = results
@@ -547,11 +628,75 @@ impl Ensemble {
         };
         Ensemble {
             members: same.len(),
-            tip: stats(|r| r.runup),
+            runup: stats(|r| r.runup),
+            tip: stats(|r| r.runup_tip),
             film: stats(|r| r.runup_film),
             generated: stats(|r| r.generated).0,
         }
     }
+}
+
+/// The round-off ensemble's spread of the judged run-up, (max - min) / mean, may not
+/// exceed this: a measure whose maximum moves more than this with the rounding of the
+/// pressure solve cannot judge a 5% convergence.
+pub const TOL_ROUND_OFF_SPREAD: f64 = 0.03;
+/// Where [`TOL_ROUND_OFF_SPREAD`] comes from.
+pub const TOL_ROUND_OFF_SPREAD_SOURCE: &str =
+    "run-up measure target: round-off ensemble spread of the judged run-up below 3%";
+/// The judged run-up at the two finest sizes of a convergence may differ by at most
+/// this, relative to the coarser of the two.
+pub const TOL_FINEST_TWO: f64 = 0.05;
+/// Where [`TOL_FINEST_TWO`] comes from.
+pub const TOL_FINEST_TWO_SOURCE: &str =
+    "run-up measure target: the two finest sizes agree within 5%";
+
+/// A run's run-up history as a table: time, the three measures and the highest fluid
+/// particle near the wall, each over h.
+pub fn history_table(name: String, r: &RunResult) -> Table {
+    let mut t = Table::new(
+        name,
+        &[
+            "t [s]",
+            "R/h",
+            "R/h tip",
+            "R/h film",
+            "highest particle near the wall / h",
+        ],
+    );
+    t.rows = r
+        .history
+        .iter()
+        .enumerate()
+        .map(|(k, &(time, layer, tip, film))| {
+            let high = r.highest_near_wall.get(k).copied().unwrap_or(f64::NAN);
+            vec![time, layer, tip, film, high]
+        })
+        .collect();
+    t
+}
+
+/// The frame a run-up figure draws beside its curves: the particles around the point of
+/// `r`'s maximum run-up at that moment (a table named `name`) and the frame's spec, with
+/// `what` opening the caption. `None` when the run found no layer.
+pub fn frame_of(
+    r: &RunResult,
+    tank: &Tank,
+    name: String,
+    what: &str,
+) -> Option<(Table, FrameSpec)> {
+    let point = r.runup_point?;
+    let mut t = Table::new(name.clone(), &["x [m]", "y [m]"]);
+    t.rows = r.runup_window.iter().map(|p| vec![p[0], p[1]]).collect();
+    let spec = FrameSpec {
+        title: format!("{what}, t = {:.2} s", r.time_of_max),
+        table: name,
+        particle_size: r.l0,
+        wall: tank.line.to_vec(),
+        point,
+        // The square inside the kept disc.
+        half_width: INSET_RADIUS / std::f64::consts::SQRT_2,
+    };
+    Some((t, spec))
 }
 
 /// Observed order and GCI from three sizes (coarse to fine, ratio 2): `p = ln((f3 - f2)
@@ -605,6 +750,7 @@ mod tests {
             member: Member::Default,
             generated: 0.25,
             runup: 0.5,
+            runup_tip: 0.52,
             runup_film: 0.45,
             crest_speed_ratio: 0.5,
             outside: 0,
@@ -613,9 +759,12 @@ mod tests {
             wall_corrections: 0,
             stranded_released: 0,
             collisions: 0,
-            history: vec![(1.0, 0.5, 0.45)],
+            history: vec![(1.0, 0.5, 0.52, 0.45)],
             time_of_max: 1.0,
             peak_frame: vec![],
+            highest_near_wall: vec![0.6],
+            runup_point: Some([1.5, 0.15]),
+            runup_window: vec![[1.49, 0.14]],
             stats: RunStats::default(),
         };
         let store = Memory::default();
@@ -650,6 +799,7 @@ mod tests {
             member,
             generated: 0.19,
             runup,
+            runup_tip: runup + 0.02,
             runup_film: runup - 0.01,
             crest_speed_ratio: 0.5,
             outside: 0,
@@ -661,6 +811,9 @@ mod tests {
             history: vec![],
             time_of_max: 1.0,
             peak_frame: vec![],
+            highest_near_wall: vec![],
+            runup_point: None,
+            runup_window: vec![],
             stats: RunStats::default(),
         };
         let all = [
@@ -671,7 +824,8 @@ mod tests {
         ];
         let e = Ensemble::of(&all, &all[0]);
         assert_eq!(e.members, 3);
-        assert!((e.tip.0 - 0.43).abs() < 1e-12 && e.tip.1 == 0.42 && e.tip.2 == 0.44);
+        assert!((e.runup.0 - 0.43).abs() < 1e-12 && e.runup.1 == 0.42 && e.runup.2 == 0.44);
+        assert!((e.tip.0 - 0.45).abs() < 1e-12);
         assert!((e.film.0 - 0.42).abs() < 1e-12);
     }
 
@@ -692,6 +846,17 @@ mod tests {
         ] {
             assert!(v.get(key).is_some(), "{key}");
         }
+    }
+
+    #[test]
+    fn the_point_of_a_height_lies_on_the_line() {
+        let line = [Vec2::new(7.5, 0.3), Vec2::new(1.5, 0.0)];
+        let p = point_at_height(&line, 0.15).unwrap();
+        assert!((p[0] - 4.5).abs() < 1e-12 && (p[1] - 0.15).abs() < 1e-12);
+        assert_eq!(point_at_height(&line, 1.0), Some([7.5, 0.3]));
+        let wall = [Vec2::new(1.5, 0.3), Vec2::new(1.5, 0.0)];
+        assert_eq!(point_at_height(&wall, 0.12).unwrap()[0], 1.5);
+        assert_eq!(point_at_height(&wall, f64::NAN), None);
     }
 
     #[test]

@@ -5,7 +5,8 @@
 //! where the wall stood (x = 1.5 m), rising to 0.3 m above the bed
 //! (`validation/scenes/runup_slope_45.toml`, `runup_slope_26.toml`). Per run, as
 //! `runup_vertical_wall` has them (see [`crate::cases::runup`]): target and generated H/h,
-//! both run-up measures (tip and film, docs/runup-measures.md), the law at the target and
+//! the three run-up measures (the judged layer, the tip and the film,
+//! docs/runup-measures.md), the law at the target and
 //! at the generated height, the errors, the crest speed ratio, and the cost.
 //!
 //! Reference: R/h = 2.831 sqrt(cot theta) (H/h)^(5/4) (Synolakis 1987, the paper's eq. 22),
@@ -15,7 +16,8 @@
 //!
 //! Tolerance (issue #10): non-breaking runs (by the criterion) within 10% of the law at the
 //! generated height, at the finest size the tier runs, judged on the mean of the round-off
-//! ensemble where the tier runs one, on the tip measure. The law is itself an
+//! ensemble where the tier runs one, on the layer measure; the ensemble's spread below 3%
+//! and, with three sizes, the two finest within 5% of each other. The law is itself an
 //! approximation (shallow water, non-breaking); the aim is 5%, recorded, not judged.
 
 use serde_json::json;
@@ -147,8 +149,8 @@ pub fn specs(slope: &Slope, tier: Tier) -> Vec<RunSpec> {
 pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
     let tier = ctx.tier;
     let mut metrics = json!({"case": NAME, "tier": tier.name(),
-        "model": "refined_2019 with moving-particle walls (no-slip, viscous scope), Goring piston (Boussinesq)",
-        "judged_measure": "tip (METHOD.md section 9; docs/runup-measures.md)",
+        "model": "refined_2019 with moving-particle walls and the log-law bed shear (smooth), Goring piston (Boussinesq)",
+        "judged_measure": "layer, 2 mm over 2 cm (docs/runup-measures.md)",
         "ensemble_members": Member::ALL.iter().map(|m| m.key()).collect::<Vec<_>>(),
         "slopes": {}});
     let mut checks = Vec::new();
@@ -173,6 +175,7 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
                 "l0 [m]",
                 "H/h generated",
                 "R/h",
+                "R/h tip",
                 "R/h film",
                 "R/h law (generated)",
                 "rel error",
@@ -196,10 +199,12 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
                 "wave_height_over_l0": r.eps * runup::DEPTH / r.l0,
                 "generated_h_over_h": r.generated,
                 "runup_over_h": r.runup,
+                "tip_runup_over_h": r.runup_tip,
                 "film_runup_over_h": r.runup_film,
                 "law_runup_over_h": law,
                 "target_law_runup_over_h": slope.law(r.eps),
                 "rel_error": rel,
+                "tip_rel_error": (r.runup_tip - law) / law,
                 "film_rel_error": film_rel,
                 "breaking_by_criterion": breaking_criterion,
                 "breaking_observed": breaking_observed,
@@ -208,10 +213,13 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
                 "fluid_outside_domain": r.outside,
                 "ensemble": (ens.members > 1).then(|| json!({
                     "members": ens.members,
-                    "runup_over_h": {"mean": ens.tip.0, "min": ens.tip.1, "max": ens.tip.2, "spread": ens.tip.2 - ens.tip.1},
+                    "runup_over_h": {"mean": ens.runup.0, "min": ens.runup.1, "max": ens.runup.2, "spread": ens.runup.2 - ens.runup.1},
+                    "relative_spread": ens.relative_spread(),
+                    "tip_runup_over_h": {"mean": ens.tip.0, "min": ens.tip.1, "max": ens.tip.2, "spread": ens.tip.2 - ens.tip.1},
                     "film_runup_over_h": {"mean": ens.film.0, "min": ens.film.1, "max": ens.film.2, "spread": ens.film.2 - ens.film.1},
                     "generated_h_over_h_mean": ens.generated,
-                    "rel_error_of_mean": (ens.tip.0 - slope.law(ens.generated)) / slope.law(ens.generated),
+                    "rel_error_of_mean": (ens.runup.0 - slope.law(ens.generated)) / slope.law(ens.generated),
+                    "tip_rel_error_of_mean": (ens.tip.0 - slope.law(ens.generated)) / slope.law(ens.generated),
                     "film_rel_error_of_mean": (ens.film.0 - slope.law(ens.generated)) / slope.law(ens.generated),
                 })),
             }), &r.stats));
@@ -220,6 +228,7 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
                 r.l0,
                 r.generated,
                 r.runup,
+                r.runup_tip,
                 r.runup_film,
                 law,
                 rel,
@@ -232,10 +241,20 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
                 .push(vec![r.stats.wall_time_s, rel.abs(), slope.degrees]);
             let key = format!("{sk}.eps{}_l0_{}", r.eps, r.l0);
             snapshot.push((format!("{key}.runup_over_h"), r.runup, 2));
+            snapshot.push((format!("{key}.tip_runup_over_h"), r.runup_tip, 2));
             snapshot.push((format!("{key}.film_runup_over_h"), r.runup_film, 2));
             snapshot.push((format!("{key}.generated_h_over_h"), r.generated, 2));
             if ens.members > 1 {
-                snapshot.push((format!("{key}.ensemble_runup_over_h_mean"), ens.tip.0, 2));
+                snapshot.push((format!("{key}.ensemble_runup_over_h_mean"), ens.runup.0, 2));
+                checks.push(Check::new(
+                    format!(
+                        "slopes.{sk}.runs[eps{}_l0_{}].ensemble.relative_spread",
+                        r.eps, r.l0
+                    ),
+                    ens.relative_spread(),
+                    Limit::AtMost(runup::TOL_ROUND_OFF_SPREAD),
+                    runup::TOL_ROUND_OFF_SPREAD_SOURCE,
+                ));
             }
             checks.push(Check::new(
                 format!(
@@ -251,12 +270,10 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
                 format!("{} deg H/h={} l0={}", slope.degrees, r.eps, r.l0),
                 vec![("rel_error".into(), rel)],
             ));
-            let mut h = Table::new(
+            tables.push(runup::history_table(
                 format!("history_{sk}_eps{}_l0_{}", r.eps, r.l0),
-                &["t [s]", "R/h", "R/h film"],
-            );
-            h.rows = r.history.iter().map(|&(t, v, f)| vec![t, v, f]).collect();
-            tables.push(h);
+                r,
+            ));
         }
         // Tolerance: non-breaking heights at the finest size run (standard and paper).
         if tier != Tier::Smoke {
@@ -275,10 +292,10 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
                 };
                 checks.push(Check::new(
                     format!(
-                        "slopes.{sk}.runs[eps{}_l0_{}].rel_error (tip, {what})",
+                        "slopes.{sk}.runs[eps{}_l0_{}].rel_error (layer, {what})",
                         r.eps, r.l0
                     ),
-                    (ens.tip.0 - law) / law,
+                    (ens.runup.0 - law) / law,
                     Limit::AbsAtMost(TOL_LAW),
                     "issue #10 / VALIDATION.md section 4 (non-breaking, finest size run)",
                 ));
@@ -298,9 +315,16 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
                 conv[n - 2].runup_film,
                 conv[n - 1].runup_film,
             );
+            let finest_two = conv[n - 1].runup / conv[n - 2].runup - 1.0;
+            checks.push(Check::new(
+                format!("slopes.{sk}.convergence.finest_two_rel_change"),
+                finest_two,
+                Limit::AbsAtMost(runup::TOL_FINEST_TWO),
+                runup::TOL_FINEST_TWO_SOURCE,
+            ));
             json!({"target_h_over_h": slope.convergence_height,
                 "sizes": [conv[n - 3].l0, conv[n - 2].l0, conv[n - 1].l0],
-                "observed_order": p, "gci_fine": gci,
+                "observed_order": p, "gci_fine": gci, "finest_two_rel_change": finest_two,
                 "film_observed_order": pf, "film_gci_fine": gf})
         } else {
             json!({"target_h_over_h": slope.convergence_height,
@@ -336,25 +360,25 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
         let mut curves = Vec::new();
         for &l0 in &sizes {
             let name = format!("runup_{sk}_l0_{l0}");
-            let mut t = Table::new(&name, &["H/h generated", "R/h", "R/h film"]);
+            let mut t = Table::new(&name, &["H/h generated", "R/h", "R/h tip"]);
             t.rows = results
                 .iter()
                 .filter(|r| r.l0 == l0)
-                .map(|r| vec![r.generated, r.runup, r.runup_film])
+                .map(|r| vec![r.generated, r.runup, r.runup_tip])
                 .collect();
             tables.push(t);
             curves.push(Curve {
-                label: format!("MPS tip, l0 = {l0} m"),
+                label: format!("MPS layer, l0 = {l0} m"),
                 table: name.clone(),
                 x: "H/h generated".into(),
                 y: "R/h".into(),
                 style: CurveStyle::Points,
             });
             curves.push(Curve {
-                label: format!("MPS film, l0 = {l0} m"),
+                label: format!("MPS tip, l0 = {l0} m"),
                 table: name,
                 x: "H/h generated".into(),
-                y: "R/h film".into(),
+                y: "R/h tip".into(),
                 style: CurveStyle::Points,
             });
         }
@@ -380,6 +404,23 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
         }
         tables.push(law);
         tables.push(table);
+        // The frame beside the figure: the study height at its finest size.
+        let frame = results
+            .iter()
+            .filter(|r| r.eps == slope.convergence_height)
+            .min_by(|a, b| a.l0.total_cmp(&b.l0))
+            .and_then(|r| {
+                runup::frame_of(
+                    r,
+                    &slope.tank,
+                    format!("frame_at_max_{sk}"),
+                    &format!("H/h = {}, l0 = {} m", r.eps, r.l0),
+                )
+            })
+            .map(|(t, spec)| {
+                tables.push(t);
+                spec
+            });
         figures.push(Figure::Lines {
             name: format!("runup_vs_height_{sk}"),
             title: format!(
@@ -393,6 +434,7 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
             y_log: false,
             y_range: None,
             curves,
+            frame,
         });
     }
     let mut by_slope = Vec::new();
@@ -411,7 +453,7 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
     }
     figures.push(Figure::Lines {
         name: "speed_vs_error".into(),
-        title: "Wall time against run-up error (tip, against the law), one point per run".into(),
+        title: "Wall time against run-up error (layer, against the law), one point per run".into(),
         x_label: "wall time [s]".into(),
         y_label: "|R - R_law| / R_law".into(),
         x_log: true,
@@ -428,6 +470,7 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
                 style: CurveStyle::Points,
             })
             .collect(),
+        frame: None,
     });
     tables.extend(by_slope);
     Ok(CaseReport {

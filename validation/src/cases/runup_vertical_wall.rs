@@ -6,13 +6,14 @@
 //! solver is the refined preset. Per run (H/h, l0):
 //! - `generated_h_over_h`: the incident crest height at a gauge at L/2 (before the
 //!   reflection returns there), over h;
-//! - `runup_over_h`: the maximum run-up on the wall, R = max_t (z_tip + l0/2 - h), with
-//!   z_tip the highest fluid particle within 1.5 l0 of the wall still connected to the
-//!   water body (METHOD.md section 9);
-//! - `film_runup_over_h`: the same with the top of the film at least one particle thick
-//!   instead of the tip (docs/runup-measures.md). The tolerance judges the tip, the
-//!   measure of METHOD.md section 9 and the paper's; the film measure is reported beside
-//!   it, as the one a single particle ahead of the sheet cannot move;
+//! - `runup_over_h`: the maximum run-up on the wall, R = max_t (z_layer - h), with
+//!   z_layer the top of the water layer at least 2 mm thick (averaged over 2 cm of wall)
+//!   that is continuous from the water body (docs/runup-measures.md, "Layer"): the
+//!   judged measure, in metres and so the same rule at every particle size;
+//! - `tip_runup_over_h`: R = max_t (z_tip + l0/2 - h), with z_tip the highest fluid
+//!   particle within 1.5 l0 of the wall still connected to the water body (METHOD.md
+//!   section 9), and `film_runup_over_h`, the top of the film at least one particle
+//!   thick: reported beside the judged measure;
 //! - `reference_runup_over_h`: Su & Mirie (1980) at the generated height, and
 //!   `rel_error` against it (`target_reference_runup_over_h` at the target height);
 //! - `fluid_outside_domain`: fluid particles outside the tank after the run (must be 0).
@@ -117,6 +118,7 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
             "l0 [m]",
             "H/h generated",
             "R/h",
+            "R/h tip",
             "R/h film",
             "R/h Su-Mirie (generated)",
             "rel error",
@@ -140,6 +142,8 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
                 "reference_runup_over_h": reference,
                 "target_reference_runup_over_h": su_mirie_runup(r.eps),
                 "rel_error": rel,
+                "tip_runup_over_h": r.runup_tip,
+                "tip_rel_error": (r.runup_tip - reference) / reference,
                 "film_runup_over_h": r.runup_film,
                 "film_rel_error": (r.runup_film - reference) / reference,
                 "crest_speed_ratio": r.crest_speed_ratio,
@@ -153,6 +157,7 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
             r.l0,
             r.generated,
             r.runup,
+            r.runup_tip,
             r.runup_film,
             reference,
             rel,
@@ -161,6 +166,7 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
         ]);
         let key = format!("eps{}_l0_{}", r.eps, r.l0);
         snapshot.push((format!("{key}.runup_over_h"), r.runup, 2));
+        snapshot.push((format!("{key}.tip_runup_over_h"), r.runup_tip, 2));
         snapshot.push((format!("{key}.film_runup_over_h"), r.runup_film, 2));
         snapshot.push((format!("{key}.generated_h_over_h"), r.generated, 2));
         checks.push(Check::new(
@@ -174,9 +180,7 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
             format!("H/h={} l0={}", r.eps, r.l0),
             vec![("rel_error".into(), rel)],
         ));
-        let mut h = Table::new(format!("history_{key}"), &["t [s]", "R/h", "R/h film"]);
-        h.rows = r.history.iter().map(|&(t, v, f)| vec![t, v, f]).collect();
-        histories.push(h);
+        histories.push(runup::history_table(format!("history_{key}"), r));
     }
     // Round-off ensembles: every run with more than one member.
     let mut ensembles = Vec::<Value>::new();
@@ -189,6 +193,8 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
             "R/h mean",
             "R/h min",
             "R/h max",
+            "R/h spread / mean",
+            "R/h tip mean",
             "R/h film mean",
             "R/h film min",
             "R/h film max",
@@ -206,25 +212,37 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
             "target_h_over_h": r.eps, "l0": r.l0, "members": e.members,
             "members_run": all.iter().filter(|m| m.eps == r.eps && m.l0 == r.l0).map(|m| m.member.key()).collect::<Vec<_>>(),
             "generated_h_over_h_mean": e.generated,
-            "runup_over_h": {"mean": e.tip.0, "min": e.tip.1, "max": e.tip.2, "spread": e.tip.2 - e.tip.1},
+            "runup_over_h": {"mean": e.runup.0, "min": e.runup.1, "max": e.runup.2, "spread": e.runup.2 - e.runup.1},
+            "relative_spread": e.relative_spread(),
+            "tip_runup_over_h": {"mean": e.tip.0, "min": e.tip.1, "max": e.tip.2, "spread": e.tip.2 - e.tip.1},
             "film_runup_over_h": {"mean": e.film.0, "min": e.film.1, "max": e.film.2, "spread": e.film.2 - e.film.1},
             "reference_runup_over_h": reference,
-            "rel_error_of_mean": (e.tip.0 - reference) / reference,
+            "rel_error_of_mean": (e.runup.0 - reference) / reference,
+            "tip_rel_error_of_mean": (e.tip.0 - reference) / reference,
             "film_rel_error_of_mean": (e.film.0 - reference) / reference,
         }));
         ensemble_table.rows.push(vec![
             r.eps,
             r.l0,
             e.members as f64,
+            e.runup.0,
+            e.runup.1,
+            e.runup.2,
+            e.relative_spread(),
             e.tip.0,
-            e.tip.1,
-            e.tip.2,
             e.film.0,
             e.film.1,
             e.film.2,
-            (e.tip.0 - reference) / reference,
+            (e.runup.0 - reference) / reference,
         ]);
-        snapshot.push((format!("ensemble.{key}.runup_over_h_mean"), e.tip.0, 2));
+        snapshot.push((format!("ensemble.{key}.runup_over_h_mean"), e.runup.0, 2));
+        snapshot.push((format!("ensemble.{key}.tip_runup_over_h_mean"), e.tip.0, 2));
+        checks.push(Check::new(
+            format!("ensembles[{key}].relative_spread"),
+            e.relative_spread(),
+            Limit::AtMost(runup::TOL_ROUND_OFF_SPREAD),
+            runup::TOL_ROUND_OFF_SPREAD_SOURCE,
+        ));
         snapshot.push((
             format!("ensemble.{key}.film_runup_over_h_mean"),
             e.film.0,
@@ -232,7 +250,7 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
         ));
     }
     // Tolerance at the finest size run for each H/h <= 0.3 (standard and paper tiers), on
-    // the ensemble's mean where there is one: the tip measure (docs/runup-measures.md).
+    // the ensemble's mean where there is one: the layer measure (docs/runup-measures.md).
     if tier != Tier::Smoke {
         for &eps in HEIGHTS.iter().filter(|&&e| e <= 0.3 + 1e-12) {
             let finest = results
@@ -255,7 +273,7 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
                 };
                 checks.push(Check::new(
                     metric,
-                    (e.tip.0 - reference) / reference,
+                    (e.runup.0 - reference) / reference,
                     Limit::AbsAtMost(TOL_RUNUP),
                     source,
                 ));
@@ -270,7 +288,7 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
             continue;
         };
         let e = Ensemble::of(&all, r);
-        let (change, spread) = (t.runup - r.runup, e.tip.2 - e.tip.1);
+        let (change, spread) = (t.runup - r.runup, e.runup.2 - e.runup.1);
         let key = format!("eps{}_l0_{}", t.eps, t.l0);
         sps.push(runup::with_cost(
             json!({"target_h_over_h": t.eps, "l0": t.l0, "runup_over_h_sps": t.runup,
@@ -299,7 +317,14 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
         if rs.len() >= 3 {
             let n = rs.len();
             let (p, gci) = convergence(rs[n - 3].runup, rs[n - 2].runup, rs[n - 1].runup);
-            conv.push(json!({"target_h_over_h": eps, "sizes": [rs[n - 3].l0, rs[n - 2].l0, rs[n - 1].l0], "observed_order": p, "gci_fine": gci}));
+            let finest_two = rs[n - 1].runup / rs[n - 2].runup - 1.0;
+            conv.push(json!({"target_h_over_h": eps, "sizes": [rs[n - 3].l0, rs[n - 2].l0, rs[n - 1].l0], "observed_order": p, "gci_fine": gci, "finest_two_rel_change": finest_two}));
+            checks.push(Check::new(
+                format!("convergence[eps{eps}].finest_two_rel_change"),
+                finest_two,
+                Limit::AbsAtMost(runup::TOL_FINEST_TWO),
+                runup::TOL_FINEST_TWO_SOURCE,
+            ));
         }
     }
     let mut theory = Table::new("theory", &["H/h", "R/h Su-Mirie", "R/h linear 2 eps"]);
@@ -324,7 +349,7 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
     cost.rows = table
         .rows
         .iter()
-        .map(|row| vec![row[7], row[6].abs()])
+        .map(|row| vec![row[8], row[7].abs()])
         .collect();
     let mut curves: Vec<Curve> = sizes
         .iter()
@@ -350,6 +375,24 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
         y: "R/h linear 2 eps".into(),
         style: CurveStyle::Dashed,
     });
+    // The frame beside the figure: H/h = 0.3 (else the highest run) at its finest size.
+    let shown = results
+        .iter()
+        .filter(|r| (r.eps - 0.3).abs() < 1e-12)
+        .min_by(|a, b| a.l0.total_cmp(&b.l0))
+        .or_else(|| results.iter().max_by(|a, b| a.eps.total_cmp(&b.eps)));
+    let frame = shown.and_then(|r| {
+        runup::frame_of(
+            r,
+            &TANK,
+            "frame_at_max".into(),
+            &format!("H/h = {}, l0 = {} m", r.eps, r.l0),
+        )
+    });
+    let frame = frame.map(|(t, spec)| {
+        histories.push(t);
+        spec
+    });
     let mut figures = vec![
         Figure::Lines {
             name: "runup_vs_height".into(),
@@ -360,6 +403,7 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
             y_log: false,
             y_range: None,
             curves,
+            frame,
         },
         Figure::Lines {
             name: "speed_vs_error".into(),
@@ -376,6 +420,7 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
                 y: "abs rel error".into(),
                 style: CurveStyle::Points,
             }],
+            frame: None,
         },
     ];
     let mut per_eps_tables = Vec::new();
@@ -410,14 +455,15 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
                     style: CurveStyle::LineAndPoints,
                 })
                 .collect(),
+            frame: None,
         });
     }
     let metrics = json!({"case": NAME, "tier": tier.name(), "runs": runs_json, "convergence": conv,
         "ensembles": ensembles, "sps_on": sps,
         "ensemble_members": Member::ALL.iter().map(|m| m.key()).collect::<Vec<_>>(),
-        "judged_measure": "tip (METHOD.md section 9; docs/runup-measures.md)",
+        "judged_measure": "layer, 2 mm over 2 cm (docs/runup-measures.md)",
         "concurrent_runs": concurrent, "threads_per_run": per_run,
-        "model": "refined_2019 with moving-particle walls (no-slip), Goring piston (Boussinesq)"});
+        "model": "refined_2019 with moving-particle walls and the log-law bed shear (smooth), Goring piston (Boussinesq)"});
     let mut tables = vec![table, theory, cost, ensemble_table];
     tables.extend(by_size);
     tables.extend(per_eps_tables);

@@ -489,6 +489,7 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
                     style: CurveStyle::Dashed,
                 },
             ],
+            frame: None,
         },
         Figure::Fields {
             name: "dynamic_pressure".into(),

@@ -3,12 +3,12 @@
 //!
 //! The 26 degree tank of `runup_slope` (`validation/scenes/runup_slope_26.toml`) at
 //! H/h = 0.35, run once with `walls = "fixed_particles"` (the lattice staircase of the
-//! paper's Fig. 2a) and once with `walls = "mirror"` (Fig. 2b). Per size: both run-ups
-//! (tip and film, docs/runup-measures.md), their ratio (mirror over fixed), each one's
+//! paper's Fig. 2a) and once with `walls = "mirror"` (Fig. 2b). Per size: the run-ups
+//! (the judged layer, the tip and the film, docs/runup-measures.md), their ratio (mirror over fixed), each one's
 //! error against Synolakis's law at its generated height.
 //!
 //! The paper's claim, checked as a check of its own: the moving-wall run-up is higher by
-//! 10% +- 5% (ratio in [1.05, 1.15], on the tip measure) and closer to the law. Measured
+//! 10% +- 5% (ratio in [1.05, 1.15], on the layer measure) and closer to the law. Measured
 //! at the finest size the tier runs; a miss is reported as a miss.
 
 use mps_scene::format::WallTreatment;
@@ -93,6 +93,7 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
             "fixed": run_json(fixed, &slope),
             "mirror": run_json(mirror, &slope),
             "ratio_mirror_over_fixed": ratio,
+            "tip_ratio_mirror_over_fixed": mirror.runup_tip / fixed.runup_tip,
             "film_ratio_mirror_over_fixed": film_ratio,
             "mirror_closer_to_law": em.abs() < ef.abs(),
             "film_mirror_closer_to_law": err_of(mirror, mirror.runup_film).abs() < err_of(fixed, fixed.runup_film).abs(),
@@ -111,6 +112,12 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
         let key = format!("l0_{l0}");
         snapshot.push((format!("{key}.fixed.runup_over_h"), fixed.runup, 2));
         snapshot.push((format!("{key}.mirror.runup_over_h"), mirror.runup, 2));
+        snapshot.push((format!("{key}.fixed.tip_runup_over_h"), fixed.runup_tip, 2));
+        snapshot.push((
+            format!("{key}.mirror.tip_runup_over_h"),
+            mirror.runup_tip,
+            2,
+        ));
         snapshot.push((
             format!("{key}.fixed.film_runup_over_h"),
             fixed.runup_film,
@@ -201,6 +208,7 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
                         style: CurveStyle::Dashed,
                     },
                 ],
+                frame: None,
             });
         }
         tables.push(geometry);
@@ -229,6 +237,7 @@ fn run_json(r: &RunResult, slope: &crate::cases::runup_slope::Slope) -> serde_js
         json!({
             "generated_h_over_h": r.generated,
             "runup_over_h": r.runup,
+            "tip_runup_over_h": r.runup_tip,
             "film_runup_over_h": r.runup_film,
             "law_runup_over_h": law,
             "rel_error": (r.runup - law) / law,
