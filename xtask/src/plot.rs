@@ -11,6 +11,7 @@ use std::path::Path;
 
 use anyhow::{anyhow, bail, Context};
 use plotters::coord::ranged1d::{AsRangedCoord, ValueFormatter};
+use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
 use plotters::element::DashedPathElement;
 use plotters::prelude::*;
@@ -545,6 +546,41 @@ pub fn line_chart_with_frame(
     write_atomic(path, &svg)
 }
 
+/// A chart in metres on `area` for a particle panel, its grid drawn: the ticks (`labels`
+/// on each axis, labelled to their steps) and the `x [m]` / `y [m]` descriptions.
+#[allow(clippy::type_complexity)]
+fn metre_chart<'a, 'b>(
+    area: &'a DrawingArea<SVGBackend<'b>, Shift>,
+    (xr, yr): (Range<f64>, Range<f64>),
+    labels: usize,
+    (x_step, y_step): (f64, f64),
+) -> anyhow::Result<ChartContext<'a, SVGBackend<'b>, Cartesian2d<RangedCoordf64, RangedCoordf64>>> {
+    let mut chart = ChartBuilder::on(area)
+        .margin(PANEL_MARGIN)
+        .x_label_area_size(PANEL_X_LABEL_AREA)
+        .y_label_area_size(PANEL_Y_LABEL_AREA)
+        .build_cartesian_2d(xr, yr)
+        .map_err(pe)?;
+    let xfmt = move |v: &f64| tick_label(*v, Some(x_step));
+    let yfmt = move |v: &f64| tick_label(*v, Some(y_step));
+    chart
+        .configure_mesh()
+        .bold_line_style(GRID_BOLD)
+        .light_line_style(GRID_LIGHT)
+        .axis_style(BLACK)
+        .x_labels(labels)
+        .y_labels(labels)
+        .x_label_formatter(&xfmt)
+        .y_label_formatter(&yfmt)
+        .label_style(font(TICK_PX))
+        .axis_desc_style(font(AXIS_DESC_PX))
+        .x_desc("x [m]")
+        .y_desc("y [m]")
+        .draw()
+        .map_err(pe)?;
+    Ok(chart)
+}
+
 /// Draws a [`FrameInset`] on `area`, a square plot box under its caption.
 fn draw_frame(area: &DrawingArea<SVGBackend<'_>, Shift>, f: &FrameInset) -> anyhow::Result<()> {
     let (aw, ah) = area.dim_in_pixel();
@@ -561,29 +597,8 @@ fn draw_frame(area: &DrawingArea<SVGBackend<'_>, Shift>, f: &FrameInset) -> anyh
     let (px0, py0) = f.point;
     let w = f.half_width;
     let (xr, yr) = ((px0 - w)..(px0 + w), (py0 - w)..(py0 + w));
-    let mut chart = ChartBuilder::on(&inner)
-        .margin(PANEL_MARGIN)
-        .x_label_area_size(PANEL_X_LABEL_AREA)
-        .y_label_area_size(PANEL_Y_LABEL_AREA)
-        .build_cartesian_2d(xr, yr)
-        .map_err(pe)?;
     let step = 2.0 * w / 4.0;
-    let fmt = move |v: &f64| tick_label(*v, Some(step));
-    chart
-        .configure_mesh()
-        .bold_line_style(GRID_BOLD)
-        .light_line_style(GRID_LIGHT)
-        .axis_style(BLACK)
-        .x_labels(4)
-        .y_labels(4)
-        .x_label_formatter(&fmt)
-        .y_label_formatter(&fmt)
-        .label_style(font(TICK_PX))
-        .axis_desc_style(font(AXIS_DESC_PX))
-        .x_desc("x [m]")
-        .y_desc("y [m]")
-        .draw()
-        .map_err(pe)?;
+    let mut chart = metre_chart(&inner, (xr, yr), 4, (step, step))?;
     let (pxr, _) = chart.plotting_area().get_pixel_range();
     let scale = (pxr.end - pxr.start) as f64 / (2.0 * w);
     let r = ((0.5 * f.particle_size * scale).round() as i32).max(1);
@@ -1330,31 +1345,7 @@ fn draw_panel(
     let xr = (b.cx - 0.5 * w)..(b.cx + 0.5 * w);
     let yr = (b.cy - 0.5 * h)..(b.cy + 0.5 * h);
 
-    let mut chart = ChartBuilder::on(&inner)
-        .margin(PANEL_MARGIN)
-        .x_label_area_size(PANEL_X_LABEL_AREA)
-        .y_label_area_size(PANEL_Y_LABEL_AREA)
-        .build_cartesian_2d(xr, yr)
-        .map_err(pe)?;
-    let x_step = w / 6.0;
-    let y_step = h / 6.0;
-    let xfmt = move |v: &f64| tick_label(*v, Some(x_step));
-    let yfmt = move |v: &f64| tick_label(*v, Some(y_step));
-    chart
-        .configure_mesh()
-        .bold_line_style(GRID_BOLD)
-        .light_line_style(GRID_LIGHT)
-        .axis_style(BLACK)
-        .x_labels(6)
-        .y_labels(6)
-        .x_label_formatter(&xfmt)
-        .y_label_formatter(&yfmt)
-        .label_style(font(TICK_PX))
-        .axis_desc_style(font(AXIS_DESC_PX))
-        .x_desc("x [m]")
-        .y_desc("y [m]")
-        .draw()
-        .map_err(pe)?;
+    let mut chart = metre_chart(&inner, (xr, yr), 6, (w / 6.0, h / 6.0))?;
 
     let m = ((marker_m * s).round() as i32).max(1);
     let half = m / 2;

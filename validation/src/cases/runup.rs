@@ -713,6 +713,38 @@ pub fn convergence(f_coarse: f64, f_mid: f64, f_fine: f64) -> (f64, f64) {
 }
 
 #[cfg(test)]
+impl RunResult {
+    /// A result with every field set (H/h = 0.3 at 0.01 m, moving walls), for tests to
+    /// change.
+    pub(crate) fn example() -> RunResult {
+        RunResult {
+            eps: 0.3,
+            l0: 0.01,
+            walls: "mirror".into(),
+            member: Member::Default,
+            generated: 0.25,
+            runup: 0.5,
+            runup_tip: 0.52,
+            runup_film: 0.45,
+            crest_speed_ratio: 0.5,
+            outside: 0,
+            rundown: 0.0,
+            max_speed: 1.0,
+            wall_corrections: 0,
+            stranded_released: 0,
+            collisions: 0,
+            history: vec![(1.0, 0.5, 0.52, 0.45)],
+            time_of_max: 1.0,
+            peak_frame: vec![],
+            highest_near_wall: vec![0.6],
+            runup_point: Some([1.5, 0.15]),
+            runup_window: vec![[1.49, 0.14]],
+            stats: RunStats::default(),
+        }
+    }
+}
+
+#[cfg(test)]
 mod tests {
     use super::*;
     use std::collections::HashMap;
@@ -743,30 +775,7 @@ mod tests {
     #[test]
     fn stored_runs_are_taken_from_the_store_and_not_rerun() {
         let spec = RunSpec::mirror(0.3, 0.01);
-        let stored = RunResult {
-            eps: 0.3,
-            l0: 0.01,
-            walls: "mirror".into(),
-            member: Member::Default,
-            generated: 0.25,
-            runup: 0.5,
-            runup_tip: 0.52,
-            runup_film: 0.45,
-            crest_speed_ratio: 0.5,
-            outside: 0,
-            rundown: 0.0,
-            max_speed: 1.0,
-            wall_corrections: 0,
-            stranded_released: 0,
-            collisions: 0,
-            history: vec![(1.0, 0.5, 0.52, 0.45)],
-            time_of_max: 1.0,
-            peak_frame: vec![],
-            highest_near_wall: vec![0.6],
-            runup_point: Some([1.5, 0.15]),
-            runup_window: vec![[1.49, 0.14]],
-            stats: RunStats::default(),
-        };
+        let stored = RunResult::example();
         let store = Memory::default();
         store.save(
             &run_key(&TANK, &spec),
@@ -795,26 +804,12 @@ mod tests {
         let r = |member, runup, l0| RunResult {
             eps: 0.2,
             l0,
-            walls: "mirror".into(),
             member,
             generated: 0.19,
             runup,
             runup_tip: runup + 0.02,
             runup_film: runup - 0.01,
-            crest_speed_ratio: 0.5,
-            outside: 0,
-            rundown: 0.0,
-            max_speed: 1.0,
-            wall_corrections: 0,
-            stranded_released: 0,
-            collisions: 0,
-            history: vec![],
-            time_of_max: 1.0,
-            peak_frame: vec![],
-            highest_near_wall: vec![],
-            runup_point: None,
-            runup_window: vec![],
-            stats: RunStats::default(),
+            ..RunResult::example()
         };
         let all = [
             r(Member::Default, 0.43, 0.005),

@@ -264,36 +264,16 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::cases::runup::{Member, RunResult};
-    use crate::runner::RunStats;
+    use crate::cases::runup::RunResult;
 
     /// A run whose highest particle near the beach follows `highest` every 0.5 s.
     fn run(highest: &[f64]) -> RunResult {
         RunResult {
-            eps: EPS,
-            l0: 0.01,
-            walls: "mirror".into(),
-            member: Member::Default,
-            generated: 0.3,
-            runup: 0.3,
-            runup_tip: 0.3,
-            runup_film: 0.3,
-            crest_speed_ratio: 0.5,
-            outside: 0,
-            rundown: 0.0,
-            max_speed: 1.0,
-            wall_corrections: 0,
-            stranded_released: 0,
-            collisions: 0,
             history: (0..highest.len())
                 .map(|k| (0.5 * k as f64, 0.0, 0.0, 0.0))
                 .collect(),
-            time_of_max: 1.0,
-            peak_frame: vec![],
             highest_near_wall: highest.to_vec(),
-            runup_point: None,
-            runup_window: vec![],
-            stats: RunStats::default(),
+            ..RunResult::example()
         }
     }
 
