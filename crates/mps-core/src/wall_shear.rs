@@ -330,25 +330,39 @@ mod tests {
         lists
     }
 
+    /// The wall function of one wall in clean water.
+    fn friction(wall: &MirrorWall, roughness: f64, l0: f64, dt: f64) -> BedFriction<'_> {
+        BedFriction {
+            walls: std::slice::from_ref(wall),
+            roughness,
+            viscosity: NU,
+            particle_size: l0,
+            dt,
+        }
+    }
+
+    /// [`apply`] to every particle, all of them fluid; the number slowed.
+    fn apply_to_all(
+        friction: &BedFriction,
+        position: &[Vec2],
+        lists: &crate::neighbours::NeighbourLists,
+        velocity: &mut [Vec2],
+    ) -> usize {
+        let kind = vec![ParticleKind::Fluid; position.len()];
+        let fluid: Vec<u32> = (0..position.len() as u32).collect();
+        apply(friction, &fluid, hood(position, &kind, lists), velocity)
+    }
+
     #[test]
     fn a_film_on_an_incline_decelerates_at_the_rate_the_model_predicts() {
         for (l0, layers) in [(0.005, 1), (0.0025, 2), (0.002, 3)] {
             let (wall, position, mut velocity) = film_on_incline(l0, layers, 0.4);
-            let kind = vec![ParticleKind::Fluid; position.len()];
-            let lists = lists_of(&position, l0);
-            let fluid: Vec<u32> = (0..position.len() as u32).collect();
-            let friction = BedFriction {
-                walls: std::slice::from_ref(&wall),
-                roughness: 0.0,
-                viscosity: NU,
-                particle_size: l0,
-                dt: 1e-6,
-            };
+            let friction = friction(&wall, 0.0, l0, 1e-6);
             let before = velocity.clone();
-            let slowed = apply(
+            let slowed = apply_to_all(
                 &friction,
-                &fluid,
-                hood(&position, &kind, &lists),
+                &position,
+                &lists_of(&position, l0),
                 &mut velocity,
             );
             // Only the layer next to the wall is slowed: one particle in `layers`.
@@ -386,20 +400,11 @@ mod tests {
     #[test]
     fn a_large_stress_slows_a_particle_without_reversing_it() {
         let (wall, position, mut velocity) = film_on_incline(0.005, 1, 2.0);
-        let kind = vec![ParticleKind::Fluid; position.len()];
-        let lists = lists_of(&position, 0.005);
-        let fluid: Vec<u32> = (0..position.len() as u32).collect();
-        let friction = BedFriction {
-            walls: std::slice::from_ref(&wall),
-            roughness: 0.05,
-            viscosity: NU,
-            particle_size: 0.005,
-            dt: 10.0,
-        };
-        apply(
+        let friction = friction(&wall, 0.05, 0.005, 10.0);
+        apply_to_all(
             &friction,
-            &fluid,
-            hood(&position, &kind, &lists),
+            &position,
+            &lists_of(&position, 0.005),
             &mut velocity,
         );
         let t = Vec2::new(4.0, 1.0).normalize();
@@ -415,21 +420,12 @@ mod tests {
         let (mut wall, position, mut velocity) = film_on_incline(0.005, 1, 0.3);
         let t = Vec2::new(4.0, 1.0).normalize();
         wall.velocity[0] = t * 0.3;
-        let kind = vec![ParticleKind::Fluid; position.len()];
-        let lists = lists_of(&position, 0.005);
-        let fluid: Vec<u32> = (0..position.len() as u32).collect();
-        let friction = BedFriction {
-            walls: std::slice::from_ref(&wall),
-            roughness: 0.0,
-            viscosity: NU,
-            particle_size: 0.005,
-            dt: 1e-3,
-        };
+        let friction = friction(&wall, 0.0, 0.005, 1e-3);
         let before = velocity.clone();
-        let slowed = apply(
+        let slowed = apply_to_all(
             &friction,
-            &fluid,
-            hood(&position, &kind, &lists),
+            &position,
+            &lists_of(&position, 0.005),
             &mut velocity,
         );
         assert_eq!(slowed, 0);
@@ -462,20 +458,8 @@ mod tests {
         );
         assert!((layer.length - 4.0 * l0).abs() < 1e-12, "{layer:?}");
         assert!((layer.depth - 0.25 * l0).abs() < 1e-12, "{layer:?}");
-        let friction = BedFriction {
-            walls: std::slice::from_ref(&wall),
-            roughness: 0.0,
-            viscosity: NU,
-            particle_size: l0,
-            dt: 1e-7,
-        };
-        let fluid: Vec<u32> = (0..position.len() as u32).collect();
-        apply(
-            &friction,
-            &fluid,
-            hood(&position, &kind, &lists),
-            &mut velocity,
-        );
+        let friction = friction(&wall, 0.0, l0, 1e-7);
+        apply_to_all(&friction, &position, &lists, &mut velocity);
         let expected = bed_stress(0.8, 0.25 * l0, 0.0, NU) * 4.0 * l0 / (l0 * l0);
         let along = (0.8 - velocity[10].dot(&t)) / friction.dt;
         assert!(
@@ -490,34 +474,29 @@ mod tests {
         let (_, mut position, _) = film_on_incline(l0, 1, 0.0);
         let t = Vec2::new(4.0, 1.0).normalize();
         let n = Vec2::new(-t.y, t.x);
+        // The depth of the 20th particle's layer.
+        let depth = |position: &[Vec2]| {
+            let kind = vec![ParticleKind::Fluid; position.len()];
+            let lists = lists_of(position, l0);
+            let mut column = Vec::new();
+            layer_of(
+                20,
+                0.5 * l0,
+                n,
+                hood(position, &kind, &lists),
+                l0,
+                &mut column,
+            )
+            .depth
+        };
         // A drop 2.5 l0 above the 20th particle: beyond the gap limit.
         position.push(position[20] + n * (2.5 * l0));
-        let kind = vec![ParticleKind::Fluid; position.len()];
-        let lists = lists_of(&position, l0);
-        let mut column = Vec::new();
-        let h = layer_of(
-            20,
-            0.5 * l0,
-            n,
-            hood(&position, &kind, &lists),
-            l0,
-            &mut column,
-        )
-        .depth;
+        let h = depth(&position);
         assert!((h - l0).abs() < 1e-12, "{h}");
         // Within the gap limit (1.2 l0 above), it counts.
         let last = position.len() - 1;
         position[last] = position[20] + n * (1.2 * l0);
-        let lists = lists_of(&position, l0);
-        let h = layer_of(
-            20,
-            0.5 * l0,
-            n,
-            hood(&position, &kind, &lists),
-            l0,
-            &mut column,
-        )
-        .depth;
+        let h = depth(&position);
         assert!((h - 2.2 * l0).abs() < 1e-12, "{h}");
     }
 }

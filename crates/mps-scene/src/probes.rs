@@ -433,15 +433,21 @@ mod tests {
         assert!((r - top).abs() < 1e-9, "{r}");
         // A thick drop resting on the slope 5 cm above the sheet is splash: a dry stretch
         // longer than half the strip separates it.
-        let mut q = sheet(l0, 2, 0.5);
-        for k in 0..4 {
-            for m in 0..2 {
-                q.push(
-                    ParticleKind::Fluid,
-                    at(0.55 + k as f64 * l0, (m as f64 + 0.5) * l0),
-                );
+        // The sheet with a drop 4 particles long and 2 thick resting on the slope from
+        // arc length `from`.
+        let with_drop = |from: f64| {
+            let mut q = sheet(l0, 2, 0.5);
+            for k in 0..4 {
+                for m in 0..2 {
+                    q.push(
+                        ParticleKind::Fluid,
+                        at(from + k as f64 * l0, (m as f64 + 0.5) * l0),
+                    );
+                }
             }
-        }
+            q
+        };
+        let mut q = with_drop(0.55);
         // And a drop flying 3 cm off the slope, beyond the reach, right above the sheet.
         for k in 0..4 {
             q.push(ParticleKind::Fluid, at(0.45 + k as f64 * l0, 0.03));
@@ -449,15 +455,7 @@ mod tests {
         let r = runup_layer(&q, &line, l0, LayerRule::DEFAULT).unwrap();
         assert!((r - top).abs() < 1e-9, "{r}");
         // The same drop 8 mm above the sheet's top is part of the band.
-        let mut c = sheet(l0, 2, 0.5);
-        for k in 0..4 {
-            for m in 0..2 {
-                c.push(
-                    ParticleKind::Fluid,
-                    at(0.508 + k as f64 * l0, (m as f64 + 0.5) * l0),
-                );
-            }
-        }
+        let c = with_drop(0.508);
         let r = runup_layer(&c, &line, l0, LayerRule::DEFAULT).unwrap();
         assert!(
             (r - (at(0.508 + 3.0 * l0, 1.5 * l0).y + 0.5 * l0)).abs() < 1e-9,

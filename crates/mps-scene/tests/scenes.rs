@@ -22,6 +22,14 @@ fn hydrostatic_with(old: &str, new: &str) -> String {
     HYDROSTATIC.replacen(old, new, 1)
 }
 
+/// The hydrostatic scene with `preset` and the model `keys` after it.
+fn model_keys(preset: &str, keys: &str) -> String {
+    hydrostatic_with(
+        "preset = \"refined_2019\"",
+        &format!("preset = \"{preset}\"\n{keys}"),
+    )
+}
+
 #[test]
 fn validation_scenes_build() {
     let h = load(HYDROSTATIC).unwrap();
@@ -430,12 +438,7 @@ fn the_shifting_keys() {
     use mps_core::params::Shifting;
     let paper = load(HYDROSTATIC).unwrap();
     assert_eq!(paper.params.shifting, Shifting::Off);
-    let with = |keys: &str| {
-        hydrostatic_with(
-            "preset = \"refined_2019\"",
-            &format!("preset = \"refined_2019\"\n{keys}"),
-        )
-    };
+    let with = |keys: &str| model_keys("refined_2019", keys);
     let default = load(&with("shifting = \"fickian\"")).unwrap();
     assert_eq!(default.params.shifting, Shifting::DEFAULT_FICKIAN);
     let mut same = default.params;
@@ -472,12 +475,7 @@ fn the_shifting_keys() {
 fn the_recommended_preset_is_refined_2019_with_the_three_options_and_each_can_be_undone() {
     use mps_core::params::{ReferenceDensity, Shifting, SurfacePressure};
     let paper = load(HYDROSTATIC).unwrap();
-    let with = |keys: &str| {
-        hydrostatic_with(
-            "preset = \"refined_2019\"",
-            &format!("preset = \"recommended_2026\"\n{keys}"),
-        )
-    };
+    let with = |keys: &str| model_keys("recommended_2026", keys);
     let rec = load(&with("")).unwrap();
     assert_eq!(
         rec.params.surface_pressure,
@@ -599,12 +597,7 @@ fn wall_shear_and_its_roughness_are_read_and_checked() {
     use mps_core::params::WallShear;
     let paper = load(HYDROSTATIC).unwrap();
     assert_eq!(paper.params.wall_shear, WallShear::WallImage);
-    let with = |keys: &str| {
-        hydrostatic_with(
-            "preset = \"refined_2019\"",
-            &format!("preset = \"refined_2019\"\n{keys}"),
-        )
-    };
+    let with = |keys: &str| model_keys("refined_2019", keys);
     let smooth = load(&with("wall_shear = \"log_law\"")).unwrap();
     assert_eq!(
         smooth.params.wall_shear,

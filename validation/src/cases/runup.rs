@@ -411,25 +411,26 @@ pub fn run_one_with(
                     tip.map_or(f64::NAN, to_h),
                     top.map_or(f64::NAN, to_h),
                 ));
-                let highest = p
-                    .indices_of(ParticleKind::Fluid)
-                    .map(|i| p.position[i])
-                    .filter(|x| matches!(mps_core::geometry::signed_distance(&line, *x), Some(d) if d.abs() < rule.reach(l0)))
-                    .map(|x| x.y)
-                    .fold(f64::NEG_INFINITY, f64::max);
+                // One pass over the fluid: the highest particle near the wall, and the
+                // fastest crest particle away from it.
+                let mut highest = f64::NEG_INFINITY;
+                for i in p.indices_of(ParticleKind::Fluid) {
+                    let x = p.position[i];
+                    let Some(d) = mps_core::geometry::signed_distance(&line, x) else {
+                        continue;
+                    };
+                    if d.abs() < rule.reach(l0) {
+                        highest = highest.max(x.y);
+                    }
+                    if x.y > DEPTH && d.abs() > 3.0 * l0 {
+                        fastest = fastest.max(p.velocity[i].x);
+                    }
+                }
                 highest_near_wall.push(if highest.is_finite() {
                     to_h(highest)
                 } else {
                     f64::NAN
                 });
-                for i in p.indices_of(ParticleKind::Fluid) {
-                    let x = p.position[i];
-                    if x.y > DEPTH
-                        && matches!(mps_core::geometry::signed_distance(&line, x), Some(d) if d.abs() > 3.0 * l0)
-                    {
-                        fastest = fastest.max(p.velocity[i].x);
-                    }
-                }
             }
         },
     )
