@@ -1,4 +1,4 @@
-//! Issue #13's relaxed reference density with water that starts relaxed: the hexagonal
+//! The relaxed reference density with water that starts relaxed: the hexagonal
 //! initial lattice (`particles.lattice = "hexagonal"`) against the square one, on the
 //! hydrostatic tank (standard setup), the solitary wave and the vertical-wall run-up at
 //! H/h = 0.3, l0 = 0.005 m. One run each, several at a time.

@@ -1,4 +1,4 @@
-//! What issue #13's model options do to run-up: the vertical-wall or a slope tank's runs
+//! What the model options beyond the paper do to run-up: the vertical-wall or a slope tank's runs
 //! with each option beside the preset's.
 //!
 //! `cargo run --release -p validation --example options_runup -- vertical 0.01 0.1,0.3,0.6`

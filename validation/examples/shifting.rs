@@ -1,4 +1,4 @@
-//! Issue #13's particle shifting (`model.shifting = "fickian"`) against the paper's
+//! Particle shifting (`model.shifting = "fickian"`) against the paper's
 //! model, with and without the two still-water options: the hydrostatic tank (standard
 //! setup), the solitary wave (standard size), the run-up at H/h = 0.3, l0 = 0.005 m, on the
 //! vertical wall and the 45-degree slope, and the composite beach's case B at l0 = 0.02 m

@@ -1,10 +1,10 @@
-//! Flow along a bed in both wall treatments (issue #10): a dam break, whose surge front
+//! Flow along a bed in both wall treatments: a dam break, whose surge front
 //! runs along the bed, must travel as far over mirror walls as over fixed-particle walls.
-//! Before session 5 the no-slip mirror ghosts reversed the tangential velocity in every
-//! operator, and their image of an accelerating flow along the bed, not divergence-free,
-//! read as a compression in the pressure source: the front ran about 26% farther than over
-//! fixed walls (and than two SPH codes) at t = 0.41 s in a 1 m x 2 m column. Now only the
-//! viscous term sees the no-slip image (`NoSlipScope::Viscous`).
+//! With the no-slip mirror ghosts reversing the tangential velocity in every operator
+//! (`NoSlipScope::AllOperators`), their image of an accelerating flow along the bed, not
+//! divergence-free, read as a compression in the pressure source: the front ran about 26%
+//! farther than over fixed walls (and than two SPH codes) at t = 0.41 s in a 1 m x 2 m
+//! column. Now only the viscous term sees the no-slip image (`NoSlipScope::Viscous`).
 
 use mps_core::{ParticleKind, Particles};
 use mps_scene::format::{NoSlipScopeSpec, WallTreatment};

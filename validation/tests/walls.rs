@@ -179,7 +179,7 @@ fn generated_height(walls: WallTreatment) -> f64 {
 // depth, 3 in the wave height) the gauge reads to half a particle, 17% of the height;
 // this asserts that both treatments make the wave within that resolution of the target.
 // Measured when written: moving-particle paddle 0.0272 m (-9%), fixed-particle paddle
-// 0.0327 m (+9%). Session 5 (the no-slip ghost image only in the viscous term): the
+// 0.0327 m (+9%). With the no-slip ghost image only in the viscous term the
 // moving-particle paddle's wave reads 0.0253 m (-16%), the fixed one's is unchanged. The
 // no-slip image had inflated it through the same spurious compression that sped a dam
 // break along the bed; at l0 = 0.005 m the solitary-profile case's crest is now within

@@ -91,7 +91,7 @@ pub enum WallModel {
 pub enum NoSlipScope {
     /// The viscous term only; every other operator sees the free-slip image (default).
     Viscous,
-    /// Every operator (the project's behaviour up to session 4; kept for measurement).
+    /// Every operator (the project's earlier behaviour; kept for measurement).
     AllOperators,
 }
 
@@ -191,7 +191,7 @@ pub struct FreeSurfaceRule {
     /// shoreline wedge or a run-up sheet otherwise reads a full number density from its
     /// own ghost, is not flagged though it has air above it, and its pressure row, coupled
     /// weakly to the rest, answers the density term with a spike that throws it off the
-    /// beach (issue #10: 18.7 kPa at the tip of a 1:20 beach's still-water shoreline).
+    /// beach (18.7 kPa at the tip of a 1:20 beach's still-water shoreline).
     pub ghost_floor_over_l0: Option<f64>,
 }
 
@@ -384,7 +384,7 @@ impl Shifting {
 }
 
 /// The largest neighbour skin (`Params::neighbour_skin_over_l0`): beyond about one spacing
-/// the candidates outgrow what the reuse saves (docs/performance.md, session 16).
+/// the candidates outgrow what the reuse saves (docs/performance.md).
 pub const MAX_SKIN_OVER_L0: f64 = 3.0;
 
 /// Every numerical choice of the solver. Build one from a preset and change fields.
@@ -417,15 +417,15 @@ pub struct Params {
     pub collision: Option<CollisionModel>,
     /// Whether negative pressures are clipped to zero after the solve.
     pub clip_negative_pressure: bool,
-    /// The free-surface particles' pressure (absent in checkpoints before session 7: the
-    /// paper's zero).
+    /// The free-surface particles' pressure (absent in older checkpoints: the paper's
+    /// zero).
     #[serde(default)]
     pub surface_pressure: SurfacePressure,
     /// The reference density of the pressure source's density term (absent in
-    /// checkpoints before session 8: the square lattice's).
+    /// older checkpoints: the square lattice's).
     #[serde(default)]
     pub reference_density: ReferenceDensity,
-    /// Particle shifting (absent in checkpoints before session 10: off).
+    /// Particle shifting (absent in older checkpoints: off).
     #[serde(default)]
     pub shifting: Shifting,
     /// Pressure solve.
@@ -436,7 +436,7 @@ pub struct Params {
     /// every list is in ascending index order instead of a fresh build's cell order: the
     /// same neighbours, summed in another order (round-off; any positive skin gives the
     /// same bits). See [`crate::neighbours::NeighbourLists::update`] and
-    /// docs/performance.md (session 16). Absent in checkpoints before session 16: 0.
+    /// docs/performance.md. Absent in older checkpoints: 0.
     #[serde(default)]
     pub neighbour_skin_over_l0: f64,
     /// Time-step control.
@@ -487,7 +487,7 @@ impl Params {
                 // The paper does not name its linear solver. AMG takes 3-5 iterations at any
                 // size; per step it is 1.25x-2.65x faster than IC(0) from 10k to 160k
                 // unknowns, 3-5% on the 5-20k validation scenes, and 13% slower on a 1.6k
-                // tank on two threads (docs/performance.md, session 7).
+                // tank on two threads (docs/performance.md).
                 preconditioner: Preconditioner::Amg,
                 singular_clusters: SingularClusterPolicy::FreeSurface {
                     max_particles: STRANDED_AS_SURFACE,
@@ -520,7 +520,7 @@ impl Params {
         }
     }
 
-    /// This project's recommended model (issue #13; docs/recommended-model.md, section 6):
+    /// This project's recommended model (docs/recommended-model.md, section 6):
     /// `refined_2019` plus the three options that hold still water, each measured on the
     /// suite's waves: the surface-distance free-surface pressure, the relaxed reference
     /// density, and Fickian particle shifting at its default strength.

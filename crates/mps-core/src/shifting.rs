@@ -1,4 +1,4 @@
-//! Particle shifting (issue #13; docs/recommended-model.md, section 5): Fickian shifting
+//! Particle shifting (docs/recommended-model.md, section 5): Fickian shifting
 //! after Lind, Xu, Stansby & Rogers (2012), with the free-surface treatment of Khayyer,
 //! Gotoh & Shimizu (2017). Not in the paper's method; off in every preset.
 //!

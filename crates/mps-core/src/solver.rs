@@ -194,6 +194,11 @@ struct Scratch {
     shift_velocity: Vec<Vec2>,
     backup: Option<Particles>,
     pressure: pressure::Workspace,
+    /// Fixed-particle walls' free-slip image: per particle the kernel-weighted sum of the
+    /// fluid velocity around it and the weights, and the wall particles' own velocities
+    /// while the image stands in for them.
+    slip_sums: Vec<(Vec2, f64)>,
+    slip_saved: Vec<(u32, Vec2)>,
 }
 
 impl Solver {
@@ -579,6 +584,12 @@ impl Solver {
                 &mut self.ghosts.viscous_velocity,
             );
         }
+        // Fixed-particle walls are no-slip in themselves (their particles move with the
+        // wall): with a wall function they show these terms the free-slip image instead.
+        let slip_image = !wall_image && self.params.walls == WallModel::FixedParticles;
+        if slip_image {
+            self.show_free_slip_image(p);
+        }
         operators::vector_laplacian(
             self.hood(p),
             &p.velocity,
@@ -600,6 +611,11 @@ impl Solver {
                 &mut p.velocity[first_ghost..],
                 &mut self.ghosts.viscous_velocity,
             );
+        }
+        if slip_image {
+            for &(j, v) in &self.scratch.slip_saved {
+                p.velocity[j as usize] = v;
+            }
         }
         if self.params.source.density_deviation_at == DensityDeviationAt::StartOfStep {
             let s = &mut self.scratch;
@@ -653,6 +669,44 @@ impl Solver {
         }
         self.scratch.vectors = lap;
         self.times.predictor += t.elapsed();
+    }
+
+    /// Gives every wall and dummy particle within the viscous term's radius of the fluid
+    /// the kernel average of the fluid velocity around it, its own kept in
+    /// `scratch.slip_saved`: the free-slip image of a fixed-particle wall, through which
+    /// the viscous and SPS terms feel no shear from the wall (the fluid's velocity
+    /// extrapolated into the wall, as Adami, Hu & Adams 2012, "A generalized wall boundary
+    /// condition for smoothed particle hydrodynamics", J. Comput. Phys. 231, 7057-7075, do
+    /// for their no-slip image, without its reflection about the wall's velocity). A
+    /// sequential pass over the fluid in index order, so the same on every thread count.
+    fn show_free_slip_image(&mut self, p: &mut Particles) {
+        let n = p.len();
+        let re2 = self.laplacian.radius * self.laplacian.radius;
+        let s = &mut self.scratch;
+        s.slip_sums.clear();
+        s.slip_sums.resize(n, (Vec2::zeros(), 0.0));
+        for &i in &self.fluid {
+            let i = i as usize;
+            let (x, u) = (p.position[i], p.velocity[i]);
+            for &j in self.lists.of(i) {
+                let j = j as usize;
+                if matches!(p.kind[j], ParticleKind::Wall | ParticleKind::Dummy) {
+                    let r2 = (p.position[j] - x).norm_squared();
+                    if r2 < re2 {
+                        let w = crate::kernel::weight_sq(r2, re2);
+                        s.slip_sums[j].0 += u * w;
+                        s.slip_sums[j].1 += w;
+                    }
+                }
+            }
+        }
+        s.slip_saved.clear();
+        for (j, &(sum, w)) in s.slip_sums.iter().enumerate() {
+            if w > 0.0 {
+                s.slip_saved.push((j as u32, p.velocity[j]));
+                p.velocity[j] = sum / w;
+            }
+        }
     }
 
     /// The SPS stress at the start of the step (the ghosts carrying the viscous image),
@@ -1561,6 +1615,135 @@ mod tests {
         );
         assert_identical_on_one_and_two_threads(mirror_tank, 10, || {
             wall_function_solver(log_law, true)
+        });
+    }
+
+    /// The mirror tank's water and walls as fixed particles.
+    fn fixed_particle_tank() -> State {
+        let mut state = tank(0.2, 0.1, &FIXED_TANK_LINE);
+        stir(&mut state);
+        state
+    }
+
+    const FIXED_TANK_LINE: [Vec2; 4] = [
+        Vec2::new(0.0, 0.2),
+        Vec2::new(0.0, 0.0),
+        Vec2::new(0.2, 0.0),
+        Vec2::new(0.2, 0.2),
+    ];
+
+    fn fixed_particle_solver(shear: WallShear) -> Solver {
+        let mut params = Params::refined_2019(L0, TimeStep::Fixed { dt: 1e-3 });
+        params.walls = WallModel::FixedParticles;
+        params.wall_shear = shear;
+        params.turbulence = TurbulenceModel::Sps(SpsModel::PAPER);
+        Solver::new(params, physics())
+            .unwrap()
+            .with_fixed_wall_lines(vec![FIXED_TANK_LINE.to_vec()])
+    }
+
+    #[test]
+    fn with_the_wall_function_a_fixed_particle_wall_shows_the_viscous_terms_a_free_slip_image() {
+        let log_law = WallShear::LogLaw { roughness: 0.0 };
+        let mut state = fixed_particle_tank();
+        let mut solver = fixed_particle_solver(log_law);
+        solver.step(&mut state).unwrap();
+        // Water moving as one: the image carries its velocity into the wall.
+        let flow = Vec2::new(0.5, 0.1);
+        let p = &mut state.particles;
+        for (v, k) in p.velocity.iter_mut().zip(&p.kind) {
+            if *k == ParticleKind::Fluid {
+                *v = flow;
+            }
+        }
+        let own = p.velocity.clone();
+        let bed_layer: Vec<usize> = p
+            .indices_of(ParticleKind::Fluid)
+            .filter(|&i| p.position[i].y < L0 && (0.05..0.15).contains(&p.position[i].x))
+            .collect();
+        assert!(bed_layer.len() >= 8);
+        let laplacian_at_bed = |solver: &Solver, p: &Particles| {
+            let k = solver.laplacian;
+            let mut lap = vec![Vec2::zeros(); p.len()];
+            operators::vector_laplacian(
+                solver.hood(p),
+                &p.velocity,
+                k.radius,
+                k.number_density,
+                k.lambda,
+                &mut lap,
+            );
+            bed_layer.iter().map(|&i| lap[i].norm()).fold(0.0, f64::max)
+        };
+        // The wall at rest under the moving water: a strong shear next to the bed.
+        let no_slip = laplacian_at_bed(&solver, p);
+        assert!(no_slip > 1e2, "{no_slip}");
+        solver.show_free_slip_image(p);
+        let shown: Vec<usize> = solver
+            .scratch
+            .slip_saved
+            .iter()
+            .map(|s| s.0 as usize)
+            .collect();
+        for j in 0..p.len() {
+            if p.kind[j] == ParticleKind::Fluid {
+                assert_eq!(p.velocity[j], own[j]);
+            } else if shown.contains(&j) {
+                assert!(
+                    (p.velocity[j] - flow).norm() < 1e-12,
+                    "{j}: {:?}",
+                    p.velocity[j]
+                );
+            } else {
+                assert_eq!(p.velocity[j], own[j]);
+            }
+        }
+        // Every bed particle under the middle of the tank is shown, and no deep dummy.
+        let lowest_fluid = p
+            .indices_of(ParticleKind::Fluid)
+            .map(|i| p.position[i].y)
+            .fold(f64::INFINITY, f64::min);
+        for j in 0..p.len() {
+            let x = p.position[j];
+            if p.kind[j] == ParticleKind::Wall && x.y < 0.0 && (0.05..0.15).contains(&x.x) {
+                assert!(shown.contains(&j), "bed particle {j} at {x:?}");
+            }
+            if x.y < lowest_fluid - solver.laplacian.radius {
+                assert!(!shown.contains(&j), "particle {j} at {x:?}");
+            }
+        }
+        // Through the image the uniform flow has no Laplacian.
+        let free_slip = laplacian_at_bed(&solver, p);
+        assert!(free_slip < 1e-9 * no_slip, "{free_slip} against {no_slip}");
+        // A step shows the image and puts the wall's own velocities back.
+        for &(j, v) in &solver.scratch.slip_saved {
+            p.velocity[j as usize] = v;
+        }
+        solver.step(&mut state).unwrap();
+        let p = &state.particles;
+        for j in 0..p.len() {
+            if p.kind[j] != ParticleKind::Fluid {
+                assert_eq!(p.velocity[j], Vec2::zeros(), "{j}");
+            }
+        }
+        // Still water: no flow, no image; the first step is the one without the wall
+        // function.
+        let still = || {
+            let mut s = fixed_particle_tank();
+            s.particles
+                .velocity
+                .iter_mut()
+                .for_each(|v| *v = Vec2::zeros());
+            s
+        };
+        let (mut a, mut b) = (still(), still());
+        fixed_particle_solver(log_law).step(&mut a).unwrap();
+        fixed_particle_solver(WallShear::WallImage)
+            .step(&mut b)
+            .unwrap();
+        assert_eq!(a.particles.velocity, b.particles.velocity);
+        assert_identical_on_one_and_two_threads(fixed_particle_tank, 10, || {
+            fixed_particle_solver(log_law)
         });
     }
 

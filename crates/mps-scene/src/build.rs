@@ -651,6 +651,9 @@ pub fn build(scene: &Scene) -> Result<Simulation, SceneError> {
         }
         particles.extend(ParticleKind::Fluid, points);
     }
+    if let Some(seed) = scene.particles.perturb {
+        perturb(&mut particles.position, seed, PERTURBATION_OVER_L0 * l0);
+    }
 
     // Walls.
     let mut state = State::default();
@@ -1039,6 +1042,26 @@ pub fn build(scene: &Scene) -> Result<Simulation, SceneError> {
 /// The runs of a wall's polyline that do not move with a paddle: every segment except
 /// those whose two ends move (a segment with one moving end, the bed under a piston, is
 /// at rest).
+/// Moves every position by `distance` in a direction drawn from `seed` and its index
+/// (`particles.perturb`): a hash of the two, so the same on every machine and thread count.
+fn perturb(positions: &mut [Vec2], seed: u64, distance: f64) {
+    for (i, r) in positions.iter_mut().enumerate() {
+        let bits = splitmix64(splitmix64(seed) ^ i as u64);
+        // The top 53 bits as a fraction of a turn.
+        let angle = std::f64::consts::TAU * (bits >> 11) as f64 / (1u64 << 53) as f64;
+        *r += Vec2::new(angle.cos(), angle.sin()) * distance;
+    }
+}
+
+/// SplitMix64's output function (Steele, Lea & Flood 2014, "Fast splittable
+/// pseudorandom number generators", OOPSLA): a well-mixed 64-bit hash of `x`.
+fn splitmix64(x: u64) -> u64 {
+    let mut z = x.wrapping_add(0x9e37_79b9_7f4a_7c15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    z ^ (z >> 31)
+}
+
 fn resting_runs(w: &Wall) -> Vec<Vec<Vec2>> {
     let moving = |v: usize| w.motion.as_ref().is_some_and(|m| m.moving[v]);
     let mut runs = Vec::new();

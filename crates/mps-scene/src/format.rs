@@ -52,7 +52,19 @@ pub struct ParticleSpec {
     /// The fluid's initial lattice (default `square`, the paper's).
     #[serde(default)]
     pub lattice: LatticeSpec,
+    /// Seed of a round-off perturbation: every initial fluid particle moves by
+    /// [`PERTURBATION_OVER_L0`] `l0` in a direction drawn from the seed and the particle's
+    /// index (the same on every machine and thread count). Runs that differ only in the
+    /// seed differ only by round-off: their spread is the run's sensitivity to it. None by
+    /// default.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub perturb: Option<u64>,
 }
+
+/// The displacement of a perturbed initial fluid particle (`particles.perturb`), over `l0`:
+/// about ten million times a double's last bit at unit size, far below any length the
+/// method resolves.
+pub const PERTURBATION_OVER_L0: f64 = 1e-9;
 
 /// `particles.lattice`: the arrangement of the initial fluid particles.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
@@ -97,7 +109,7 @@ pub enum Preset {
     /// Refined PNU-MPS (Water 2019, 11(3), 462, doi:10.3390/w11030462): staggered divergence, corrected gradient.
     #[serde(rename = "refined_2019")]
     Refined2019,
-    /// This project's recommended model (issue #13): `refined_2019` with the
+    /// This project's recommended model: `refined_2019` with the
     /// surface-distance free-surface pressure, the relaxed reference density and Fickian
     /// particle shifting (docs/recommended-model.md, section 6).
     #[serde(rename = "recommended_2026")]
@@ -155,7 +167,7 @@ pub enum NoSlipScopeSpec {
     /// the free-slip image, which is divergence-free.
     #[default]
     Viscous,
-    /// Every operator (the project's behaviour before session 5; it speeds flow along
+    /// Every operator (the project's earlier behaviour; it speeds flow along
     /// the wall).
     AllOperators,
 }
@@ -238,7 +250,7 @@ pub struct ModelSpec {
     #[serde(default)]
     pub reference_density: Option<ReferenceDensitySpec>,
     /// Particle shifting (default: the preset's, `off` but in `recommended_2026`;
-    /// `fickian` for issue #13's Fickian shifting, docs/recommended-model.md section 5).
+    /// `fickian` for Fickian shifting, docs/recommended-model.md section 5).
     #[serde(default)]
     pub shifting: Option<ShiftingSpec>,
     /// Fickian shifting's diffusivity per step over `l0^2` (default 0.03).

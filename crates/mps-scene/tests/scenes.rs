@@ -539,6 +539,51 @@ fn the_hexagonal_lattice_key_fills_the_same_water() {
 }
 
 #[test]
+fn a_perturbation_moves_every_fluid_particle_by_a_billionth_of_l0_and_nothing_else() {
+    let text = RUNUP.replace("walls = \"mirror\"", "walls = \"fixed_particles\"");
+    let with_seed = |seed: u64| {
+        load(&text.replacen(
+            "[particles]\n",
+            &format!("[particles]\nperturb = {seed}\n"),
+            1,
+        ))
+        .unwrap()
+    };
+    let plain = load(&text).unwrap();
+    let (one, again, two) = (with_seed(1), with_seed(1), with_seed(2));
+    let p = &plain.state.particles;
+    let l0 = 0.005;
+    let mut directions = Vec::new();
+    for i in 0..p.len() {
+        let d = one.state.particles.position[i] - p.position[i];
+        if p.kind[i] == ParticleKind::Fluid {
+            // 1e-9 l0, to the rounding of positions of order 1 m.
+            assert!((d.norm() / l0 - 1e-9).abs() < 1e-6, "particle {i}: {d:?}");
+            directions.push(d.y.atan2(d.x));
+        } else {
+            assert_eq!(d, Vec2::zeros(), "wall particle {i} moved");
+        }
+    }
+    // The directions cover the turn: every quadrant holds about a quarter of them.
+    for q in 0..4 {
+        let lo = -std::f64::consts::PI + q as f64 * std::f64::consts::FRAC_PI_2;
+        let share = directions
+            .iter()
+            .filter(|&&a| a >= lo && a < lo + std::f64::consts::FRAC_PI_2)
+            .count() as f64
+            / directions.len() as f64;
+        assert!((share - 0.25).abs() < 0.03, "quadrant {q}: {share}");
+    }
+    // The same seed, the same positions; another seed, others.
+    assert_eq!(one.state.particles.position, again.state.particles.position);
+    assert_ne!(one.state.particles.position, two.state.particles.position);
+    // A seed is a whole number of 0 or more, refused with its line otherwise.
+    let e = error(&text.replacen("[particles]\n", "[particles]\nperturb = -1\n", 1));
+    let line = 1 + text.lines().position(|l| l == "[particles]").unwrap() + 1;
+    assert!(e.to_string().contains(&format!("line {line},")), "{e}");
+}
+
+#[test]
 fn the_neighbour_skin_key() {
     let preset = "preset = \"refined_2019\"";
     assert_eq!(

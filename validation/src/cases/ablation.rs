@@ -1,4 +1,4 @@
-//! The ablation (issue #13; VALIDATION.md, "What goes beyond the paper"): from this
+//! The ablation (VALIDATION.md, "What goes beyond the paper"): from this
 //! project's recommended model (`preset = "recommended_2026"`, moving-particle walls), each
 //! refinement switched off alone, and the paper's model (`refined_2019`: the preset's three
 //! options off together) beside it, on the suite's scenes, with each scene's key errors
@@ -30,9 +30,9 @@
 //! and paper tiers also the paper's claims about two refinements, measured from the
 //! recommended model: moving-particle walls give a higher run-up on the vertical wall than
 //! fixed ones (the paper's Fig. 12: about 10% higher), and the staggered divergence a
-//! smoother still-water pressure (a smaller P1 oscillation) than the original; and issue
-//! #13's rule for the preset: over the dynamic scenes, its mean absolute headline error is
-//! no larger than `refined_2019`'s at the same sizes.
+//! smoother still-water pressure (a smaller P1 oscillation) than the original; and the
+//! rule for the preset (docs/recommended-model.md): over the dynamic scenes, its mean
+//! absolute headline error is no larger than `refined_2019`'s at the same sizes.
 
 use mps_scene::format::{
     DivergenceSpec, GradientSpec, Preset, ReferenceDensitySpec, ShiftingSpec, SurfacePressureSpec,
@@ -461,7 +461,7 @@ fn report(tier: Tier, list: &[Item], rows: &[Row]) -> Result<CaseReport, CaseErr
             format!("{}.base_completes", r.scenario),
             if r.failure.is_none() { 1.0 } else { 0.0 },
             Limit::AtLeast(1.0),
-            "issue #13: the base model runs every scene of the ablation to its end",
+            "stability: the base model runs every scene of the ablation to its end",
         ));
     }
     let mut claims = json!({});
@@ -497,9 +497,9 @@ fn report(tier: Tier, list: &[Item], rows: &[Row]) -> Result<CaseReport, CaseErr
             Limit::AtMost(1.0),
             "the paper, section 2 / Figs. 4-5: the staggered divergence smooths the pressure",
         ));
-        // Issue #13's rule for the preset: the dynamic cases' errors no worse than the
-        // paper's model on average (every `*_error` of the wave scenes: the solitary
-        // crest's height and speed, the run-ups, the composite beach's crests).
+        // The rule for the preset (docs/recommended-model.md): the dynamic cases' errors no
+        // worse than the paper's model on average (every `*_error` of the wave scenes: the
+        // solitary crest's height and speed, the run-ups, the composite beach's crests).
         let mean_abs = |change: Change| {
             let errors: Vec<f64> = list
                 .iter()
@@ -522,7 +522,7 @@ fn report(tier: Tier, list: &[Item], rows: &[Row]) -> Result<CaseReport, CaseErr
             "claims.preset_mean_abs_wave_error",
             preset,
             Limit::AtMost(paper),
-            "issue #13: the recommended preset's wave errors no worse than refined_2019's on average (the limit is refined_2019's mean at the same sizes)",
+            "docs/recommended-model.md: the recommended preset's wave errors no worse than refined_2019's on average (the limit is refined_2019's mean at the same sizes)",
         ));
         claims = json!({
             "moving_over_fixed_wall_runup": ratio,

@@ -219,8 +219,8 @@ impl Spec {
 /// which the paper tier runs; the standard tier runs both cases at 0.02 m, where every
 /// run's stability is checked and its metrics are reported and snapshotted, not judged.
 ///
-/// Why (session 9): one run at 0.01 m is 20,691 particles for about 17,600 steps (about
-/// 364 million particle-steps; 2654 s and 2754 s of a core in session 7), so the two
+/// Why: one run at 0.01 m is 20,691 particles for about 17,600 steps (about
+/// 364 million particle-steps; 2654 s and 2754 s of a core), so the two
 /// cases at that size cost 90 core-minutes, more than the standard tier's budget holds
 /// beside the run-up cases (VALIDATION.md: the suite well under an hour on two cores;
 /// docs/performance.md, "The standard tier's budget"). At 0.02 m a run is 5066 particles
@@ -246,7 +246,7 @@ pub fn specs(tier: Tier) -> Vec<Spec> {
     }
 }
 
-/// The particle size at which the tolerances of issue #11 are judged.
+/// The particle size at which the case's tolerances (docs/composite-beach.md) are judged.
 pub const JUDGED_L0: f64 = 0.01;
 
 /// The measured records of one case.
@@ -821,8 +821,8 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
         .zip(&list)
         .map(|(r, s)| r.map_err(|e| fail(format!("{}: {e}", s.label()))))
         .collect::<Result<Vec<_>, _>>()?;
-    // Every elevation relative to the model's own still level (runs stored before session
-    // 6's correction recorded them against the scene's 0.218 m).
+    // Every elevation relative to the model's own still level (older stored runs
+    // recorded them against the scene's 0.218 m).
     for (r, spec) in results.iter_mut().zip(&list) {
         let sim = scene_of(spec, measured(spec.wave))
             .and_then(|s| s.build().map_err(|e| e.to_string()))
@@ -905,7 +905,7 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
             format!("runs[{key}].fluid_behind_walls"),
             r.outside as f64,
             Limit::AtMost(0.0),
-            "issue #11 section 3: no fluid particle through a wall",
+            "stability: no fluid particle through a wall",
         ));
         checks.push(Check::new(
             format!("runs[{key}].max_speed_m_per_s"),
@@ -1014,7 +1014,7 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
     })
 }
 
-/// The tolerances of issue #11 at the judged size.
+/// The tolerances of docs/composite-beach.md at the judged size.
 fn judge(
     checks: &mut Vec<Check>,
     key: &str,
@@ -1033,14 +1033,14 @@ fn judge(
                         at("peak_error"),
                         g.peak_error,
                         Limit::AtLeast(-0.10),
-                        "issue #11's 10% band, one-sided: the record is clipped at its crest (gauge range), so the measured crest is a lower bound",
+                        "docs/composite-beach.md: the 10% band, one-sided: the record is clipped at its crest (gauge range), so the measured crest is a lower bound",
                     )
                 } else {
                     Check::new(
                         at("peak_error"),
                         g.peak_error,
                         Limit::AbsAtMost(0.10),
-                        "issue #11: NTHMP's laboratory band, incident crest within 10%",
+                        "docs/composite-beach.md: NTHMP's laboratory band, incident crest within 10%",
                     )
                 });
                 checks.push(Check::new(
@@ -1048,23 +1048,23 @@ fn judge(
                     g.arrival_error_s,
                     Limit::AbsAtMost(0.2),
                     if g.measured_clipped {
-                        "issue #11: arrival within 0.2 s (measured crest time: the start of the clipped plateau)"
+                        "docs/composite-beach.md: arrival within 0.2 s (measured crest time: the start of the clipped plateau)"
                     } else {
-                        "issue #11: arrival within 0.2 s"
+                        "docs/composite-beach.md: arrival within 0.2 s"
                     },
                 ));
                 checks.push(Check::new(
                     at("willmott_incident"),
                     g.willmott_incident,
                     Limit::AtLeast(0.9),
-                    "issue #11: Willmott skill over the incident window at least 0.9",
+                    "docs/composite-beach.md: Willmott skill over the incident window at least 0.9",
                 ));
             }
             checks.push(Check::new(
                 format!("runs[{key}].wall_runup_error"),
                 runup_error,
                 Limit::AbsAtMost(0.15),
-                "issue #11: wall run-up within 15% of the measured R/d = 2.10",
+                "docs/composite-beach.md: wall run-up within 15% of the measured R/d = 2.10",
             ));
         }
         Wave::C => {
@@ -1075,7 +1075,7 @@ fn judge(
                     format!("runs[{key}].gauges[{}].peak_error", g.gauge),
                     g.peak_error,
                     Limit::AbsAtMost(0.15),
-                    "issue #11: incident crest within 15% before breaking",
+                    "docs/composite-beach.md: incident crest within 15% before breaking",
                 ));
             }
             let same = pair_model.is_some() && pair_model == pair_measured;
@@ -1087,13 +1087,13 @@ fn judge(
                 ),
                 f64::from(u8::from(same)),
                 Limit::AtLeast(1.0),
-                "issue #11: breaks between the same gauges as measured (1 = same pair)",
+                "docs/composite-beach.md: breaks between the same gauges as measured (1 = same pair)",
             ));
             checks.push(Check::new(
                 format!("runs[{key}].wall_runup_error"),
                 runup_error,
                 Limit::AbsAtMost(0.25),
-                "issue #11: wall run-up within 25% of the measured R/d = 1.26",
+                "docs/composite-beach.md: wall run-up within 25% of the measured R/d = 1.26",
             ));
         }
     }

@@ -50,21 +50,21 @@ const P1_AXIS: (f64, f64) = (0.0, 2.0 * RHO * G * DEPTH);
 /// The scene file (the geometry and the standard-tier setup).
 pub const SCENE: &str = include_str!("../../scenes/hydrostatic.toml");
 
-/// Tolerances of the refined variant at the standard and paper tiers (issue #2, from the
+/// Tolerances of the refined variant at the standard and paper tiers (from the
 /// paper's claim of a smooth, accurate hydrostatic field, Figs. 4b and 5b).
 const TOL_P1_MEAN: f64 = 0.02;
-/// The largest particle size at which the fixed-wall refined variant's P1 mean is judged
-/// (issue #13): at l0 = 0.01 m its two systematic parts, the surface condition (1.27%) and
+/// The largest particle size at which the fixed-wall refined variant's P1 mean is judged:
+/// at l0 = 0.01 m its two systematic parts, the surface condition (1.27%) and
 /// the compaction (about 0.95%), add up past the tolerance (docs/hydrostatic.md).
 const STUDY_JUDGED_FROM_L0: f64 = 0.005 + 1e-12;
 const TOL_P1_OSC: f64 = 0.02;
 const TOL_FIELD_RMS: f64 = 0.03;
 const TOL_SPURIOUS: f64 = 0.01;
-/// Issue #13's targets for its recommended preset (moving-particle walls, standard tier):
+/// The targets of the recommended preset (moving-particle walls, standard tier):
 /// `|P1 mean|`, P1 oscillation, field RMS (the largest over the last second's steps; as fractions), bulk packing change, column-top
 /// drop (in `l0`). No preset exists yet: the surface-distance variant reports how far it
 /// gets (docs/recommended-model.md), unjudged.
-const TARGET_13: [(&str, f64); 5] = [
+const RECOMMENDED_PRESET_TARGETS: [(&str, f64); 5] = [
     ("p1_mean_rel_error", 0.005),
     ("p1_osc_rel_std", 0.005),
     ("field_rms_rel_error_window_max", 0.01),
@@ -72,9 +72,9 @@ const TARGET_13: [(&str, f64); 5] = [
     ("column_top_drop_over_l0", 0.1),
 ];
 
-/// The limit of one of issue #13's targets: a column-top drop is one-sided (a column
+/// The limit of one of the recommended preset's targets: a column-top drop is one-sided (a column
 /// that rises is no compaction), the rest are bounds on the magnitude.
-fn target_13_limit(key: &str, target: f64) -> Limit {
+fn recommended_preset_target_limit(key: &str, target: f64) -> Limit {
     if key == "column_top_drop_over_l0" {
         Limit::AtMost(target)
     } else {
@@ -93,21 +93,22 @@ pub enum Variant {
     /// Refined with moving-particle (mirror-ghost) walls: the paper's Figs. 4b and 5b.
     RefinedMirror,
     /// Refined with moving-particle walls and the surface particles' pressure set for zero
-    /// at the surface (`surface_pressure = "surface_distance"`, issue #13).
+    /// at the surface (`surface_pressure = "surface_distance"`).
     SurfaceDistance,
     /// Refined with moving-particle walls and the pressure source's density term held at
-    /// the relaxed packing's number density (`reference_density = "relaxed"`, issue #13).
+    /// the relaxed packing's number density (`reference_density = "relaxed"`).
     RelaxedDensity,
-    /// Refined with moving-particle walls and both of issue #13's options.
+    /// Refined with moving-particle walls and both still-water options (surface distance,
+    /// relaxed density).
     BothOptions,
     /// This project's recommended model (`preset = "recommended_2026"`): both options and
-    /// Fickian particle shifting, moving-particle walls. Judged against issue #13's targets.
+    /// Fickian particle shifting, moving-particle walls. Judged against the preset's targets.
     Recommended,
 }
 
 impl Variant {
-    /// Whether the variant carries one of issue #13's options (reported against its
-    /// targets).
+    /// Whether the variant carries one of the still-water options (reported against
+    /// the recommended preset's targets).
     pub fn beyond_the_paper(self) -> bool {
         matches!(
             self,
@@ -215,10 +216,10 @@ impl Setup {
     }
 }
 
-/// Issue #13's long still-water run: the variants that run 10 s at the paper's size (the
+/// The long still-water run: the variants that run 10 s at the paper's size (the
 /// paper tier only), to show whether the column holds (target: its top within 0.1 l0 of
 /// where it started at the end). The refined variant with moving-particle walls and the
-/// three with issue #13's options.
+/// three with the still-water options.
 pub fn long_run_variants(tier: Tier) -> &'static [Variant] {
     match tier {
         Tier::Smoke | Tier::Standard => &[],
@@ -405,8 +406,8 @@ pub fn run_scene(
     let window_start = setup.end_time - setup.window;
     let mut p1 = Table::new(format!("p1_{key}"), &["t [s]", "p1 [Pa]", "exact [Pa]"]);
     let (mut spurious, mut samples) = (0.0, 0usize);
-    // The field RMS of every step in the window (issue #13: "in every frame of the last
-    // second, not only on average"): its largest value.
+    // The field RMS of every step in the window (the target asks for it "in every frame of
+    // the last second, not only on average"): its largest value.
     let mut field_rms_window_max = 0.0f64;
     // The bulk packing change over the window's steps (its range shows how much of the
     // end value is particles crossing the box's edges rather than compaction).
@@ -751,7 +752,7 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
         metrics["long_still_water"] = json!({
             "end_time_s": LONG_RUN.0,
             "window_s": LONG_RUN.1,
-            "target": "issue #13: the column top within 0.1 l0 of its start at the end (reported, not judged: no preset carries the options)",
+            "target": "the column top within 0.1 l0 of its start at the end (reported, not judged: no preset carries the options)",
             "variants": long,
         });
     }
@@ -802,7 +803,7 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
             }
         }
     }
-    // Tolerances (the decision of issue #13): VALIDATION.md section 1's tolerances bind the
+    // Tolerances: VALIDATION.md section 1's tolerances bind the
     // refined variant with moving-particle walls, the paper's configuration (Figs. 4b, 5b).
     // The fixed-wall refined variant keeps the oscillation, field and surface checks; its
     // P1 mean is judged only where the method reaches 2% (l0 <= 0.005 m, the paper tier's
@@ -812,48 +813,46 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
     for (v, r) in variants.iter().zip(&results) {
         let source = match v {
             Variant::PnuMps => continue,
-            Variant::Refined => "issue #2, #13 / VALIDATION.md section 1 (refined, fixed walls)",
-            Variant::RefinedMirror => {
-                "issue #3, #13 / VALIDATION.md section 1 (refined, moving-particle walls)"
-            }
+            Variant::Refined => "VALIDATION.md section 1 (refined, fixed walls)",
+            Variant::RefinedMirror => "VALIDATION.md section 1 (refined, moving-particle walls)",
             Variant::SurfaceDistance => {
-                "issue #13 / VALIDATION.md section 1 (refined, moving-particle walls, surface distance)"
+                "VALIDATION.md section 1 (refined, moving-particle walls, surface distance)"
             }
             Variant::RelaxedDensity => {
-                "issue #13 / VALIDATION.md section 1 (refined, moving-particle walls, relaxed n0)"
+                "VALIDATION.md section 1 (refined, moving-particle walls, relaxed n0)"
             }
             Variant::BothOptions => {
-                "issue #13 / VALIDATION.md section 1 (refined, moving-particle walls, both options)"
+                "VALIDATION.md section 1 (refined, moving-particle walls, both options)"
             }
             Variant::Recommended => {
-                "issue #13 / VALIDATION.md section 1 (recommended_2026, moving-particle walls)"
+                "VALIDATION.md section 1 (recommended_2026, moving-particle walls)"
             }
         };
         let prefix = format!("variants.{}", v.key());
         if v.beyond_the_paper() && tier != Tier::Smoke {
-            // How far the option gets towards issue #13's targets for its preset, at the
+            // How far the option gets towards the recommended preset's targets, at the
             // tiers that run the standard setup's 3 s (the smoke run ends before the
             // lattice rearranges). Reported, not judged, for the options alone and both
             // together without shifting (each hurts a wave; docs/recommended-model.md);
             // judged for the recommended preset, which carries them with shifting.
             let mut targets = serde_json::Map::new();
-            for (key, target) in TARGET_13 {
+            for (key, target) in RECOMMENDED_PRESET_TARGETS {
                 let value = r.metrics[key].as_f64().unwrap_or(f64::NAN);
-                let met = target_13_limit(key, target).holds(value);
+                let met = recommended_preset_target_limit(key, target).holds(value);
                 targets.insert(
                     key.into(),
                     json!({"value": value, "target": target, "met": met}),
                 );
             }
             metrics["variants"][v.key()]["issue13_targets"] = targets.into();
-            // The recommended preset is held to them (issue #13's targets for it).
+            // The recommended preset is held to them (its targets).
             if *v == Variant::Recommended {
-                for (key, target) in TARGET_13 {
+                for (key, target) in RECOMMENDED_PRESET_TARGETS {
                     checks.push(Check::new(
                         format!("{prefix}.issue13.{key}"),
                         r.metrics[key].as_f64().unwrap_or(f64::NAN),
-                        target_13_limit(key, target),
-                        "issue #13 (the recommended preset's still-water targets)",
+                        recommended_preset_target_limit(key, target),
+                        "docs/recommended-model.md (the recommended preset's still-water targets)",
                     ));
                 }
             }
@@ -887,7 +886,7 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
             source,
         ));
     }
-    // The study's finer sizes: the fixed-wall P1 mean is judged there (issue #13).
+    // The study's finer sizes: the fixed-wall P1 mean is judged there.
     for row in study
         .iter()
         .filter(|r| r.variant == Variant::Refined.key() && r.l0 <= STUDY_JUDGED_FROM_L0)
@@ -899,7 +898,7 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
             ),
             row.p1_mean_rel_error,
             Limit::AbsAtMost(TOL_P1_MEAN),
-            "issue #13 (refined, fixed walls, judged from l0 = 0.005 m down)",
+            "docs/hydrostatic.md (refined, fixed walls, judged from l0 = 0.005 m down)",
         ));
     }
     let mut figures = vec![
@@ -961,7 +960,7 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
         figures.push(Figure::Lines {
             name: "p1_history_long".into(),
             title: format!(
-                "Pressure at P1 over {} s (issue #13's long still-water run; axis cut at 2 rho g h)",
+                "Pressure at P1 over {} s (the long still-water run; axis cut at 2 rho g h)",
                 LONG_RUN.0
             ),
             x_label: "t [s]".into(),

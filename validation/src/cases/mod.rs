@@ -242,7 +242,7 @@ pub const CASES: &[Case] = &[Case {
     in_default_suite: true,
 }, Case {
     name: ablation::NAME,
-    summary: "Ablation (issue #13): from refined_2019, each refinement off alone on the suite's scenes, with each scene's key errors and wall time (`--ablation`)",
+    summary: "Ablation: from refined_2019, each refinement off alone on the suite's scenes, with each scene's key errors and wall time (`--ablation`)",
     run: ablation::run,
     in_default_suite: false,
 }];

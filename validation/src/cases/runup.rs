@@ -11,7 +11,7 @@
 //! particle against the crest speed (kinematic breaking), the fluid behind a wall at the
 //! end, and the cost.
 
-use mps_core::params::{Params, Preconditioner, SpsModel, TurbulenceModel};
+use mps_core::params::{Params, SpsModel, TurbulenceModel};
 use mps_core::wavemaker::{GoringPiston, SolitaryTheory};
 use mps_core::{ParticleKind, Vec2};
 use mps_scene::format::{DomainSpec, PaddleSpec, Theory, WallTreatment};
@@ -48,26 +48,27 @@ pub struct Tank {
     pub peak_frame_from_x: Option<f64>,
 }
 
-/// A member of the round-off ensemble: the same run with a pressure-solver setting that
-/// changes only the rounding of the solution (the generated wave agrees to 1%; README,
-/// "Round-off").
+/// A member of the round-off ensemble: the same run with a change that moves the solution
+/// by round-off only (a tighter solver tolerance, or initial positions moved by 1e-9 l0;
+/// docs/runup-measures.md, "Round-off ensemble").
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
 pub enum Member {
     /// The scene as it stands.
     Default,
     /// The CG tolerance one decade tighter.
     TightTolerance,
-    /// The Jacobi preconditioner instead of the preset's (algebraic multigrid).
-    Jacobi,
-    /// Not a round-off member: the same run with SPS turbulence on (issue #11: what SPS
-    /// does where it should do nothing). Never part of an [`Ensemble`].
+    /// Every initial fluid particle moved by 1e-9 l0 (`particles.perturb` =
+    /// [`PERTURBATION_SEED`]).
+    Perturbed,
+    /// Not a round-off member: the same run with SPS turbulence on (what SPS does
+    /// where it should do nothing). Never part of an [`Ensemble`].
     Sps,
-    /// Not a round-off member: the same run with one of issue #13's model options, or
-    /// both (what they do to run-up). Never part of an [`Ensemble`].
+    /// Not a round-off member: the same run with one of the recommended preset's still-water
+    /// options, or both (what they do to run-up). Never part of an [`Ensemble`].
     Options(ModelOptions),
 }
 
-/// Issue #13's options beyond the paper, as a run-up variant.
+/// The recommended preset's still-water options beyond the paper, as a run-up variant.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
 pub enum ModelOptions {
     /// `surface_pressure = "surface_distance"`.
@@ -100,16 +101,19 @@ impl ModelOptions {
     }
 }
 
+/// The seed of the [`Member::Perturbed`] run.
+pub const PERTURBATION_SEED: u64 = 1;
+
 impl Member {
     /// Every member, default first.
-    pub const ALL: [Member; 3] = [Member::Default, Member::TightTolerance, Member::Jacobi];
+    pub const ALL: [Member; 3] = [Member::Default, Member::TightTolerance, Member::Perturbed];
 
     /// Short label.
     pub fn key(self) -> &'static str {
         match self {
             Member::Default => "default",
             Member::TightTolerance => "tol_1e-6",
-            Member::Jacobi => "jacobi",
+            Member::Perturbed => "perturbed",
             Member::Sps => "sps",
             Member::Options(o) => o.key(),
         }
@@ -119,7 +123,8 @@ impl Member {
         match self {
             Member::Default => {}
             Member::TightTolerance => params.pressure_solver.relative_tolerance *= 0.1,
-            Member::Jacobi => params.pressure_solver.preconditioner = Preconditioner::Jacobi,
+            // In the scene (`scene_of`).
+            Member::Perturbed => {}
             Member::Sps => params.turbulence = TurbulenceModel::Sps(SpsModel::PAPER),
             Member::Options(o) => o.apply(params),
         }
@@ -271,6 +276,9 @@ pub fn scene_of(tank: &Tank, spec: &RunSpec) -> Result<(Scene, GoringPiston), St
     scene.particles.size = l0;
     scene.time.dt = Some(0.1 * l0);
     scene.model.walls = spec.walls;
+    if spec.member == Member::Perturbed {
+        scene.particles.perturb = Some(PERTURBATION_SEED);
+    }
     let top = scene.walls[0]
         .points
         .iter()
@@ -789,7 +797,7 @@ mod tests {
         // Another size, member or wall treatment is another run.
         for other in [
             RunSpec::mirror(0.3, 0.005),
-            spec.as_member(Member::Jacobi),
+            spec.as_member(Member::Perturbed),
             RunSpec {
                 walls: WallTreatment::FixedParticles,
                 ..spec
@@ -815,7 +823,7 @@ mod tests {
         let all = [
             r(Member::Default, 0.43, 0.005),
             r(Member::TightTolerance, 0.44, 0.005),
-            r(Member::Jacobi, 0.42, 0.005),
+            r(Member::Perturbed, 0.42, 0.005),
             r(Member::Default, 0.9, 0.01),
         ];
         let e = Ensemble::of(&all, &all[0]);

@@ -14,7 +14,7 @@
 //! or not twice: by that criterion at the target height, and by what the run shows (a
 //! crest particle faster than the crest, `crest_speed_ratio > 1`).
 //!
-//! Tolerance (issue #10): non-breaking runs (by the criterion) within 10% of the law at the
+//! Tolerance: non-breaking runs (by the criterion) within 10% of the law at the
 //! generated height, at the finest size the tier runs, judged on the mean of the round-off
 //! ensemble where the tier runs one, on the layer measure; the ensemble's spread below 3%
 //! and, with three sizes, the two finest within 5% of each other. The law is itself an
@@ -36,7 +36,7 @@ pub const SCENE_45: &str = include_str!("../../scenes/runup_slope_45.toml");
 /// The scenes.
 pub const SCENE_26: &str = include_str!("../../scenes/runup_slope_26.toml");
 
-/// Tolerance on the law (issue #10).
+/// Tolerance on the law.
 const TOL_LAW: f64 = 0.10;
 
 /// One slope of the case.
@@ -104,8 +104,8 @@ pub const SLOPES: [Slope; 2] = [
     },
 ];
 
-/// The smallest wave, in particle sizes, that the standard tier runs at l0 = 0.005 m
-/// (issue #10): lower waves are run at the paper tier's 0.0025 m only.
+/// The smallest wave, in particle sizes, that the standard tier runs at l0 = 0.005 m:
+/// lower waves are run at the paper tier's 0.0025 m only.
 const MIN_SPACINGS: f64 = 4.0;
 
 /// The runs of a tier on one slope, ensemble members included.
@@ -263,7 +263,7 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
                 ),
                 r.outside as f64,
                 Limit::AtMost(0.0),
-                "issue #10 stability: no particle through a wall",
+                "stability: no particle through a wall",
             ));
             summary.push(SummaryRow::of_run(
                 &r.stats,
@@ -297,7 +297,7 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
                     ),
                     (ens.runup.0 - law) / law,
                     Limit::AbsAtMost(TOL_LAW),
-                    "issue #10 / VALIDATION.md section 4 (non-breaking, finest size run)",
+                    "VALIDATION.md section 4 (non-breaking, finest size run)",
                 ));
             }
         }
@@ -344,7 +344,7 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
             "runs": runs_json,
             "convergence": convergence_json,
             "heights_at_paper_tier_only": below,
-            "why_paper_tier_only": format!("a wave lower than {MIN_SPACINGS} particle sizes at l0 = 0.005 m (issue #10)"),
+            "why_paper_tier_only": format!("a wave lower than {MIN_SPACINGS} particle sizes at l0 = 0.005 m"),
             "concurrent_runs": concurrent,
             "threads_per_run": per_run,
         });

@@ -51,9 +51,9 @@ pub const TANK: Tank = Tank {
     peak_frame_from_x: None,
 };
 
-/// Tolerance (issue #3): at the finest size run, run-up within 10% of the third-order
+/// Tolerance: at the finest size run, run-up within 10% of the third-order
 /// reference at the generated height, for H/h <= 0.3; judged on the round-off
-/// ensemble's mean where the tier runs one (issue #10).
+/// ensemble's mean where the tier runs one.
 const TOL_RUNUP: f64 = 0.10;
 
 /// The (H/h, l0) runs of a tier, before the ensemble members.
@@ -62,10 +62,10 @@ pub fn runs(tier: Tier) -> Vec<(f64, f64)> {
         Tier::Smoke => vec![(0.3, 0.01)],
         // Every height at l0 = 0.01 m; H/h = 0.1, 0.2 and 0.3 at 0.005 m, so that the
         // tolerance (finest size run, H/h <= 0.3) is judged at a size with 20 particles in
-        // the depth; and H/h = 0.6 at the finest size, the stability test of issue #3.
-        // Session 5 made 0.005 m the finest standard size: the two runs at 0.0025 m
-        // (H/h = 0.3, the third size of its convergence, and 0.6), about 30 minutes of a
-        // core each, moved to the paper tier, to make room in the hour for the round-off
+        // the depth; and H/h = 0.6 at the finest size, the stability test.
+        // 0.005 m is the finest standard size: the two runs at 0.0025 m (H/h = 0.3, the
+        // third size of its convergence, and 0.6), about 30 minutes of a core each, are
+        // left to the paper tier, to make room in the hour for the round-off
         // ensembles and the slope cases.
         Tier::Standard => {
             let mut v: Vec<(f64, f64)> = HEIGHTS.iter().map(|&e| (e, 0.01)).collect();
@@ -81,7 +81,7 @@ pub fn runs(tier: Tier) -> Vec<(f64, f64)> {
 
 /// Every run of a tier: [`runs`], the round-off ensemble's other members for H/h =
 /// 0.2 and 0.3 at l0 = 0.005 m (standard and paper tiers), and H/h = 0.3 at 0.005 m with
-/// SPS on (issue #11: a non-breaking wave should not change by more than its round-off
+/// SPS on (a non-breaking wave should not change by more than its round-off
 /// spread).
 pub fn specs(tier: Tier) -> Vec<RunSpec> {
     let mut v: Vec<RunSpec> = runs(tier)
@@ -173,7 +173,7 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
             format!("runs[{key}].fluid_outside_domain"),
             r.outside as f64,
             Limit::AtMost(0.0),
-            "issue #3 stability: no particle through a wall",
+            "stability: no particle through a wall",
         ));
         summary.push(crate::report::SummaryRow::of_run(
             &r.stats,
@@ -263,12 +263,12 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
                 let (metric, source) = if e.members > 1 {
                     (
                         format!("ensembles[eps{}_l0_{}].rel_error_of_mean", r.eps, r.l0),
-                        "issue #3, #10 / VALIDATION.md section 3 (finest size, H/h <= 0.3; mean of the round-off ensemble)",
+                        "VALIDATION.md section 3 (finest size, H/h <= 0.3; mean of the round-off ensemble)",
                     )
                 } else {
                     (
                         format!("runs[eps{}_l0_{}].rel_error", r.eps, r.l0),
-                        "issue #3 / VALIDATION.md section 3 (finest size, H/h <= 0.3)",
+                        "VALIDATION.md section 3 (finest size, H/h <= 0.3)",
                     )
                 };
                 checks.push(Check::new(
@@ -303,7 +303,7 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
                 format!("sps[{key}].change"),
                 change,
                 Limit::AbsAtMost(spread),
-                "issue #11: SPS on a non-breaking wave changes R/h by no more than the round-off ensemble's spread",
+                "SPS on a non-breaking wave changes R/h by no more than the round-off ensemble's spread",
             ));
         }
     }

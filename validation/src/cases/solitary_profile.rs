@@ -43,7 +43,7 @@ pub const SCENE: &str = include_str!("../../scenes/solitary_profile.toml");
 /// Start of the measurement window, s.
 const WINDOW_START: f64 = 1.3;
 
-/// Tolerances at the standard and paper tiers (issue #3): crest height within 5%, crest
+/// Tolerances at the standard and paper tiers: crest height within 5%, crest
 /// speed within 3%.
 const TOL_HEIGHT: f64 = 0.05;
 const TOL_SPEED: f64 = 0.03;
@@ -100,8 +100,8 @@ struct Wave {
     shape1: f64,
 }
 
-/// The model a wave runs with: the paper's (`refined_2019`, laminar), with SPS, with issue
-/// #13's options, or the recommended preset.
+/// The model a wave runs with: the paper's (`refined_2019`, laminar), with SPS, with the
+/// still-water options (docs/recommended-model.md), or the recommended preset.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 enum WaveModel {
     Paper,
@@ -109,7 +109,7 @@ enum WaveModel {
     SurfaceDistance,
     RelaxedDensity,
     BothOptions,
-    /// The recommended preset, `recommended_2026` (issue #13).
+    /// The recommended preset, `recommended_2026`.
     Recommended,
 }
 
@@ -303,9 +303,9 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
     let reach = 2.0 / first.wave_number;
     let window_start = WINDOW_START;
     let mid_time = 0.5 * (window_start + end);
-    // The paper's wave; at the standard tier also the same wave with SPS (issue #11); at
-    // the paper tier also with issue #13's options and the preset that carries them (session 9
-    // moved them out of the standard tier to keep it within its hour: three runs, about
+    // The paper's wave; at the standard tier also the same wave with SPS; at the paper
+    // tier also with the still-water options and the preset that carries them (they are
+    // kept out of the standard tier to keep it within its hour: three runs, about
     // five minutes of the tier; the ablation runs two of them at the standard size).
     // Independent runs, several at a time.
     let models: &[WaveModel] = match tier {
@@ -343,7 +343,7 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
     let crest_height_rel_error = (mean_height - height) / height;
     let crest_speed_rel_error = (slope - third.celerity) / third.celerity;
     let crest_speed_rel_error_first = (slope - first.celerity) / first.celerity;
-    // SPS where it should do nothing (issue #11): the same wave with SPS on, at the
+    // SPS where it should do nothing: the same wave with SPS on, at the
     // standard and paper tiers.
     let variant =
         |w: Option<Result<Wave, CaseError>>| -> Result<Option<serde_json::Value>, CaseError> {
@@ -361,7 +361,7 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
             })))
         };
     let sps = variant(others.next().flatten())?;
-    // Issue #13's options: the same wave; their errors are reported beside the paper's,
+    // The still-water options: the same wave; their errors are reported beside the paper's,
     // not judged.
     let surface_distance = variant(others.next().flatten())?;
     let relaxed_density = variant(others.next().flatten())?;
@@ -395,7 +395,7 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
     }
 
     let (tol_h, tol_c) = (TOL_HEIGHT, TOL_SPEED);
-    let source = "issue #3 / VALIDATION.md section 2 (standard tier)";
+    let source = "VALIDATION.md section 2 (standard tier)";
     let checks = vec![
         Check::new(
             "crest_height_rel_error",

@@ -133,7 +133,7 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
                 format!("sizes[{key}].{}.fluid_outside_domain", r.walls),
                 r.outside as f64,
                 Limit::AtMost(0.0),
-                "issue #10 stability: no particle through a wall",
+                "stability: no particle through a wall",
             ));
             summary.push(SummaryRow::of_run(
                 &r.stats,
@@ -146,7 +146,7 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
                 format!("sizes[{key}].ratio_mirror_over_fixed"),
                 ratio,
                 Limit::Between(1.05, 1.15),
-                "the paper's claim (section 3.2, Fig. 12): moving-wall run-up about 10% higher; issue #10: 10% +- 5%",
+                "the paper's claim (section 3.2, Fig. 12): moving-wall run-up about 10% higher; tolerance: 10% +- 5%",
             ));
             checks.push(Check::new(
                 format!("sizes[{key}].abs_error_mirror_minus_fixed"),

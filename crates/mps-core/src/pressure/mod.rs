@@ -255,7 +255,7 @@ pub const REUSE_ITERATION_FACTOR: usize = 4;
 pub const REUSE_MIN_ITERATIONS: usize = 20;
 /// A reused preconditioner that needed more than this many times the iterations of its
 /// setup's solve is set up anew at the next solve: at about twice the iterations the
-/// extra iterations cost what a setup saves (docs/performance.md, session 13).
+/// extra iterations cost what a setup saves (docs/performance.md).
 pub const REUSE_STALE_FACTOR: usize = 2;
 
 /// [`solve_in`] for one step of a run. With `fresh` false and

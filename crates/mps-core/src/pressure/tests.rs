@@ -1,5 +1,5 @@
 //! Tests of the assembly and the solve.
-/// The sequential transpose-and-merge that `symmetrize_into` replaced (session 4):
+/// The sequential transpose-and-merge that `symmetrize_into` replaced:
 /// `(A + A^T) / 2` and the relative asymmetry, the reference its output must equal
 /// bit for bit.
 fn symmetrize_reference(
