@@ -1026,7 +1026,7 @@ pub fn build(scene: &Scene) -> Result<Simulation, SceneError> {
     }
 
     state.particles = particles;
-    Ok(Simulation {
+    let mut sim = Simulation {
         scene: scene.clone(),
         state,
         params,
@@ -1036,12 +1036,66 @@ pub fn build(scene: &Scene) -> Result<Simulation, SceneError> {
         drivers,
         probes,
         fixed_wall_lines,
-    })
+    };
+    if let Some(seconds) = scene.particles.settle {
+        positive("particles.settle", seconds)?;
+        settle(&mut sim, seconds)?;
+    }
+    Ok(sim)
 }
 
-/// The runs of a wall's polyline that do not move with a paddle: every segment except
-/// those whose two ends move (a segment with one moving end, the bed under a piston, is
-/// at rest).
+/// Lets the initial water settle for `seconds` with every wall held where it is at
+/// `t = 0` and the fluid's velocities damped (by `exp(-dt / tau)` after each step,
+/// `tau` = `seconds` / [`SETTLE_E_FOLDS`]), then starts the clock at rest: zero time,
+/// steps, velocities and pressures, the settled positions.
+///
+/// A lattice cut by a gentle slope leaves the first row up to 1.5 l0 from the bed (the
+/// fill keeps points at least l0/2 from a wall, and the rows step up the slope): those
+/// particles read as free surface at the bed, the water above falls into the gap, and
+/// "still" water starts with currents of a third of `sqrt(g h)`. Settling fills the gaps
+/// before the run starts (a dynamic relaxation, as particle codes prepare bathymetry).
+fn settle(sim: &mut Simulation, seconds: f64) -> Result<(), SceneError> {
+    let key = "particles.settle";
+    let mut solver = sim.solver()?;
+    let mut state = sim.state.clone();
+    let tau = seconds / SETTLE_E_FOLDS;
+    while state.time < seconds - 0.5 * solver.next_dt(&state.particles) {
+        sim.prepare(&mut state, 0.0);
+        let report = solver.step(&mut state).map_err(|e| {
+            SceneError::at(
+                key,
+                format!(
+                    "the water failed while settling, at t = {:.4} s of {seconds} s (step {}): {e}",
+                    state.time,
+                    state.steps + 1
+                ),
+            )
+        })?;
+        let damping = (-report.dt / tau).exp();
+        let p = &mut state.particles;
+        for (v, k) in p.velocity.iter_mut().zip(&p.kind) {
+            if *k == ParticleKind::Fluid {
+                *v *= damping;
+            }
+        }
+    }
+    sim.prepare(&mut state, 0.0);
+    let p = &mut state.particles;
+    for i in 0..p.len() {
+        if p.kind[i] == ParticleKind::Fluid {
+            p.velocity[i] = Vec2::zeros();
+            p.pressure[i] = 0.0;
+        }
+    }
+    state.time = 0.0;
+    state.steps = 0;
+    sim.state = state;
+    Ok(())
+}
+
+/// E-folds of the fluid's velocity over a settling period (`particles.settle`).
+pub const SETTLE_E_FOLDS: f64 = 10.0;
+
 /// Moves every position by `distance` in a direction drawn from `seed` and its index
 /// (`particles.perturb`): a hash of the two, so the same on every machine and thread count.
 fn perturb(positions: &mut [Vec2], seed: u64, distance: f64) {
@@ -1062,6 +1116,9 @@ fn splitmix64(x: u64) -> u64 {
     z ^ (z >> 31)
 }
 
+/// The runs of a wall's polyline that do not move with a paddle: every segment except
+/// those whose two ends move (a segment with one moving end, the bed under a piston, is
+/// at rest).
 fn resting_runs(w: &Wall) -> Vec<Vec<Vec2>> {
     let moving = |v: usize| w.motion.as_ref().is_some_and(|m| m.moving[v]);
     let mut runs = Vec::new();

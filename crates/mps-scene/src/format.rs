@@ -59,6 +59,12 @@ pub struct ParticleSpec {
     /// default.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub perturb: Option<u64>,
+    /// Seconds of settling before the run starts: the water runs with every wall held at
+    /// its `t = 0` position and its velocities damped, then the clock starts at rest from
+    /// the settled positions (fills the gaps that a lattice leaves along a gentle slope;
+    /// docs/walls-and-shorelines.md). None by default.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub settle: Option<f64>,
 }
 
 /// The displacement of a perturbed initial fluid particle (`particles.perturb`), over `l0`:

@@ -695,3 +695,98 @@ fn runup_probes_take_a_measure_and_its_rule() {
     let e = error(&with("measure = \"wire\""));
     assert!(e.to_string().contains("`layer`"), "{e}");
 }
+
+/// Still water 0.1 m deep on a 1:20 beach, no wave maker: the first-row gaps along the
+/// slope.
+const STILL_BEACH: &str = r#"
+name = "still_beach"
+[particles]
+size = 0.02
+[model]
+preset = "refined_2019"
+[time]
+end = 1.0
+dt = 2.0e-3
+[[wall]]
+name = "beach"
+points = [[0.0, 0.4], [0.0, 0.0], [0.5, 0.0], [4.5, 0.2]]
+[[fluid]]
+kind = "still_water"
+level = 0.1
+"#;
+
+/// The fluid particles flagged free surface more than `l0` below the highest fluid
+/// particle within `1.5 l0` of their column after one step, and the fastest fluid
+/// particle after `steps` steps.
+fn still_beach_after(settle: Option<f64>, steps: usize) -> (usize, f64) {
+    let text = match settle {
+        Some(s) => {
+            STILL_BEACH.replacen("[particles]\n", &format!("[particles]\nsettle = {s}\n"), 1)
+        }
+        None => STILL_BEACH.to_string(),
+    };
+    let sim = load(&text).unwrap();
+    let mut state = sim.state.clone();
+    let mut solver = sim.solver().unwrap();
+    let l0 = 0.02;
+    let mut interior = 0;
+    for k in 0..steps {
+        sim.prepare(&mut state, 0.0);
+        solver.step(&mut state).unwrap();
+        if k == 0 {
+            let p = &state.particles;
+            let fluid: Vec<usize> = p.indices_of(ParticleKind::Fluid).collect();
+            interior = fluid
+                .iter()
+                .filter(|&&i| {
+                    let x = p.position[i];
+                    let top = fluid
+                        .iter()
+                        .filter(|&&j| (p.position[j].x - x.x).abs() < 1.5 * l0)
+                        .map(|&j| p.position[j].y)
+                        .fold(f64::NEG_INFINITY, f64::max);
+                    p.free_surface[i] && x.y < top - l0
+                })
+                .count();
+        }
+    }
+    let p = &state.particles;
+    let fastest = p
+        .indices_of(ParticleKind::Fluid)
+        .map(|i| p.velocity[i].norm())
+        .fold(0.0, f64::max);
+    (interior, fastest)
+}
+
+#[test]
+fn settling_fills_the_gaps_a_lattice_leaves_along_a_gentle_slope() {
+    // Measured: 29 such particles and 0.31 m/s at 0.2 s unsettled, 1 and 0.16 m/s after
+    // 0.5 s of settling (docs/walls-and-shorelines.md, "Still water on a gentle beach").
+    let (interior, fastest) = still_beach_after(None, 100);
+    let (settled_interior, settled_fastest) = still_beach_after(Some(0.5), 100);
+    assert!(interior >= 10, "{interior}");
+    assert!(
+        settled_interior * 5 <= interior,
+        "{settled_interior} against {interior}"
+    );
+    assert!(
+        settled_fastest < 0.75 * fastest,
+        "{settled_fastest} against {fastest}"
+    );
+    // Settling is checked like any other key, and the run starts at rest at t = 0.
+    let e = error(&STILL_BEACH.replacen("[particles]\n", "[particles]\nsettle = -1.0\n", 1));
+    assert!(e.to_string().contains("particles.settle"), "{e}");
+    let sim =
+        load(&STILL_BEACH.replacen("[particles]\n", "[particles]\nsettle = 0.05\n", 1)).unwrap();
+    assert_eq!((sim.state.time, sim.state.steps), (0.0, 0));
+    assert!(sim
+        .state
+        .particles
+        .velocity
+        .iter()
+        .all(|v| *v == Vec2::zeros()));
+    assert_ne!(
+        sim.state.particles.position,
+        load(STILL_BEACH).unwrap().state.particles.position
+    );
+}

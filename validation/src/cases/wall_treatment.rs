@@ -217,8 +217,8 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
     tables.insert(0, table);
     let metrics = json!({"case": NAME, "tier": tier.name(), "h_over_h": EPS,
         "slope_degrees": slope.degrees, "breaking_limit_h_over_h": slope.breaking_limit(),
-        "model": "refined_2019, Goring piston (Boussinesq); walls fixed_particles against mirror (no-slip, viscous scope)",
-        "judged_measure": "tip (METHOD.md section 9; docs/runup-measures.md)",
+        "model": "refined_2019 with the log-law bed shear (smooth), Goring piston (Boussinesq); walls fixed_particles against mirror",
+        "judged_measure": "layer, 2 mm over 2 cm (docs/runup-measures.md)",
         "sizes": per_size, "concurrent_runs": concurrent, "threads_per_run": per_run});
     Ok(CaseReport {
         case: NAME.into(),
