@@ -52,6 +52,11 @@ enum Command {
         /// Replace an earlier run's outputs in the output folder (otherwise refused).
         #[arg(long)]
         overwrite: bool,
+        /// Move every initial fluid particle by 1e-9 l0 in a direction drawn from SEED
+        /// (the scene's `particles.perturb`): runs that differ only in the seed differ by
+        /// round-off alone. A fresh run only.
+        #[arg(long, value_name = "SEED", conflicts_with = "restart")]
+        perturb: Option<u64>,
     },
     /// Check a scene and print particle counts, steps and memory, without running it.
     Check {
@@ -78,6 +83,7 @@ fn main() -> ExitCode {
             end,
             quiet,
             overwrite,
+            perturb,
         } => {
             let options = RunOptions {
                 out,
@@ -85,6 +91,7 @@ fn main() -> ExitCode {
                 checkpoint_every,
                 end,
                 overwrite,
+                perturb,
                 progress: if quiet {
                     Progress::Quiet
                 } else {

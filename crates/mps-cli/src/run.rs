@@ -86,6 +86,9 @@ pub struct RunOptions {
     pub progress: Progress,
     /// Set to stop after the current step (Ctrl-C).
     pub stop: Arc<AtomicBool>,
+    /// A fresh run's `particles.perturb` seed, over the scene's (a restart continues the
+    /// checkpoint's positions).
+    pub perturb: Option<u64>,
 }
 
 impl Default for RunOptions {
@@ -98,6 +101,7 @@ impl Default for RunOptions {
             overwrite: false,
             progress: Progress::Quiet,
             stop: Arc::new(AtomicBool::new(false)),
+            perturb: None,
         }
     }
 }
@@ -125,13 +129,18 @@ pub struct Outcome {
 }
 
 /// Loads the start of a run: the simulation, and the bookkeeping of a restarted run.
-fn load(start: &Start) -> Result<(Simulation, String, Checkpoint), CliError> {
+fn load(start: &Start, perturb: Option<u64>) -> Result<(Simulation, String, Checkpoint), CliError> {
     match start {
         Start::Scene { text, path } => {
-            let sim = mps_scene::load(text).map_err(|e| CliError::Scene {
+            let scene_error = |e| CliError::Scene {
                 path: path.clone(),
                 error: e,
-            })?;
+            };
+            let mut scene = mps_scene::Scene::from_toml(text).map_err(scene_error)?;
+            if perturb.is_some() {
+                scene.particles.perturb = perturb;
+            }
+            let sim = scene.build().map_err(|e| scene_error(e.locate_in(text)))?;
             let checkpoint = Checkpoint {
                 scene: text.clone(),
                 state: sim.state.clone(),
@@ -149,10 +158,17 @@ fn load(start: &Start) -> Result<(Simulation, String, Checkpoint), CliError> {
                 path: path.clone(),
                 message: e,
             })?;
-            let sim = mps_scene::load(&checkpoint.scene).map_err(|e| CliError::Scene {
+            // The checkpoint holds the state: the scene is built for its walls, drivers
+            // and probes, without settling its water again.
+            let scene_error = |e| CliError::Scene {
                 path: path.clone(),
                 error: e,
-            })?;
+            };
+            let mut scene = mps_scene::Scene::from_toml(&checkpoint.scene).map_err(scene_error)?;
+            scene.particles.settle = None;
+            let sim = scene
+                .build()
+                .map_err(|e| scene_error(e.locate_in(&checkpoint.scene)))?;
             let (a, b) = (&sim.state.particles, &checkpoint.state.particles);
             if a.len() != b.len()
                 || a.kind != b.kind
@@ -350,7 +366,7 @@ fn due(t: f64, dt: f64, every: f64) -> bool {
 
 /// Runs a scene (or continues a checkpoint) to its end time.
 pub fn run(start: Start, options: &RunOptions) -> Result<Outcome, CliError> {
-    let (sim, scene_text, checkpoint) = load(&start)?;
+    let (sim, scene_text, checkpoint) = load(&start, options.perturb)?;
     let restarted = matches!(start, Start::Restart(_));
     // A restart continues where its run lives: the checkpoint's folder, unless `--out`
     // says otherwise.
@@ -524,6 +540,7 @@ pub fn run(start: Start, options: &RunOptions) -> Result<Outcome, CliError> {
         "scene": sim.scene.name,
         "scene_fnv1a": format!("{:016x}", fnv1a(scene_text.as_bytes())),
         "mps_version": env!("CARGO_PKG_VERSION"),
+        "perturb_seed": options.perturb,
         "restarted_from": match &start { Start::Restart(p) => json!(p.display().to_string()), _ => json!(null) },
         "particles": {
             "fluid": p.count(ParticleKind::Fluid),

@@ -228,6 +228,41 @@ fn a_restarted_run_ends_bitwise_identical_to_the_uninterrupted_one() {
     restart_matches(&small_runup(), 0.2, 0.1, "runup");
     let fixed = small_runup().replace("walls = \"mirror\"", "walls = \"fixed_particles\"");
     restart_matches(&fixed, 0.2, 0.1, "runup-fixed");
+    // A settled scene restarts from its checkpoint's positions, without settling again.
+    let settled = small_runup().replacen("[particles]\n", "[particles]\nsettle = 0.05\n", 1);
+    restart_matches(&settled, 0.2, 0.1, "runup-settled");
+}
+
+#[test]
+fn a_perturbed_run_is_reproducible_differs_by_round_off_and_names_its_seed() {
+    let text = scene("hydrostatic");
+    let go = |perturb: Option<u64>, name: &str| {
+        let out = tmp(name);
+        let mut o = options(&out, 0.05, 0);
+        o.perturb = perturb;
+        let r = run(start(&text), &o).unwrap();
+        let _ = std::fs::remove_dir_all(&out);
+        r
+    };
+    let (a, b, plain) = (
+        go(Some(7), "perturb-a"),
+        go(Some(7), "perturb-b"),
+        go(None, "perturb-none"),
+    );
+    assert_bitwise(&a.state, &b.state);
+    assert_ne!(a.state.particles.position, plain.state.particles.position);
+    // 50 steps later the two still agree to far below a particle size (1 cm).
+    let worst = a
+        .state
+        .particles
+        .position
+        .iter()
+        .zip(&plain.state.particles.position)
+        .map(|(x, y)| (x - y).norm())
+        .fold(0.0, f64::max);
+    assert!(worst < 1e-6, "{worst} m");
+    assert_eq!(a.summary["perturb_seed"], 7);
+    assert!(plain.summary["perturb_seed"].is_null());
 }
 
 /// Runs `text` to 0.1 s with a checkpoint every 0.05 s, then restarts from that checkpoint
@@ -681,4 +716,76 @@ fn the_summary_gives_each_runup_maximum_and_its_time_and_the_wall_function_resta
     assert!(maxima.get("gauge_0.75").is_none());
     let _ = std::fs::remove_dir_all(&out);
     restart_matches(&text, 0.2, 0.1, "runup-wall-function");
+}
+
+#[test]
+fn a_truncated_or_corrupted_checkpoint_is_refused_with_its_name() {
+    let out = tmp("corrupt");
+    run(start(&scene("hydrostatic")), &options(&out, 0.02, 0)).unwrap();
+    let good = std::fs::read(out.join("final.ckpt")).unwrap();
+    // A restart from the intact file works.
+    run(
+        Start::Restart(out.join("final.ckpt")),
+        &options(&tmp("corrupt-restart"), 0.03, 0),
+    )
+    .unwrap();
+    let mut cases: Vec<(&str, Vec<u8>)> = vec![
+        ("truncated.ckpt", good[..good.len() / 2].to_vec()),
+        ("empty.ckpt", Vec::new()),
+        ("short.ckpt", good[..good.len() - 1].to_vec()),
+    ];
+    let mut flipped = good.clone();
+    let middle = flipped.len() / 2;
+    flipped[middle] ^= 0x01;
+    cases.push(("flipped.ckpt", flipped));
+    for (name, bytes) in cases {
+        let path = out.join(name);
+        std::fs::write(&path, bytes).unwrap();
+        let e = run(Start::Restart(path), &options(&tmp("corrupt-x"), 0.03, 0)).unwrap_err();
+        assert_eq!(e.exit_code(), 2, "{name}: {e}");
+        let text = e.to_string();
+        assert!(text.contains(name), "{name}: {text}");
+        assert!(
+            text.contains("truncated or corrupt") || text.contains("not an mps checkpoint"),
+            "{name}: {text}"
+        );
+    }
+    for dir in [out, tmp("corrupt-restart"), tmp("corrupt-x")] {
+        let _ = std::fs::remove_dir_all(dir);
+    }
+}
+
+#[cfg(unix)]
+#[test]
+fn a_full_disk_while_writing_a_frame_stops_the_run_and_keeps_what_was_written() {
+    let out = tmp("full-disk");
+    std::fs::create_dir_all(&out).unwrap();
+    // The fourth frame's temporary file is /dev/full: its write fails with ENOSPC, as on
+    // a full disk.
+    std::os::unix::fs::symlink("/dev/full", out.join("particles_000003.vtu.partial")).unwrap();
+    let mut o = options(&out, 0.5, 0);
+    o.checkpoint_every = Some(0.1);
+    let e = run(start(&scene("hydrostatic")), &o).unwrap_err();
+    assert_ne!(e.exit_code(), 0);
+    let text = e.to_string();
+    assert!(text.contains("particles_000003.vtu"), "{text}");
+    assert!(text.to_lowercase().contains("no space left"), "{text}");
+    // The frames before it read back whole, no partial file is left, no summary claims a
+    // finished run, and the last checkpoint restarts.
+    for k in 0..3 {
+        let (points, _, _) = read_vtu(&out.join(format!("particles_{k:06}.vtu")));
+        assert_eq!(points.len(), 1600, "frame {k}");
+    }
+    assert!(!out.join("particles_000003.vtu.partial").exists());
+    assert!(!out.join("particles_000003.vtu").exists());
+    assert!(!out.join("summary.json").exists());
+    let restarted = tmp("full-disk-restart");
+    run(
+        Start::Restart(out.join("checkpoint.ckpt")),
+        &options(&restarted, 0.35, 0),
+    )
+    .unwrap();
+    for dir in [out, restarted] {
+        let _ = std::fs::remove_dir_all(dir);
+    }
 }
