@@ -3,11 +3,13 @@
 //! free-surface flag and number density as raw little-endian f64, so that two builds (or two seeds) can be compared
 //! bit by bit and the first difference and its growth found.
 //!
-//! `cargo run --release -p validation --example flume_trace -- OUT.bin [STEPS] [SEED] [SETTLE]`
-//! (seed 0: no perturbation; `SETTLE`: `particles.settle` in seconds, default none).
+//! `cargo run --release -p validation --example flume_trace -- OUT.bin [STEPS] [SEED] [SETTLE] [jacobi|ic]`
+//! (seed 0: no perturbation; `SETTLE`: `particles.settle` in seconds, 0 for none; the
+//! last, a preconditioner instead of the preset's AMG).
 
 use std::io::Write;
 
+use mps_scene::format::PreconditionerSpec;
 use validation::cases::composite_beach::{self, Measured, Paddle, Spec, Wave};
 
 fn main() {
@@ -18,7 +20,15 @@ fn main() {
         .get(2)
         .map(|s| s.parse().expect("SEED"))
         .filter(|&s| s > 0);
-    let settle: Option<f64> = args.get(3).map(|s| s.parse().expect("SETTLE"));
+    let settle: Option<f64> = args
+        .get(3)
+        .map(|s| s.parse().expect("SETTLE"))
+        .filter(|&s| s > 0.0);
+    let preconditioner = args.get(4).map(|s| match s.as_str() {
+        "jacobi" => PreconditionerSpec::Jacobi,
+        "ic" => PreconditionerSpec::IncompleteCholesky,
+        other => panic!("unknown preconditioner {other}"),
+    });
     let spec = Spec {
         wave: Wave::B,
         paddle: Paddle::Tanh,
@@ -29,6 +39,9 @@ fn main() {
     let mut scene = composite_beach::scene_of(&spec, &measured).unwrap();
     scene.particles.perturb = seed;
     scene.particles.settle = settle;
+    if preconditioner.is_some() {
+        scene.model.preconditioner = preconditioner;
+    }
     let sim = scene.build().unwrap();
     let mut state = sim.state.clone();
     let mut solver = sim.solver().unwrap();
