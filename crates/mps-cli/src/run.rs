@@ -132,15 +132,15 @@ pub struct Outcome {
 fn load(start: &Start, perturb: Option<u64>) -> Result<(Simulation, String, Checkpoint), CliError> {
     match start {
         Start::Scene { text, path } => {
-            let scene_error = |e| CliError::Scene {
+            let sim = mps_scene::load_with(text, |scene| {
+                if perturb.is_some() {
+                    scene.particles.perturb = perturb;
+                }
+            })
+            .map_err(|e| CliError::Scene {
                 path: path.clone(),
                 error: e,
-            };
-            let mut scene = mps_scene::Scene::from_toml(text).map_err(scene_error)?;
-            if perturb.is_some() {
-                scene.particles.perturb = perturb;
-            }
-            let sim = scene.build().map_err(|e| scene_error(e.locate_in(text)))?;
+            })?;
             let checkpoint = Checkpoint {
                 scene: text.clone(),
                 state: sim.state.clone(),
@@ -160,15 +160,13 @@ fn load(start: &Start, perturb: Option<u64>) -> Result<(Simulation, String, Chec
             })?;
             // The checkpoint holds the state: the scene is built for its walls, drivers
             // and probes, without settling its water again.
-            let scene_error = |e| CliError::Scene {
+            let sim = mps_scene::load_with(&checkpoint.scene, |scene| {
+                scene.particles.settle = None;
+            })
+            .map_err(|e| CliError::Scene {
                 path: path.clone(),
                 error: e,
-            };
-            let mut scene = mps_scene::Scene::from_toml(&checkpoint.scene).map_err(scene_error)?;
-            scene.particles.settle = None;
-            let sim = scene
-                .build()
-                .map_err(|e| scene_error(e.locate_in(&checkpoint.scene)))?;
+            })?;
             let (a, b) = (&sim.state.particles, &checkpoint.state.particles);
             if a.len() != b.len()
                 || a.kind != b.kind

@@ -67,6 +67,13 @@ impl Scene {
 /// Parses and builds a scene from TOML text; errors found after parsing are located in
 /// the text by their key.
 pub fn load(text: &str) -> Result<Simulation, SceneError> {
-    let scene = Scene::from_toml(text)?;
+    load_with(text, |_| {})
+}
+
+/// [`load`] with the parsed scene changed by `change` before it is built (a command-line
+/// override, a restart that must not settle again).
+pub fn load_with(text: &str, change: impl FnOnce(&mut Scene)) -> Result<Simulation, SceneError> {
+    let mut scene = Scene::from_toml(text)?;
+    change(&mut scene);
     scene.build().map_err(|e| e.locate_in(text))
 }

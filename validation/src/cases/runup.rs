@@ -119,11 +119,19 @@ impl Member {
         }
     }
 
+    /// What the member changes in the scene before it is built.
+    fn adjust_scene(self, scene: &mut Scene) {
+        if self == Member::Perturbed {
+            scene.particles.perturb = Some(PERTURBATION_SEED);
+        }
+    }
+
+    /// What the member changes in the built simulation's parameters.
     fn adjust(self, params: &mut Params) {
         match self {
             Member::Default => {}
             Member::TightTolerance => params.pressure_solver.relative_tolerance *= 0.1,
-            // In the scene (`scene_of`).
+            // In the scene ([`Member::adjust_scene`]).
             Member::Perturbed => {}
             Member::Sps => params.turbulence = TurbulenceModel::Sps(SpsModel::PAPER),
             Member::Options(o) => o.apply(params),
@@ -276,9 +284,7 @@ pub fn scene_of(tank: &Tank, spec: &RunSpec) -> Result<(Scene, GoringPiston), St
     scene.particles.size = l0;
     scene.time.dt = Some(0.1 * l0);
     scene.model.walls = spec.walls;
-    if spec.member == Member::Perturbed {
-        scene.particles.perturb = Some(PERTURBATION_SEED);
-    }
+    spec.member.adjust_scene(&mut scene);
     let top = scene.walls[0]
         .points
         .iter()
