@@ -364,37 +364,72 @@ pub fn sps_stress(
         .filter(|(i, _)| hood.kind[*i] == ParticleKind::Fluid)
         .for_each(|(i, ((tau, c), (nu, ke)))| {
             let p = hood.position[i];
-            let (mut g, mut m, mut count) = (Mat2::zeros(), Mat2::zeros(), 0u32);
+            // Plain scalar arithmetic in a fixed order, entry by entry: the same bits in
+            // every build profile (nalgebra's generic products need not round alike in a
+            // build with overflow checks, and a last-bit change here grows into another
+            // trajectory within tens of steps).
+            let (mut g, mut m, mut count) = ([[0.0f64; 2]; 2], [[0.0f64; 2]; 2], 0u32);
             for &j in hood.lists.of(i) {
                 let j = j as usize;
                 if !hood.kind[j].has_pressure() {
                     continue;
                 }
                 let r = hood.position[j] - p;
-                let r2 = r.norm_squared();
+                let r2 = r.x * r.x + r.y * r.y;
                 if r2 < re2 {
                     let w = weight_sq(r2, re2) / r2;
-                    g += (velocity[j] - velocity[i]) * r.transpose() * w;
-                    m += r * r.transpose() * w;
+                    let du = [velocity[j].x - velocity[i].x, velocity[j].y - velocity[i].y];
+                    let r = [r.x, r.y];
+                    for a in 0..2 {
+                        for b in 0..2 {
+                            g[a][b] += du[a] * r[b] * w;
+                            m[a][b] += r[a] * r[b] * w;
+                        }
+                    }
                     count += 1;
                 }
             }
-            g *= scale;
-            m *= scale;
-            *c = match correction {
-                Some((min_determinant, min_neighbours))
-                    if count >= min_neighbours && m.determinant() >= min_determinant =>
-                {
-                    m.try_inverse().unwrap_or_else(Mat2::identity)
+            for a in 0..2 {
+                for b in 0..2 {
+                    g[a][b] *= scale;
+                    m[a][b] *= scale;
                 }
-                _ => Mat2::identity(),
+            }
+            let det = m[0][0] * m[1][1] - m[0][1] * m[1][0];
+            let inverse = match correction {
+                Some((min_determinant, min_neighbours))
+                    if count >= min_neighbours && det >= min_determinant && det != 0.0 =>
+                {
+                    [
+                        [m[1][1] / det, -m[0][1] / det],
+                        [-m[1][0] / det, m[0][0] / det],
+                    ]
+                }
+                _ => [[1.0, 0.0], [0.0, 1.0]],
             };
-            let g = g * *c;
-            let s = (g + g.transpose()) * 0.5;
-            let s_norm = (2.0 * s.component_mul(&s).sum()).sqrt();
+            *c = Mat2::new(inverse[0][0], inverse[0][1], inverse[1][0], inverse[1][1]);
+            let mut gc = [[0.0f64; 2]; 2];
+            for a in 0..2 {
+                for b in 0..2 {
+                    gc[a][b] = g[a][0] * inverse[0][b] + g[a][1] * inverse[1][b];
+                }
+            }
+            let s = [
+                [gc[0][0], 0.5 * (gc[0][1] + gc[1][0])],
+                [0.5 * (gc[1][0] + gc[0][1]), gc[1][1]],
+            ];
+            let s_norm = (2.0
+                * (s[0][0] * s[0][0] + s[0][1] * s[0][1] + s[1][0] * s[1][0] + s[1][1] * s[1][1]))
+                .sqrt();
             *nu = cs_l0_sq * s_norm;
             *ke = ci_l0_sq * s_norm * s_norm;
-            *tau = s * (2.0 * *nu) - Mat2::identity() * (2.0 / 3.0 * *ke);
+            let (two_nu, iso) = (2.0 * *nu, 2.0 / 3.0 * *ke);
+            *tau = Mat2::new(
+                s[0][0] * two_nu - iso,
+                s[0][1] * two_nu,
+                s[1][0] * two_nu,
+                s[1][1] * two_nu - iso,
+            );
         });
 }
 
@@ -419,19 +454,30 @@ pub fn stress_divergence(
         .filter(|(i, _)| hood.kind[*i] == ParticleKind::Fluid)
         .for_each(|(i, o)| {
             let p = hood.position[i];
-            let mut sum = Vec2::zeros();
+            let mut sum = [0.0f64; 2];
             for &j in hood.lists.of(i) {
                 let j = j as usize;
                 if hood.kind[j] != ParticleKind::Fluid {
                     continue;
                 }
                 let r = hood.position[j] - p;
-                let r2 = r.norm_squared();
+                let r2 = r.x * r.x + r.y * r.y;
                 if r2 < re2 {
-                    sum += (stress[j] - stress[i]) * (matrix[i] * r) * (weight_sq(r2, re2) / r2);
+                    // Scalar arithmetic in a fixed order, as in `sps_stress`.
+                    let (c, ti, tj) = (&matrix[i], &stress[i], &stress[j]);
+                    let cr = [
+                        c[(0, 0)] * r.x + c[(0, 1)] * r.y,
+                        c[(1, 0)] * r.x + c[(1, 1)] * r.y,
+                    ];
+                    let w = weight_sq(r2, re2) / r2;
+                    for a in 0..2 {
+                        let d0 = tj[(a, 0)] - ti[(a, 0)];
+                        let d1 = tj[(a, 1)] - ti[(a, 1)];
+                        sum[a] += (d0 * cr[0] + d1 * cr[1]) * w;
+                    }
                 }
             }
-            *o += sum * scale;
+            *o += Vec2::new(sum[0] * scale, sum[1] * scale);
         });
 }
 
