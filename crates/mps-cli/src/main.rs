@@ -57,18 +57,35 @@ enum Command {
         /// round-off alone. A fresh run only.
         #[arg(long, value_name = "SEED", conflicts_with = "restart")]
         perturb: Option<u64>,
+        /// Set a scene key, as a dotted path (`particles.size=0.005`,
+        /// `model.walls=fixed_particles`, `probe[2].x=3.5`); repeatable. The value is
+        /// TOML, a bare word a string. The run's scene.toml records the settings.
+        #[arg(long = "set", value_name = "KEY=VALUE", conflicts_with = "restart")]
+        sets: Vec<String>,
     },
     /// Check a scene and print particle counts, steps and memory, without running it.
     Check {
         /// The scene file.
         scene: PathBuf,
+        /// Set a scene key, as `mps run --set`.
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        sets: Vec<String>,
     },
+}
+
+/// The scene text with `--set` applied, errors naming the scene file.
+fn set_keys(path: &std::path::Path, text: &str, sets: &[String]) -> Result<String, CliError> {
+    mps_scene::set_keys(text, sets).map_err(|error| CliError::Scene {
+        path: path.to_path_buf(),
+        error,
+    })
 }
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
-        Command::Check { scene } => read_scene(&scene)
+        Command::Check { scene, sets } => read_scene(&scene)
+            .and_then(|text| set_keys(&scene, &text, &sets))
             .and_then(|text| mps_cli::check::check(&scene, &text))
             .map(|report| {
                 print!("{report}");
@@ -84,6 +101,7 @@ fn main() -> ExitCode {
             quiet,
             overwrite,
             perturb,
+            sets,
         } => {
             let options = RunOptions {
                 out,
@@ -105,7 +123,9 @@ fn main() -> ExitCode {
             }
             let start = match (scene, restart) {
                 (_, Some(checkpoint)) => Ok(Start::Restart(checkpoint)),
-                (Some(path), None) => read_scene(&path).map(|text| Start::Scene { text, path }),
+                (Some(path), None) => read_scene(&path)
+                    .and_then(|text| set_keys(&path, &text, &sets))
+                    .map(|text| Start::Scene { text, path }),
                 (None, None) => Err(CliError::Usage("give a scene file or --restart".into())),
             };
             start.and_then(|s| run(s, &options)).map(|outcome| {

@@ -5,13 +5,14 @@
 //! - `scene.toml`: the scene as run;
 //! - `particles_NNNNNN.vtu` (and `walls_NNNNNN.vtu` with moving-particle walls) and
 //!   `particles.pvd`, the collection ParaView opens;
-//! - `probes.csv`: time and one column per probe;
+//! - `probes.csv`: time and the probes' columns, a row per reading, appended and flushed at
+//!   every snapshot (a killed run keeps its rows up to its last snapshot);
 //! - `checkpoint.ckpt`: the latest checkpoint (with `--checkpoint-every`), and
 //!   `final.ckpt` at the end, `interrupted.ckpt` after Ctrl-C or `last_good.ckpt` after a
 //!   failure;
 //! - `summary.json`, written last: its `status` is `completed`, `interrupted` or `failed`.
 //!
-//! Every file is written to a temporary name and renamed, so none is ever seen half
+//! Every other file is written to a temporary name and renamed, so none is ever seen half
 //! written.
 
 use std::io::IsTerminal;
@@ -187,7 +188,10 @@ fn load(start: &Start, perturb: Option<u64>) -> Result<(Simulation, String, Chec
 /// values where a probe never read water).
 fn runup_maxima(sim: &Simulation, rows: &[Vec<f64>]) -> serde_json::Value {
     let mut out = serde_json::Map::new();
-    for (k, (name, probe)) in sim.probes.iter().enumerate() {
+    let mut column = 0;
+    for (name, probe) in &sim.probes {
+        let k = column;
+        column += probe.columns(name).len();
         if !matches!(probe, mps_scene::build::Probe::Runup { .. }) {
             continue;
         }
@@ -217,6 +221,8 @@ struct Writer<'a> {
     sim: &'a Simulation,
     book: Bookkeeping,
     rows: Vec<Vec<f64>>,
+    /// probes.csv, open for appending, and how many of `rows` it holds.
+    probe_file: Option<(csv::Writer<std::fs::File>, usize)>,
     scene_text: String,
     /// Seconds spent writing particle frames.
     write_time: f64,
@@ -266,22 +272,43 @@ impl Writer<'_> {
         self.probes()
     }
 
-    fn probes(&self) -> Result<(), CliError> {
+    /// Creates probes.csv with its header and the rows held so far.
+    fn open_probes(&mut self) -> Result<(), CliError> {
         if self.sim.probes.is_empty() {
             return Ok(());
         }
-        let mut text = String::from("t [s]");
-        for (name, _) in &self.sim.probes {
-            text.push(',');
-            text.push_str(name);
+        let path = self.out.join("probes.csv");
+        let io = |e: std::io::Error| CliError::Io {
+            path: path.clone(),
+            error: e.to_string(),
+        };
+        std::fs::create_dir_all(self.out).map_err(io)?;
+        let mut file = csv::Writer::from_writer(std::fs::File::create(&path).map_err(io)?);
+        let mut header = vec!["t [s]".to_string()];
+        header.extend(self.sim.columns());
+        file.write_record(&header)
+            .map_err(|e| csv_error(&path, e))?;
+        self.probe_file = Some((file, 0));
+        self.probes()
+    }
+
+    /// Appends the probe rows not yet in probes.csv and flushes the file, so that a
+    /// killed run keeps every row up to its last snapshot.
+    fn probes(&mut self) -> Result<(), CliError> {
+        let Some((file, written)) = &mut self.probe_file else {
+            return Ok(());
+        };
+        let path = self.out.join("probes.csv");
+        for row in &self.rows[*written..] {
+            file.write_record(row.iter().map(|v| format!("{v:?}")))
+                .map_err(|e| csv_error(&path, e))?;
         }
-        text.push('\n');
-        for row in &self.rows {
-            let line: Vec<String> = row.iter().map(|v| format!("{v:?}")).collect();
-            text.push_str(&line.join(","));
-            text.push('\n');
-        }
-        write_atomic(&self.out.join("probes.csv"), text.as_bytes())
+        file.flush().map_err(|e| CliError::Io {
+            path: path.clone(),
+            error: e.to_string(),
+        })?;
+        *written = self.rows.len();
+        Ok(())
     }
 
     fn checkpoint(&self, state: &State, name: &str) -> Result<PathBuf, CliError> {
@@ -294,6 +321,13 @@ impl Writer<'_> {
         };
         write_atomic(&path, &c.encode())?;
         Ok(path)
+    }
+}
+
+fn csv_error(path: &Path, e: csv::Error) -> CliError {
+    CliError::Io {
+        path: path.to_path_buf(),
+        error: e.to_string(),
     }
 }
 
@@ -411,9 +445,13 @@ pub fn run(start: Start, options: &RunOptions) -> Result<Outcome, CliError> {
         sim: &sim,
         book,
         rows: checkpoint.probe_rows.clone(),
+        probe_file: None,
         scene_text: scene_text.clone(),
         write_time: 0.0,
     };
+    // probes.csv starts again from the rows the checkpoint holds (a restart drops the
+    // rows an interrupted run wrote after its checkpoint, and the run writes them anew).
+    writer.open_probes()?;
     if !restarted {
         write_atomic(&out.join("scene.toml"), scene_text.as_bytes())?;
         // A new run replaces an old one's summary only when it ends.
@@ -567,6 +605,9 @@ pub fn run(start: Start, options: &RunOptions) -> Result<Outcome, CliError> {
             "candidate_builds": reuse.candidate_builds,
         },
         "probes": sim.probes.iter().map(|(n, _)| n.clone()).collect::<Vec<_>>(),
+        // The columns of probes.csv after its time: one per probe, two for a velocity
+        // probe (NAME_u, NAME_v), three for a wall force (NAME_fx, NAME_fy, NAME_m).
+        "probe_columns": sim.columns(),
         // Each run-up probe's highest reading so far and when it was read.
         "runup_maxima": runup_maxima(&sim, &writer.rows),
     });

@@ -234,6 +234,44 @@ fn a_restarted_run_ends_bitwise_identical_to_the_uninterrupted_one() {
 }
 
 #[test]
+fn a_run_killed_after_a_checkpoint_resumes_the_same_probe_file() {
+    // The uninterrupted run ...
+    let text = small_runup();
+    let whole = tmp("killed-whole");
+    run(start(&text), &options(&whole, 0.2, 1)).unwrap();
+    // ... and one that wrote a checkpoint at 0.1 s and went on to 0.15 s before it was
+    // killed: its probe file holds rows past the checkpoint, flushed at each snapshot.
+    let parts = tmp("killed-parts");
+    let mut o = options(&parts, 0.2, 1);
+    o.checkpoint_every = Some(0.1);
+    o.end = Some(0.15);
+    run(start(&text), &o).unwrap();
+    let csv = |dir: &Path| std::fs::read_to_string(dir.join("probes.csv")).unwrap();
+    let last_time = |text: &str| -> f64 {
+        text.lines()
+            .last()
+            .unwrap()
+            .split(',')
+            .next()
+            .unwrap()
+            .parse()
+            .unwrap()
+    };
+    assert!(last_time(&csv(&parts)) > 0.149, "{}", csv(&parts));
+    // The restart from checkpoint.ckpt starts the file again from the checkpoint's rows
+    // and ends with the same series as the run that was never stopped.
+    let b = run(
+        Start::Restart(parts.join("checkpoint.ckpt")),
+        &options(&parts, 0.2, 1),
+    )
+    .unwrap();
+    assert!(b.summary["restarted_from"].as_str().is_some());
+    assert_eq!(csv(&whole), csv(&parts), "probe series differ");
+    let _ = std::fs::remove_dir_all(&whole);
+    let _ = std::fs::remove_dir_all(&parts);
+}
+
+#[test]
 fn a_perturbed_run_is_reproducible_differs_by_round_off_and_names_its_seed() {
     let text = scene("hydrostatic");
     let go = |perturb: Option<u64>, name: &str| {
@@ -542,6 +580,36 @@ fn the_program_exits_non_zero_on_bad_input() {
         .output()
         .unwrap();
     assert!(String::from_utf8_lossy(&o.stdout).starts_with("mps "));
+    // --set changes a key for the run (a coarser tank: 20 x 20 particles) ...
+    let o = std::process::Command::new(exe)
+        .args(["check", "--set", "particles.size=0.02"])
+        .arg(scene_path("hydrostatic"))
+        .output()
+        .unwrap();
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert!(
+        String::from_utf8_lossy(&o.stdout).contains("400 fluid"),
+        "{}",
+        String::from_utf8_lossy(&o.stdout)
+    );
+    // ... and a value the scene refuses is an error naming the file and the key.
+    let o = std::process::Command::new(exe)
+        .args(["run", "--quiet", "--set", "time.dt=-1", "--out"])
+        .arg(&dir)
+        .arg(scene_path("hydrostatic"))
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("hydrostatic.toml") && err.contains("time.dt"),
+        "{err}"
+    );
     let _ = std::fs::remove_dir_all(dir);
     // Keep the type in use for the flag the handler sets.
     let _ = Arc::new(AtomicBool::new(false));

@@ -20,8 +20,8 @@ use mps_core::{ParticleKind, Particles, Physics, Solver, Vec2};
 use crate::error::SceneError;
 use crate::format::*;
 use crate::probes::{
-    kernel_average, runup_film, runup_layer, runup_tip, surface_elevation_in, LayerRule,
-    RunupMeasure,
+    kernel_average, runup_film, runup_layer, runup_tip, surface_elevation_in, wall_force,
+    LayerRule, RunupMeasure,
 };
 
 /// Layers of a fixed-particle wall (wall layer plus dummies): `ceil(re_lap / l0) = 4` for
@@ -95,6 +95,25 @@ pub enum Probe {
         /// What is averaged.
         quantity: PointQuantity,
     },
+    /// Kernel average of the fluid velocity at a point: two columns, u and v.
+    Velocity {
+        /// Point.
+        point: Vec2,
+        /// Averaging radius, metres.
+        radius: f64,
+    },
+    /// Pressure force and moment per unit width on a wall line: three columns, the
+    /// force's x and y and the moment about `about`.
+    WallForce {
+        /// The line, fluid on its left.
+        line: Vec<Vec2>,
+        /// Point the moment is taken about.
+        about: Vec2,
+        /// Radius of the fluid around each wall point, metres.
+        radius: f64,
+        /// Length of the pieces the line is integrated over, metres.
+        spacing: f64,
+    },
     /// Run-up above the still level along a wall line, metres.
     Runup {
         /// The line.
@@ -107,6 +126,26 @@ pub enum Probe {
         measure: RunupMeasure,
     },
 }
+
+impl Probe {
+    /// The columns the probe named `name` writes, in the order of its readings.
+    pub fn columns(&self, name: &str) -> Vec<String> {
+        match self {
+            Probe::Velocity { .. } => vec![format!("{name}_u"), format!("{name}_v")],
+            Probe::WallForce { .. } => {
+                vec![
+                    format!("{name}_fx"),
+                    format!("{name}_fy"),
+                    format!("{name}_m"),
+                ]
+            }
+            _ => vec![name.to_string()],
+        }
+    }
+}
+
+/// Pieces per particle size a wall-force line is integrated over.
+pub const WALL_FORCE_PIECES_PER_L0: f64 = 2.0;
 
 /// A particle quantity a point probe averages.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -186,12 +225,59 @@ impl Simulation {
         }
     }
 
-    /// Reads every probe; `NaN` where a probe sees no fluid.
-    pub fn measure(&self, particles: &Particles) -> Vec<f64> {
-        let l0 = self.params.particle_size;
+    /// The probe columns, in the order of [`Simulation::measure`]'s readings: one per
+    /// probe, two for a velocity probe, three for a wall force.
+    pub fn columns(&self) -> Vec<String> {
         self.probes
             .iter()
-            .map(|(_, probe)| match probe {
+            .flat_map(|(name, probe)| probe.columns(name))
+            .collect()
+    }
+
+    /// Reads every probe column ([`Simulation::columns`]); `NaN` where a probe sees no
+    /// fluid.
+    pub fn measure(&self, particles: &Particles) -> Vec<f64> {
+        let l0 = self.params.particle_size;
+        let mut out = Vec::with_capacity(self.probes.len());
+        for (_, probe) in &self.probes {
+            match probe {
+                Probe::Velocity { point, radius } => {
+                    for c in 0..2 {
+                        out.push(
+                            kernel_average(particles, *point, *radius, |i| {
+                                particles.velocity[i][c]
+                            })
+                            .unwrap_or(f64::NAN),
+                        );
+                    }
+                }
+                Probe::WallForce {
+                    line,
+                    about,
+                    radius,
+                    spacing,
+                } => {
+                    let (f, m) = wall_force(
+                        particles,
+                        line,
+                        *about,
+                        *spacing,
+                        *radius,
+                        self.physics.density,
+                        self.physics.gravity,
+                    );
+                    out.extend([f.x, f.y, m]);
+                }
+                single => out.push(self.measure_one(single, particles, l0)),
+            }
+        }
+        out
+    }
+
+    /// A probe of one column.
+    fn measure_one(&self, probe: &Probe, particles: &Particles, l0: f64) -> f64 {
+        {
+            match probe {
                 Probe::WaveGauge {
                     x,
                     still_level,
@@ -226,9 +312,12 @@ impl Simulation {
                     RunupMeasure::Layer(rule) => runup_layer(particles, line, l0, *rule),
                 }
                 .map(|height| height - still_level),
-            })
-            .map(|v| v.unwrap_or(f64::NAN))
-            .collect()
+                Probe::Velocity { .. } | Probe::WallForce { .. } => {
+                    unreachable!("a probe of several columns is read by `measure`")
+                }
+            }
+            .unwrap_or(f64::NAN)
+        }
     }
 }
 
@@ -245,6 +334,20 @@ fn positive(key: &str, v: f64) -> Result<(), SceneError> {
             format!("must be a positive finite number, got {v}"),
         ))
     }
+}
+
+/// A probe's polyline `{key}.line`: at least two finite points.
+fn probe_line(key: &str, line: &[[f64; 2]], what: &str) -> Result<Vec<Vec2>, SceneError> {
+    if line.len() < 2 {
+        return Err(SceneError::at(
+            format!("{key}.line"),
+            format!("{what} needs at least 2 points, got {}", line.len()),
+        ));
+    }
+    line.iter()
+        .enumerate()
+        .map(|(i, p)| finite_point(&format!("{key}.line[{i}]"), *p))
+        .collect()
 }
 
 fn finite_point(key: &str, p: [f64; 2]) -> Result<Vec2, SceneError> {
@@ -915,12 +1018,6 @@ pub fn build(scene: &Scene) -> Result<Simulation, SceneError> {
                 ),
             ));
         }
-        if !names.insert(name.to_string()) {
-            return Err(SceneError::at(
-                format!("{key}.name"),
-                format!("`{name}` is used by an earlier probe"),
-            ));
-        }
         let still = |given: Option<f64>| -> Result<f64, SceneError> {
             match given.or(still_level) {
                 Some(s) if s.is_finite() => Ok(s),
@@ -982,6 +1079,38 @@ pub fn build(scene: &Scene) -> Result<Simulation, SceneError> {
                     },
                 }
             }
+            ProbeSpec::Velocity {
+                point,
+                radius_over_l0,
+                ..
+            } => {
+                let r = radius_over_l0.unwrap_or(params.density_radius_over_l0);
+                positive(&format!("{key}.radius_over_l0"), r)?;
+                Probe::Velocity {
+                    point: finite_point(&format!("{key}.point"), *point)?,
+                    radius: r * l0,
+                }
+            }
+            ProbeSpec::WallForce {
+                line,
+                about,
+                radius_over_l0,
+                ..
+            } => {
+                let points = probe_line(&key, line, "a wall-force line")?;
+                let r = radius_over_l0.unwrap_or(params.density_radius_over_l0);
+                positive(&format!("{key}.radius_over_l0"), r)?;
+                let about = match about {
+                    Some(a) => finite_point(&format!("{key}.about"), *a)?,
+                    None => points[0],
+                };
+                Probe::WallForce {
+                    line: points,
+                    about,
+                    radius: r * l0,
+                    spacing: l0 / WALL_FORCE_PIECES_PER_L0,
+                }
+            }
             ProbeSpec::Runup {
                 line,
                 still_level,
@@ -990,16 +1119,7 @@ pub fn build(scene: &Scene) -> Result<Simulation, SceneError> {
                 strip,
                 ..
             } => {
-                if line.len() < 2 {
-                    return Err(SceneError::at(
-                        format!("{key}.line"),
-                        format!("a run-up line needs at least 2 points, got {}", line.len()),
-                    ));
-                }
-                let mut points = Vec::new();
-                for (i, p) in line.iter().enumerate() {
-                    points.push(finite_point(&format!("{key}.line[{i}]"), *p)?);
-                }
+                let points = probe_line(&key, line, "a run-up line")?;
                 let s = still(*still_level)?;
                 let floor = if bed.is_finite() { bed.min(s) } else { s };
                 Probe::Runup {
@@ -1010,6 +1130,14 @@ pub fn build(scene: &Scene) -> Result<Simulation, SceneError> {
                 }
             }
         };
+        for column in probe.columns(name) {
+            if !names.insert(column.clone()) {
+                return Err(SceneError::at(
+                    format!("{key}.name"),
+                    format!("`{column}` is a column of an earlier probe"),
+                ));
+            }
+        }
         probes.push((name.to_string(), probe));
     }
     let output = &scene.output;

@@ -48,12 +48,12 @@ impl std::error::Error for SceneError {}
 
 /// One step of a key path: a table key or an array index.
 #[derive(Debug, PartialEq)]
-enum Step<'a> {
+pub(crate) enum Step<'a> {
     Key(&'a str),
     Index(usize),
 }
 
-fn steps(path: &str) -> Vec<Step<'_>> {
+pub(crate) fn steps(path: &str) -> Vec<Step<'_>> {
     let mut out = Vec::new();
     for part in path.split('.') {
         let (name, mut rest) = match part.find('[') {

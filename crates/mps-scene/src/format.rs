@@ -568,6 +568,35 @@ pub enum ProbeSpec {
         #[serde(default)]
         radius_over_l0: Option<f64>,
     },
+    /// Kernel-averaged fluid velocity at a point, m/s: two columns, `NAME_u` and
+    /// `NAME_v` (horizontal and vertical).
+    Velocity {
+        /// Column name (the columns are `NAME_u`, `NAME_v`).
+        name: String,
+        /// Point, metres.
+        point: [f64; 2],
+        /// Averaging radius over l0 (default 2.1).
+        #[serde(default)]
+        radius_over_l0: Option<f64>,
+    },
+    /// Force and moment of the water's pressure on a wall line, per unit width
+    /// (docs/scene-format.md): three columns, `NAME_fx` and `NAME_fy` in N/m (the force
+    /// the water exerts on the wall) and `NAME_m` in N m/m (its moment about `about`,
+    /// counter-clockwise positive). The pressure at points along the line is
+    /// extrapolated from the fluid around them with the hydrostatic gradient (Adami, Hu &
+    /// Adams 2012), never below zero.
+    WallForce {
+        /// Column name (the columns are `NAME_fx`, `NAME_fy`, `NAME_m`).
+        name: String,
+        /// The wall line, fluid on its left (as a run-up line).
+        line: Vec<[f64; 2]>,
+        /// Point the moment is taken about, metres (default: the line's first point).
+        #[serde(default)]
+        about: Option<[f64; 2]>,
+        /// Radius of the fluid around each wall point over l0 (default 2.1).
+        #[serde(default)]
+        radius_over_l0: Option<f64>,
+    },
     /// Run-up height above `still_level` along a wall line (METHOD.md section 9):
     /// splash cut off from the water does not count.
     Runup {
@@ -599,6 +628,8 @@ impl ProbeSpec {
             | ProbeSpec::Pressure { name, .. }
             | ProbeSpec::TurbulentEnergy { name, .. }
             | ProbeSpec::EddyViscosity { name, .. }
+            | ProbeSpec::Velocity { name, .. }
+            | ProbeSpec::WallForce { name, .. }
             | ProbeSpec::Runup { name, .. } => name,
         }
     }

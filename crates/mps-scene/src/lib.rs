@@ -17,12 +17,14 @@
 pub mod build;
 pub mod error;
 pub mod format;
+pub mod overrides;
 pub mod probes;
 pub mod runner;
 
 pub use build::{Simulation, WALL_LAYERS};
 pub use error::SceneError;
 pub use format::Scene;
+pub use overrides::set_keys;
 
 impl Scene {
     /// Parses a scene from TOML text. Syntax errors, unknown keys, missing keys and values

@@ -27,6 +27,74 @@ pub fn kernel_average(
     (den > 0.0).then(|| num / den)
 }
 
+/// Pressure at a point `wall` on a wall, from the fluid particles within `radius` of it
+/// (Adami, Hu & Adams 2012, J. Comput. Phys. 231, 7057-7075, eq. 27, for a wall at rest):
+/// `p_w = sum_j (p_j + rho g . (x_w - x_j)) w_j / sum_j w_j` with the MPS kernel, so that
+/// a wall point below the lowest particles reads the pressure the water column puts there
+/// and a point above the water reads nothing; never below zero (the water does not pull on
+/// a wall). `None` when no fluid particle is within reach (a dry wall).
+pub fn wall_pressure(
+    p: &Particles,
+    wall: Vec2,
+    radius: f64,
+    density: f64,
+    gravity: Vec2,
+) -> Option<f64> {
+    let r2max = radius * radius;
+    let (mut num, mut den) = (0.0, 0.0);
+    for i in 0..p.len() {
+        if p.kind[i] != ParticleKind::Fluid {
+            continue;
+        }
+        let r = wall - p.position[i];
+        let w = weight_sq(r.norm_squared(), r2max);
+        if w > 0.0 {
+            num += w * (p.pressure[i] + density * gravity.dot(&r));
+            den += w;
+        }
+    }
+    (den > 0.0).then(|| (num / den).max(0.0))
+}
+
+/// Force per unit width (N/m) that the water's pressure exerts on the wall polyline
+/// `line` (fluid on its left), and its moment about `about` (N m/m, counter-clockwise
+/// positive): `F = sum p_w n ds`, `M = sum (x_w - about) x p_w n ds`, with `n` the
+/// normal from the water into the wall and [`wall_pressure`] at the midpoints of pieces
+/// at most `spacing` long (the midpoint rule). Dry points add nothing.
+pub fn wall_force(
+    p: &Particles,
+    line: &[Vec2],
+    about: Vec2,
+    spacing: f64,
+    radius: f64,
+    density: f64,
+    gravity: Vec2,
+) -> (Vec2, f64) {
+    let (mut force, mut moment) = (Vec2::zeros(), 0.0);
+    for pair in line.windows(2) {
+        let (a, b) = (pair[0], pair[1]);
+        let length = (b - a).norm();
+        if length == 0.0 {
+            continue;
+        }
+        let pieces = (length / spacing).ceil().max(1.0) as usize;
+        let ds = length / pieces as f64;
+        let t = (b - a) / length;
+        // The fluid is on the left of a -> b: the wall's side is on the right.
+        let into_wall = Vec2::new(t.y, -t.x);
+        for k in 0..pieces {
+            let x = a + t * ((k as f64 + 0.5) * ds);
+            if let Some(pw) = wall_pressure(p, x, radius, density, gravity) {
+                let f = into_wall * (pw * ds);
+                let arm = x - about;
+                force += f;
+                moment += arm.x * f.y - arm.y * f.x;
+            }
+        }
+    }
+    (force, moment)
+}
+
 /// Wave-gauge elevation at `x` (METHOD.md section 9): the highest fluid particle in the
 /// strip `|x_i - x| < l0 / 2`, plus `l0 / 2`, minus the still level (the top of the
 /// initial particle layer plus `l0 / 2`). `None` when the strip is empty.
@@ -289,6 +357,96 @@ fn connected_near_wall(
 
 #[cfg(test)]
 mod tests {
+    /// A lattice of water `width` wide and `depth` deep on a bed at y = 0 against a wall
+    /// at x = 0, each particle at the pressure `pressure(y)`.
+    fn water_column(
+        l0: f64,
+        width: f64,
+        depth: f64,
+        pressure: impl Fn(f64) -> f64,
+    ) -> super::Particles {
+        use super::*;
+        let mut p = Particles::new();
+        let (nx, ny) = ((width / l0).round() as usize, (depth / l0).round() as usize);
+        for i in 0..nx {
+            for j in 0..ny {
+                let x = Vec2::new((i as f64 + 0.5) * l0, (j as f64 + 0.5) * l0);
+                p.push(ParticleKind::Fluid, x);
+                let k = p.len() - 1;
+                p.pressure[k] = pressure(x.y);
+            }
+        }
+        p
+    }
+
+    #[test]
+    fn wall_force_of_a_hydrostatic_column_is_rho_g_h_squared_over_two() {
+        use super::*;
+        let (l0, depth, rho, g) = (0.01, 0.3, 1000.0, 9.81);
+        let gravity = Vec2::new(0.0, -g);
+        let p = water_column(l0, 0.2, depth, |y| rho * g * (depth - y));
+        // The wall runs down, the water on its left (to +x).
+        let wall = [Vec2::new(0.0, 0.5), Vec2::new(0.0, 0.0)];
+        let (f, m) = wall_force(&p, &wall, wall[1], 0.5 * l0, 2.1 * l0, rho, gravity);
+        // The extrapolation is exact for a hydrostatic field and the pieces end at the
+        // surface: the force is exact to round-off, the moment (a quadratic integrand) to
+        // the midpoint rule's rho g h ds^2 / 12.
+        let ds = 0.5 * l0;
+        let force = 0.5 * rho * g * depth * depth;
+        let moment = rho * g * depth.powi(3) / 6.0 + rho * g * depth * ds * ds / 12.0;
+        assert!((f.x + force).abs() < 1e-9 * force, "{f:?} against -{force}");
+        assert!(f.y.abs() < 1e-9 * force, "{f:?}");
+        assert!((m - moment).abs() < 1e-9 * moment, "{m} against {moment}");
+        // The bed under the column carries its weight, rho g h per metre of bed, pushing
+        // down (its line runs left to right, the water above it).
+        let bed = [Vec2::new(0.0, 0.0), Vec2::new(0.2, 0.0)];
+        let (f, _) = wall_force(&p, &bed, bed[0], 0.5 * l0, 2.1 * l0, rho, gravity);
+        let weight = rho * g * depth * 0.2;
+        assert!(
+            (f.y + weight).abs() < 1e-9 * weight && f.x.abs() < 1e-9 * weight,
+            "{f:?}"
+        );
+        // A wall that no water reaches feels nothing; a wall point above the water reads
+        // zero, not a suction.
+        let dry = [Vec2::new(-0.5, 0.5), Vec2::new(-0.5, 0.0)];
+        assert_eq!(
+            wall_force(&p, &dry, dry[1], 0.5 * l0, 2.1 * l0, rho, gravity),
+            (Vec2::zeros(), 0.0)
+        );
+        assert_eq!(
+            wall_pressure(&p, Vec2::new(0.0, depth + l0), 2.1 * l0, rho, gravity),
+            Some(0.0)
+        );
+    }
+
+    #[test]
+    fn wall_force_with_the_surface_particles_at_zero_pressure_loses_about_l0_over_h() {
+        use super::*;
+        // MPS's free-surface condition: zero pressure at the top particles' centres, l0/2
+        // below the surface; the rest hydrostatic from there. The force is then that of a
+        // column l0/2 shallower, -l0/h relative to first order.
+        let (l0, depth, rho, g) = (0.005, 0.4, 1000.0, 9.81);
+        let p = water_column(l0, 0.1, depth, |y| {
+            rho * g * (depth - 0.5 * l0 - y).max(0.0)
+        });
+        let wall = [Vec2::new(0.0, 0.8), Vec2::new(0.0, 0.0)];
+        let (f, _) = wall_force(
+            &p,
+            &wall,
+            wall[1],
+            0.5 * l0,
+            2.1 * l0,
+            rho,
+            Vec2::new(0.0, -g),
+        );
+        let error = -f.x / (0.5 * rho * g * depth * depth) - 1.0;
+        let shallower = (1.0 - 0.5 * l0 / depth).powi(2) - 1.0;
+        assert!(
+            (error - shallower).abs() < 1e-3,
+            "{error} against {shallower}"
+        );
+    }
+
     #[test]
     fn runup_tip_ignores_splash_and_particles_away_from_the_wall() {
         use super::*;

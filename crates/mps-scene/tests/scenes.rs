@@ -790,3 +790,52 @@ fn settling_fills_the_gaps_a_lattice_leaves_along_a_gentle_slope() {
         load(STILL_BEACH).unwrap().state.particles.position
     );
 }
+
+#[test]
+fn velocity_and_wall_force_probes_write_several_columns() {
+    let probes = "[[probe]]\nkind = \"velocity\"\nname = \"u1\"\npoint = [0.2, 0.1]\n\n\
+        [[probe]]\nkind = \"wall_force\"\nname = \"left\"\nline = [[0.0, 0.44], [0.0, 0.0]]\n\n";
+    let sim = load(&hydrostatic_with("[output]", &format!("{probes}[output]"))).unwrap();
+    assert_eq!(
+        sim.columns(),
+        ["p1", "u1_u", "u1_v", "left_fx", "left_fy", "left_m"]
+    );
+    let values = sim.measure(&sim.state.particles);
+    assert_eq!(values.len(), 6);
+    // Water at rest: no velocity.
+    assert_eq!(values[1..3], [0.0; 2]);
+    // With the hydrostatic pressure in its particles, the left wall carries about
+    // rho g h^2 / 2 per metre (0.4 m of water; the lattice's top at 0.395 m), pushing -x,
+    // with its moment about the line's first point, the wall's top.
+    let mut particles = sim.state.particles.clone();
+    for i in 0..particles.len() {
+        particles.pressure[i] = 1000.0 * 9.81 * (0.4 - particles.position[i].y);
+    }
+    let values = sim.measure(&particles);
+    let force = 0.5 * 1000.0 * 9.81 * 0.4 * 0.4;
+    assert!((values[3] + force).abs() < 1e-6 * force, "{values:?}");
+    assert!(values[4].abs() < 1e-6 * force, "{values:?}");
+    // About the top (0, 0.44): the force acts h/3 above the bed, 0.44 - 0.4/3 below the
+    // point, and a push to -x below the point turns clockwise (a negative moment); the
+    // midpoint rule over pieces of l0/2 adds rho g h ds^2 / 12.
+    let moment = -force * (0.44 - 0.4 / 3.0) + 1000.0 * 9.81 * 0.4 * 0.005f64.powi(2) / 12.0;
+    assert!(
+        (values[5] - moment).abs() < 1e-6 * force,
+        "{values:?} against {moment}"
+    );
+    // Columns must be unique: a probe named `u1_u` clashes with the velocity probe's.
+    let e = error(&hydrostatic_with(
+        "[output]",
+        &format!(
+            "{probes}[[probe]]\nkind = \"pressure\"\nname = \"u1_u\"\npoint = [0.1, 0.1]\n\n[output]"
+        ),
+    ));
+    assert_eq!(e.key, "probe[3].name");
+    assert!(e.message.contains("u1_u"), "{}", e.message);
+    // A wall-force line needs two points.
+    let e = error(&hydrostatic_with(
+        "[output]",
+        "[[probe]]\nkind = \"wall_force\"\nname = \"f\"\nline = [[0.0, 0.0]]\n\n[output]",
+    ));
+    assert_eq!(e.key, "probe[1].line");
+}

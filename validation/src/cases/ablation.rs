@@ -46,7 +46,7 @@ use crate::analytic::{su_mirie_runup, synolakis_runup};
 use crate::cases::runup::{self, RunSpec};
 use crate::cases::{
     composite_beach, fnv1a, hydrostatic, run_concurrently, runup_slope, runup_vertical_wall,
-    solitary_profile, CaseError, Context, Scheduled,
+    scene_hash, solitary_profile, CaseError, Context, Scheduled,
 };
 use crate::report::{
     CaseReport, Check, Curve, CurveStyle, Figure, Limit, Panel, SummaryRow, Table,
@@ -407,10 +407,10 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
                 item.change.key(),
                 // Changes to any scene file invalidate stored rows.
                 fnv1a(&format!(
-                    "recommended_2026{}{}{}{}",
-                    runup_vertical_wall::SCENE,
-                    hydrostatic::SCENE,
-                    composite_beach::Wave::B.scene(),
+                    "recommended_2026{:016x}{:016x}{:016x}{}",
+                    scene_hash(runup_vertical_wall::SCENE),
+                    scene_hash(hydrostatic::SCENE),
+                    scene_hash(composite_beach::Wave::B.scene()),
                     tier.name()
                 ))
             ),

@@ -33,7 +33,7 @@ use serde::{Deserialize, Serialize};
 use serde_json::json;
 
 use crate::cases::runup::with_cost;
-use crate::cases::{fnv1a, run_concurrently, CaseError, Context, Scheduled};
+use crate::cases::{run_concurrently, scene_hash, CaseError, Context, Scheduled};
 use crate::probes::{runup_layer, runup_tip_and_film, surface_elevation_in, LayerRule};
 use crate::report::{
     CaseReport, Check, Curve, CurveStyle, Figure, Limit, Panel, SummaryRow, Table,
@@ -797,7 +797,11 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
         .iter()
         .map(|spec| Scheduled {
             spec,
-            key: format!("{}_scene{:016x}", spec.label(), fnv1a(spec.wave.scene())),
+            key: format!(
+                "{}_scene{:016x}",
+                spec.label(),
+                scene_hash(spec.wave.scene())
+            ),
             label: spec.label(),
             // Particles times steps.
             cost: spec.l0.powi(-3),

@@ -32,10 +32,11 @@ use mps_scene::Scene;
 use serde_json::{json, Value};
 
 use crate::cases::{CaseError, Context};
-use crate::probes::kernel_average;
+use crate::probes::{kernel_average, wall_force};
 use crate::report::{CaseReport, Check, Curve, CurveStyle, Figure, Limit, Table};
 use crate::runner::{run_with_threads, RunStats};
 use crate::tier::Tier;
+use mps_scene::build::WALL_FORCE_PIECES_PER_L0;
 
 /// Case name.
 pub const NAME: &str = "hydrostatic";
@@ -300,7 +301,7 @@ fn study_key(variant: Variant, l0: f64) -> String {
     format!(
         "study_{}_l0_{l0}_scene{:016x}",
         variant.key(),
-        crate::cases::fnv1a(SCENE)
+        crate::cases::scene_hash(SCENE)
     )
 }
 
@@ -412,6 +413,9 @@ pub fn run_scene(
     // The bulk packing change over the window's steps (its range shows how much of the
     // end value is particles crossing the box's edges rather than compaction).
     let mut packing_window = (f64::INFINITY, f64::NEG_INFINITY);
+    // The water's force on the left wall (per unit width), summed over the window.
+    let left_wall = [Vec2::new(0.0, 2.0 * DEPTH), Vec2::new(0.0, 0.0)];
+    let mut wall_force_sum = 0.0;
     let stats = run_with_threads(threads, &mut solver, &mut state, setup.end_time, |s, _| {
         let p = &s.particles;
         let sim = kernel_average(p, probe, radius, |i| p.pressure[i]).unwrap_or(f64::NAN);
@@ -424,6 +428,16 @@ pub fn run_scene(
             field_rms_window_max = field_rms_window_max.max(field_rms(s));
             let (packing, _) = compaction(s, &start, l0);
             packing_window = (packing_window.0.min(packing), packing_window.1.max(packing));
+            let (force, _) = wall_force(
+                p,
+                &left_wall,
+                left_wall[1],
+                l0 / WALL_FORCE_PIECES_PER_L0,
+                radius,
+                RHO,
+                Vec2::new(0.0, -G),
+            );
+            wall_force_sum -= force.x;
         }
     })
     .map_err(|e| e.to_string())?;
@@ -473,6 +487,7 @@ pub fn run_scene(
         ]);
     }
     let field_rms_rel_error = (sq / nf as f64).sqrt() / (RHO * G * DEPTH);
+    let wall_force_mean = wall_force_sum / samples.max(1) as f64;
     let top: Vec<f64> = p
         .indices_of(ParticleKind::Fluid)
         .filter(|&i| start[i].y > DEPTH - 2.0 * l0)
@@ -497,6 +512,11 @@ pub fn run_scene(
         "p1_exact_pa": exact_mean,
         "field_rms_rel_error": field_rms_rel_error,
         "field_rms_rel_error_window_max": field_rms_window_max,
+        // The water's mean force on a side wall over the window against rho g h^2 / 2
+        // (the `wall_force` probe; the surface condition alone, zero pressure at the top
+        // particles' centres, takes about -l0 / h from it).
+        "wall_force_rel_error": wall_force_mean / (0.5 * RHO * G * DEPTH * DEPTH) - 1.0,
+        "wall_force_n_per_m": wall_force_mean,
         "spurious_surface_fraction": spurious_surface_fraction,
         "max_drift_over_l0": drift,
         "fluid_particles": stats.fluid_particles,

@@ -197,7 +197,17 @@ pub fn map_concurrently<S: Sync, R: Send>(
         .collect()
 }
 
-/// 64-bit FNV-1a of a text (keys results by the scene they ran).
+/// 64-bit FNV-1a of a scene's content (keys results by the scene they ran): the scene is
+/// parsed and written back in its canonical form first, so that comments, layout and the
+/// order of keys do not discard stored runs; a text that does not parse is hashed as it is.
+pub fn scene_hash(text: &str) -> u64 {
+    match text.parse::<toml::Table>() {
+        Ok(table) => fnv1a(&table.to_string()),
+        Err(_) => fnv1a(text),
+    }
+}
+
+/// 64-bit FNV-1a of a text.
 pub fn fnv1a(text: &str) -> u64 {
     text.bytes().fold(0xcbf2_9ce4_8422_2325, |h, b| {
         (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3)
@@ -250,4 +260,26 @@ pub const CASES: &[Case] = &[Case {
 /// A case by name.
 pub fn find(name: &str) -> Option<&'static Case> {
     CASES.iter().find(|c| c.name == name)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn scene_hash_ignores_comments_and_layout_but_not_values() {
+        let scene = "# a tank\nname = \"t\"\n[particles]\nsize = 0.01 # metres\n";
+        let reworded = "name = \"t\"   # renamed comment\n\n[particles]\n  size = 0.01\n";
+        let changed = "name = \"t\"\n[particles]\nsize = 0.005\n";
+        assert_eq!(scene_hash(scene), scene_hash(reworded));
+        assert_ne!(scene_hash(scene), scene_hash(changed));
+        // Every shipped scene parses, so none falls back to its raw text.
+        for text in [
+            runup_vertical_wall::SCENE,
+            hydrostatic::SCENE,
+            shoreline::SCENE,
+        ] {
+            assert!(text.parse::<toml::Table>().is_ok());
+        }
+    }
 }

@@ -18,7 +18,7 @@ use mps_scene::format::{DomainSpec, PaddleSpec, Theory, WallTreatment};
 use mps_scene::Scene;
 use serde::{Deserialize, Serialize};
 
-use crate::cases::{fnv1a, run_concurrently, RunStore, Scheduled};
+use crate::cases::{run_concurrently, scene_hash, RunStore, Scheduled};
 use crate::probes::{runup_layer, runup_tip_and_film, surface_elevation, LayerRule};
 use crate::report::{FrameSpec, Table};
 use crate::runner::{run_prepared_with_threads, RunStats};
@@ -509,9 +509,9 @@ pub fn point_at_height(line: &[Vec2; 2], y: f64) -> Option<[f64; 2]> {
     Some([x.x, x.y])
 }
 
-/// Key of a run in a [`RunStore`]: the spec and the hash of the scene file.
+/// Key of a run in a [`RunStore`]: the spec and the hash of the scene ([`scene_hash`]).
 pub fn run_key(tank: &Tank, spec: &RunSpec) -> String {
-    format!("{}_scene{:016x}", spec.label(), fnv1a(tank.scene))
+    format!("{}_scene{:016x}", spec.label(), scene_hash(tank.scene))
 }
 
 /// Runs every spec with [`run_concurrently`], the finest first. Runs found in `store`
@@ -811,7 +811,7 @@ mod tests {
         ] {
             assert!(store.load(&run_key(&TANK, &other)).is_none());
         }
-        assert!(run_key(&TANK, &spec).contains(&format!("{:016x}", fnv1a(TANK.scene))));
+        assert!(run_key(&TANK, &spec).contains(&format!("{:016x}", scene_hash(TANK.scene))));
     }
 
     #[test]
