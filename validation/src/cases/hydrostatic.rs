@@ -864,12 +864,12 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
                     json!({"value": value, "target": target, "met": met}),
                 );
             }
-            metrics["variants"][v.key()]["issue13_targets"] = targets.into();
+            metrics["variants"][v.key()]["preset_targets"] = targets.into();
             // The recommended preset is held to them (its targets).
             if *v == Variant::Recommended {
                 for (key, target) in RECOMMENDED_PRESET_TARGETS {
                     checks.push(Check::new(
-                        format!("{prefix}.issue13.{key}"),
+                        format!("{prefix}.preset_targets.{key}"),
                         r.metrics[key].as_f64().unwrap_or(f64::NAN),
                         recommended_preset_target_limit(key, target),
                         "docs/recommended-model.md (the recommended preset's still-water targets)",
