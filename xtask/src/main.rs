@@ -12,9 +12,9 @@
 //! `run-case` is the internal command each case process runs.
 
 mod output;
-mod plot;
-mod render;
 mod validate;
+
+use mps_plot::render;
 
 use std::process::ExitCode;
 

@@ -8,7 +8,7 @@ use serde::{Deserialize, Serialize};
 use validation::report::{CurveStyle, Figure, Table};
 use validation::{CaseReport, Tier};
 
-use crate::plot::{self, Axis, FieldPanel, Series, SeriesStyle};
+use mps_plot::chart::{self as plot, Axis, FieldPanel, Series, SeriesStyle};
 
 /// Writes `bytes` to `path` through a temporary file and a rename, so that an
 /// interrupted write never leaves a truncated file that looks complete.

@@ -410,24 +410,24 @@ fn report(o: &ValidateOptions, launch_failed: &[String], wall: f64) -> Result<bo
             }
         }
         if !points.is_empty() {
-            series.push(crate::plot::Series {
+            series.push(mps_plot::chart::Series {
                 label: s.case.clone(),
                 points,
-                style: crate::plot::SeriesStyle::Points,
+                style: mps_plot::chart::SeriesStyle::Points,
             });
         }
     }
     let figure = "speed_vs_error.svg";
     let drawn = !series.is_empty()
-        && crate::plot::line_chart(
+        && mps_plot::chart::line_chart(
             &o.out.join(figure),
             &format!("Wall time against headline error, {} tier", o.tier),
-            &crate::plot::Axis {
+            &mps_plot::chart::Axis {
                 label: "wall time of the run [s]".into(),
                 log: true,
                 range: None,
             },
-            &crate::plot::Axis {
+            &mps_plot::chart::Axis {
                 label: "|headline error|".into(),
                 log: true,
                 range: None,

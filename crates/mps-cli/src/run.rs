@@ -7,6 +7,8 @@
 //!   `particles.pvd`, the collection ParaView opens;
 //! - `probes.csv`: time and the probes' columns, a row per reading, appended and flushed at
 //!   every snapshot (a killed run keeps its rows up to its last snapshot);
+//! - `steps.jsonl`: one JSON object per step (time, dt, CG iterations and residual,
+//!   free-surface particles, collisions, largest speed, wall time), flushed likewise;
 //! - `checkpoint.ckpt`: the latest checkpoint (with `--checkpoint-every`), and
 //!   `final.ckpt` at the end, `interrupted.ckpt` after Ctrl-C or `last_good.ckpt` after a
 //!   failure;
@@ -223,6 +225,8 @@ struct Writer<'a> {
     rows: Vec<Vec<f64>>,
     /// probes.csv, open for appending, and how many of `rows` it holds.
     probe_file: Option<(csv::Writer<std::fs::File>, usize)>,
+    /// steps.jsonl, open for appending, and the lines not yet written to it.
+    step_log: Option<(std::fs::File, String)>,
     scene_text: String,
     /// Seconds spent writing particle frames.
     write_time: f64,
@@ -292,9 +296,70 @@ impl Writer<'_> {
         self.probes()
     }
 
-    /// Appends the probe rows not yet in probes.csv and flushes the file, so that a
-    /// killed run keeps every row up to its last snapshot.
+    /// Creates steps.jsonl; a restart keeps the lines of the steps up to its
+    /// checkpoint's, `kept_to`, from the file in its folder.
+    fn open_step_log(&mut self, kept_to: Option<u64>) -> Result<(), CliError> {
+        let path = self.out.join("steps.jsonl");
+        let io = |e: std::io::Error| CliError::Io {
+            path: path.clone(),
+            error: e.to_string(),
+        };
+        let mut kept = String::new();
+        if let (Some(last), Ok(earlier)) = (kept_to, std::fs::read_to_string(&path)) {
+            for line in earlier.lines() {
+                let step = serde_json::from_str::<serde_json::Value>(line)
+                    .ok()
+                    .and_then(|v| v["step"].as_u64());
+                match step {
+                    Some(k) if k <= last => {
+                        kept.push_str(line);
+                        kept.push('\n');
+                    }
+                    _ => break,
+                }
+            }
+        }
+        let mut file = std::fs::File::create(&path).map_err(io)?;
+        std::io::Write::write_all(&mut file, kept.as_bytes()).map_err(io)?;
+        self.step_log = Some((file, String::new()));
+        Ok(())
+    }
+
+    /// Queues one step's line of steps.jsonl (written at the next snapshot).
+    fn log_step(&mut self, state: &State, report: &mps_core::StepReport, wall_s: f64) {
+        if let Some((_, pending)) = &mut self.step_log {
+            let line = json!({
+                "step": state.steps,
+                "t": state.time,
+                "dt": report.dt,
+                "cg_iterations": report.pressure.iterations,
+                "relative_residual": report.pressure.relative_residual,
+                "preconditioner_reused": report.pressure.reused,
+                "unknowns": report.pressure.unknowns,
+                "free_surface": report.free_surface,
+                "collisions": report.collisions,
+                "max_speed": report.max_speed,
+                "wall_s": wall_s,
+            });
+            pending.push_str(&line.to_string());
+            pending.push('\n');
+        }
+    }
+
+    /// Appends the probe rows not yet in probes.csv and the queued lines of steps.jsonl,
+    /// and flushes both files, so that a killed run keeps everything up to its last
+    /// snapshot.
     fn probes(&mut self) -> Result<(), CliError> {
+        if let Some((file, pending)) = &mut self.step_log {
+            let path = self.out.join("steps.jsonl");
+            std::io::Write::write_all(file, pending.as_bytes())
+                .and_then(|()| std::io::Write::flush(file))
+                .map_err(|e| CliError::Io {
+                    path,
+                    error: e.to_string(),
+                })?;
+            pending.clear();
+        }
         let Some((file, written)) = &mut self.probe_file else {
             return Ok(());
         };
@@ -344,6 +409,7 @@ fn is_run_output(name: &str) -> bool {
             name,
             "particles.pvd"
                 | "probes.csv"
+                | "steps.jsonl"
                 | "summary.json"
                 | "scene.toml"
                 | "checkpoint.ckpt"
@@ -446,12 +512,14 @@ pub fn run(start: Start, options: &RunOptions) -> Result<Outcome, CliError> {
         book,
         rows: checkpoint.probe_rows.clone(),
         probe_file: None,
+        step_log: None,
         scene_text: scene_text.clone(),
         write_time: 0.0,
     };
     // probes.csv starts again from the rows the checkpoint holds (a restart drops the
     // rows an interrupted run wrote after its checkpoint, and the run writes them anew).
     writer.open_probes()?;
+    writer.open_step_log(restarted.then_some(state.steps))?;
     if !restarted {
         write_atomic(&out.join("scene.toml"), scene_text.as_bytes())?;
         // A new run replaces an old one's summary only when it ends.
@@ -507,6 +575,11 @@ pub fn run(start: Start, options: &RunOptions) -> Result<Outcome, CliError> {
                 iterations += report.pressure.iterations as u64;
                 setups += u64::from(!report.pressure.reused);
                 max_iterations = max_iterations.max(report.pressure.iterations as u64);
+                writer.log_step(
+                    s,
+                    report,
+                    checkpoint.bookkeeping.wall_time_s + started.elapsed().as_secs_f64(),
+                );
                 if !sim.probes.is_empty() && due(t, dt, output.probe_every) {
                     let mut row = vec![t];
                     row.extend(sim.measure(&s.particles));

@@ -267,6 +267,25 @@ fn a_run_killed_after_a_checkpoint_resumes_the_same_probe_file() {
     .unwrap();
     assert!(b.summary["restarted_from"].as_str().is_some());
     assert_eq!(csv(&whole), csv(&parts), "probe series differ");
+    // steps.jsonl likewise: one line per step, the same steps, times and iterations.
+    let steps = |dir: &Path| -> Vec<(u64, f64, u64)> {
+        std::fs::read_to_string(dir.join("steps.jsonl"))
+            .unwrap()
+            .lines()
+            .map(|line| {
+                let v: serde_json::Value = serde_json::from_str(line).unwrap();
+                (
+                    v["step"].as_u64().unwrap(),
+                    v["t"].as_f64().unwrap(),
+                    v["cg_iterations"].as_u64().unwrap(),
+                )
+            })
+            .collect()
+    };
+    let (a, b) = (steps(&whole), steps(&parts));
+    assert_eq!(a.len(), 200);
+    assert_eq!(a, b, "step logs differ");
+    assert!(a.iter().enumerate().all(|(k, s)| s.0 == k as u64 + 1));
     let _ = std::fs::remove_dir_all(&whole);
     let _ = std::fs::remove_dir_all(&parts);
 }
@@ -610,6 +629,44 @@ fn the_program_exits_non_zero_on_bad_input() {
         err.contains("hydrostatic.toml") && err.contains("time.dt"),
         "{err}"
     );
+    // A bed from a CSV file beside the scene; a bad row is an error naming file and line.
+    let beach = dir.join("own_beach.toml");
+    std::fs::write(
+        &beach,
+        scene("hydrostatic").replace(
+            "points = [[0.0, 0.44], [0.0, 0.0], [0.4, 0.0], [0.4, 0.44]]",
+            "points_file = \"bed.csv\"",
+        ),
+    )
+    .unwrap();
+    std::fs::write(
+        dir.join("bed.csv"),
+        "x,z\n0.0,0.44\n0.0,0.0\n0.4,0.0\n0.4,0.44\n",
+    )
+    .unwrap();
+    let check = |file: &Path| {
+        std::process::Command::new(exe)
+            .arg("check")
+            .arg(file)
+            .output()
+            .unwrap()
+    };
+    let o = check(&beach);
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert!(String::from_utf8_lossy(&o.stdout).contains("1600 fluid"));
+    std::fs::write(dir.join("bed.csv"), "x,z\n0.0,0.44\n0.0,0.0\n0.4,zero\n").unwrap();
+    let o = check(&beach);
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("bed.csv, line 4") && err.contains("zero"),
+        "{err}"
+    );
     let _ = std::fs::remove_dir_all(dir);
     // Keep the type in use for the flag the handler sets.
     let _ = Arc::new(AtomicBool::new(false));
@@ -856,4 +913,89 @@ fn a_full_disk_while_writing_a_frame_stops_the_run_and_keeps_what_was_written() 
     for dir in [out, restarted] {
         let _ = std::fs::remove_dir_all(dir);
     }
+}
+
+#[test]
+fn mps_plot_and_render_draw_a_run_from_its_folder() {
+    let exe = env!("CARGO_BIN_EXE_mps");
+    let dir = tmp("plot");
+    std::fs::create_dir_all(&dir).unwrap();
+    let tank = dir.join("tank.toml");
+    std::fs::write(
+        &tank,
+        scene("hydrostatic").replace(
+            "[output]",
+            "[[probe]]\nkind = \"velocity\"\nname = \"mid\"\npoint = [0.2, 0.2]\n\n\
+             [[probe]]\nkind = \"wall_force\"\nname = \"left\"\nline = [[0.0, 0.44], [0.0, 0.0]]\n\n[output]",
+        ),
+    )
+    .unwrap();
+    let run_dir = dir.join("run");
+    let go = |args: &[&str]| {
+        let o = std::process::Command::new(exe).args(args).output().unwrap();
+        (
+            o.status.code(),
+            String::from_utf8_lossy(&o.stdout).into_owned() + &String::from_utf8_lossy(&o.stderr),
+        )
+    };
+    let path = |p: &Path| p.to_str().unwrap().to_string();
+    let (code, text) = go(&[
+        "run",
+        "--quiet",
+        "--set",
+        "particles.size=0.02",
+        "--end",
+        "0.05",
+        "--out",
+        &path(&run_dir),
+        &path(&tank),
+    ]);
+    assert_eq!(code, Some(0), "{text}");
+    // One figure per kind of probe and the solver's iterations, into RUN/plots.
+    let (code, text) = go(&["plot", &path(&run_dir)]);
+    assert_eq!(code, Some(0), "{text}");
+    for figure in [
+        "pressure",
+        "velocity",
+        "wall_force",
+        "wall_moment",
+        "iterations",
+    ] {
+        let svg = std::fs::read_to_string(run_dir.join("plots").join(format!("{figure}.svg")))
+            .unwrap_or_else(|e| panic!("{figure}.svg: {e}\n{text}"));
+        assert!(
+            svg.starts_with("<svg") && svg.contains("t [s]"),
+            "{figure}.svg"
+        );
+    }
+    // A frame, coloured by pressure.
+    let frame = dir.join("frame.svg");
+    let (code, text) = go(&[
+        "render",
+        &path(&run_dir),
+        "--time",
+        "0.05",
+        "--out",
+        &path(&frame),
+    ]);
+    assert_eq!(code, Some(0), "{text}");
+    assert!(std::fs::read_to_string(&frame)
+        .unwrap()
+        .contains("pressure"));
+    // A folder that holds no run, and a field the frames do not carry, are errors that
+    // say what is missing.
+    let (code, text) = go(&["plot", &path(&dir)]);
+    assert_eq!(code, Some(2));
+    assert!(text.contains("scene.toml"), "{text}");
+    let (code, text) = go(&[
+        "render",
+        &path(&run_dir),
+        "--time",
+        "0",
+        "--field",
+        "vorticity",
+    ]);
+    assert_eq!(code, Some(2));
+    assert!(text.contains("vorticity"), "{text}");
+    let _ = std::fs::remove_dir_all(&dir);
 }

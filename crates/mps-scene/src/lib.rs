@@ -24,7 +24,7 @@ pub mod runner;
 pub use build::{Simulation, WALL_LAYERS};
 pub use error::SceneError;
 pub use format::Scene;
-pub use overrides::set_keys;
+pub use overrides::{inline_point_files, set_keys};
 
 impl Scene {
     /// Parses a scene from TOML text. Syntax errors, unknown keys, missing keys and values

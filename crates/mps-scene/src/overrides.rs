@@ -1,5 +1,7 @@
-//! Scene keys set from the command line (`mps run scene.toml --set particles.size=0.005`),
-//! so that a sweep needs no copied scenes.
+//! Changes a program makes to a scene's text before it is read: keys set from the command
+//! line (`mps run scene.toml --set particles.size=0.005`, so that a sweep needs no copied
+//! scenes) and walls whose vertices come from a CSV file (`points_file`, the bed of a
+//! user's own beach). The files are read by the caller: this crate does no I/O.
 
 use crate::error::{steps, Step};
 use crate::SceneError;
@@ -38,6 +40,111 @@ pub fn set_keys(text: &str, sets: &[String]) -> Result<String, SceneError> {
     }
     let header: String = sets.iter().map(|s| format!("# --set {s}\n")).collect();
     Ok(format!("{header}{root}"))
+}
+
+/// The scene `text` with every wall's `points_file` (a CSV file of the bed's vertices,
+/// `x, z` in metres, one per row; an optional header; `#` comments) read by `read` (given
+/// the file's name as the scene writes it) and written into the wall as its `points`, so
+/// that the scene that runs, and every checkpoint of it, holds its whole geometry. A wall
+/// with both `points` and `points_file` is an error, and so is a row that is not two
+/// finite numbers, naming the file and its line. A scene without files is returned as it
+/// is; otherwise the canonical TOML, headed by a comment naming the files.
+pub fn inline_point_files(
+    text: &str,
+    read: impl Fn(&str) -> Result<String, String>,
+) -> Result<String, SceneError> {
+    let mut root: toml::Table = match text.parse() {
+        Ok(t) => t,
+        // The scene's own parser gives the located error.
+        Err(_) => return crate::Scene::from_toml(text).map(|_| text.to_string()),
+    };
+    let Some(toml::Value::Array(walls)) = root.get_mut("wall") else {
+        return Ok(text.to_string());
+    };
+    let mut header = String::new();
+    for (k, wall) in walls.iter_mut().enumerate() {
+        let Some(table) = wall.as_table_mut() else {
+            continue;
+        };
+        let Some(file) = table.remove("points_file") else {
+            continue;
+        };
+        let key = format!("wall[{k}].points_file");
+        let Some(name) = file.as_str() else {
+            return Err(SceneError::at(key, "must be a file name (a string)").locate_in(text));
+        };
+        if table.contains_key("points") {
+            return Err(
+                SceneError::at(key, "a wall takes `points` or `points_file`, not both")
+                    .locate_in(text),
+            );
+        }
+        let csv =
+            read(name).map_err(|e| SceneError::at(&key, format!("{name}: {e}")).locate_in(text))?;
+        let points = parse_points_csv(&csv).map_err(|(line, e)| {
+            SceneError::at(&key, format!("{name}, line {line}: {e}")).locate_in(text)
+        })?;
+        header.push_str(&format!(
+            "# wall[{k}].points read from {name} ({} points)\n",
+            points.len()
+        ));
+        table.insert(
+            "points".into(),
+            toml::Value::Array(
+                points
+                    .iter()
+                    .map(|p| toml::Value::Array(vec![p[0].into(), p[1].into()]))
+                    .collect(),
+            ),
+        );
+    }
+    if header.is_empty() {
+        return Ok(text.to_string());
+    }
+    Ok(format!("{header}{root}"))
+}
+
+/// The vertices of a CSV polyline: two numbers a row (x, z), `#` comments and blank lines
+/// skipped, a first row that is not numbers taken as a header; at least two points.
+/// Errors give the 1-based line.
+pub fn parse_points_csv(text: &str) -> Result<Vec<[f64; 2]>, (usize, String)> {
+    let mut points = Vec::new();
+    let mut seen_row = false;
+    for (k, raw) in text.lines().enumerate() {
+        let line = raw.split('#').next().unwrap_or("").trim();
+        if line.is_empty() {
+            continue;
+        }
+        let fields: Vec<&str> = line.split(',').map(str::trim).collect();
+        let numbers: Vec<Option<f64>> = fields.iter().map(|f| f.parse().ok()).collect();
+        if !seen_row && numbers.iter().all(Option::is_none) {
+            seen_row = true; // a header
+            continue;
+        }
+        seen_row = true;
+        if fields.len() != 2 {
+            return Err((
+                k + 1,
+                format!("expected 2 columns (x, z), got {}", fields.len()),
+            ));
+        }
+        let mut p = [0.0; 2];
+        for c in 0..2 {
+            p[c] = match numbers[c] {
+                Some(v) if v.is_finite() => v,
+                Some(v) => return Err((k + 1, format!("`{}` is not finite ({v})", fields[c]))),
+                None => return Err((k + 1, format!("`{}` is not a number", fields[c]))),
+            };
+        }
+        points.push(p);
+    }
+    if points.len() < 2 {
+        return Err((
+            text.lines().count().max(1),
+            format!("a polyline needs at least 2 points, got {}", points.len()),
+        ));
+    }
+    Ok(points)
 }
 
 /// A TOML value, or the text as a string when it is none.
@@ -124,6 +231,60 @@ mod tests {
         assert!(set_keys(SCENE, &["particles.size=0.02".into()])
             .unwrap()
             .starts_with("# --set particles.size=0.02\n"));
+    }
+
+    #[test]
+    fn a_wall_may_read_its_points_from_a_csv_file() {
+        let scene = SCENE.replace(
+            "points = [[0.0, 0.44], [0.0, 0.0], [0.4, 0.0], [0.4, 0.44]]",
+            "points_file = \"tank.csv\"",
+        );
+        assert_ne!(scene, SCENE);
+        let csv = "x [m], z [m]\n# the tank\n0.0, 0.44\n0.0, 0.0\n\n0.4, 0.0 # the far corner\n0.4, 0.44\n";
+        let read = |name: &str| match name {
+            "tank.csv" => Ok(csv.to_string()),
+            other => Err(format!("no file {other}")),
+        };
+        let text = inline_point_files(&scene, read).unwrap();
+        assert!(
+            text.starts_with("# wall[0].points read from tank.csv (4 points)"),
+            "{text}"
+        );
+        let from_file = crate::load(&text).unwrap();
+        let inline = crate::load(SCENE).unwrap();
+        assert_eq!(from_file.scene.walls, inline.scene.walls);
+        assert_eq!(
+            from_file.state.particles.position,
+            inline.state.particles.position
+        );
+        // A scene without files is unchanged.
+        assert_eq!(inline_point_files(SCENE, read).unwrap(), SCENE);
+        // Errors name the key, the file and its line.
+        let bad = |csv: &'static str| {
+            inline_point_files(&scene, move |_: &str| Ok(csv.to_string())).unwrap_err()
+        };
+        let e = bad("0.0, 0.44\n0.0, oops\n");
+        assert_eq!(e.key, "wall[0].points_file");
+        assert!(
+            e.message.contains("tank.csv, line 2") && e.message.contains("oops"),
+            "{}",
+            e.message
+        );
+        assert!(e.location.is_some());
+        assert!(bad("0.0, 0.44, 1.0\n0.0, 0.0\n")
+            .message
+            .contains("line 1: expected 2 columns"));
+        assert!(bad("0.0, 0.44\n").message.contains("at least 2 points"));
+        assert!(bad("0.0, inf\n1.0, 0.0\n").message.contains("not finite"));
+        let e = inline_point_files(&scene, |name: &str| Err(format!("cannot read {name}")))
+            .unwrap_err();
+        assert!(e.message.contains("cannot read tank.csv"), "{}", e.message);
+        let both = scene.replace(
+            "points_file",
+            "points = [[0.0, 0.0], [1.0, 0.0]]\npoints_file",
+        );
+        let e = inline_point_files(&both, read).unwrap_err();
+        assert!(e.message.contains("not both"), "{}", e.message);
     }
 
     #[test]

@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use anyhow::{bail, Context, Result};
 use vtkio::model::{Attribute, DataSet, Piece, Vtk};
 
-use crate::plot::{field_panels, FieldPanel};
+use crate::chart::{field_panels, FieldPanel};
 
 /// Options of `render`.
 #[derive(Debug)]
