@@ -9,51 +9,103 @@
 //! - `cargo xtask render RUN_DIR --time T --out FILE.svg` draws one frame of an `mps run`
 //!   output folder.
 //!
-//! `run-case` is the internal command each case process runs.
+//! `run-case` is the internal command each case process runs. `cargo xtask help` (clap)
+//! describes each command.
 
 mod output;
 mod validate;
 
 use mps_plot::render;
 
+use std::path::PathBuf;
 use std::process::ExitCode;
 
+use clap::{Parser, Subcommand};
 use validation::Tier;
 
-const HELP: &str = "\
-cargo xtask <command>
+/// The project's chores: run, judge and report the validation cases; draw a run's frame.
+///
+/// Outputs per case in <out>/<case>/: metrics.json, *.csv, *.svg, status.json; and
+/// <out>/summary.md and report.html for the whole run.
+#[derive(Parser)]
+#[command(name = "cargo xtask", bin_name = "cargo xtask", about, long_about)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
 
-Commands:
-  validate [CASE ...] [options]   run validation cases (the suite when none are named)
-      --tier smoke|standard|paper run tier (default: standard)
-      --jobs N                    cases run in parallel processes (default: 1); each gets
-                                  cores / N solver threads (MPS_THREADS overrides)
-      --resume                    skip cases whose complete output for this tier exists
-      --accept-snapshots          record changed or new metric snapshots instead of failing
-      --ablation                  run the ablation instead of the suite: each refinement off
-                                  alone from refined_2019, on the suite's scenes
-      --out DIR                   output folder (default: target/validation)
-  render RUN_DIR --time T --out FILE.svg [--field NAME] [--x-range A:B]
-                                  draw one frame of an `mps run` output folder (fluid
-                                  particles coloured by a field, default pressure)
-  list                            list the cases
-  help                            this text
-
-Outputs per case in <out>/<case>/: metrics.json, *.csv, *.svg, status.json; and
-<out>/summary.md for the whole run.
-";
+#[derive(Subcommand)]
+enum Command {
+    /// Run validation cases (the suite when none are named), write their metrics,
+    /// tables and figures, snapshot-assert their rounded metrics, and write summary.md;
+    /// exits non-zero when a tolerance is missed, a snapshot changed or a case failed.
+    Validate {
+        /// Cases to run (default: the suite; see `cargo xtask list`).
+        cases: Vec<String>,
+        /// Tier: smoke, standard or paper.
+        #[arg(long, default_value = "standard", value_parser = parse_tier)]
+        tier: Tier,
+        /// Cases run in parallel processes; each gets cores / N solver threads
+        /// (MPS_THREADS overrides).
+        #[arg(long, default_value_t = 1, value_parser = parse_jobs)]
+        jobs: usize,
+        /// Skip cases whose complete output for this tier exists, and reuse the finished
+        /// runs of the rest.
+        #[arg(long)]
+        resume: bool,
+        /// Record changed or new metric snapshots instead of failing.
+        #[arg(long)]
+        accept_snapshots: bool,
+        /// Run the ablation instead of the suite: each refinement off alone, on the
+        /// suite's scenes.
+        #[arg(long)]
+        ablation: bool,
+        /// Output folder (default: target/validation).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
+    /// One case in this process (what `validate` runs in each child process).
+    #[command(hide = true)]
+    RunCase {
+        /// The case.
+        case: String,
+        /// Tier: smoke, standard or paper.
+        #[arg(long, default_value = "standard", value_parser = parse_tier)]
+        tier: Tier,
+        /// Record changed or new metric snapshots.
+        #[arg(long)]
+        accept_snapshots: bool,
+        /// Output folder (default: target/validation).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
+    /// Draw one frame of an `mps run` output folder (as `mps render`).
+    Render(render::RenderOptions),
+    /// List the cases.
+    List,
+}
 
 fn main() -> ExitCode {
-    let args: Vec<String> = std::env::args().skip(1).collect();
-    let result = match args.first().map(String::as_str) {
-        Some("validate") => validate::parse(&args[1..]).and_then(|o| validate::validate(&o)),
-        Some("run-case") => {
-            validate::parse_run_case(&args[1..]).and_then(|o| validate::run_case(&o))
-        }
-        Some("render") => render::parse(&args[1..])
-            .and_then(|o| render::render(&o))
-            .map(|()| true),
-        Some("list") => {
+    let result = match Cli::parse().command {
+        Command::Validate {
+            cases,
+            tier,
+            jobs,
+            resume,
+            accept_snapshots,
+            ablation,
+            out,
+        } => validate::options(&cases, ablation, tier, jobs, resume, accept_snapshots, out)
+            .and_then(|o| validate::validate(&o)),
+        Command::RunCase {
+            case,
+            tier,
+            accept_snapshots,
+            out,
+        } => validate::run_case_options(&case, tier, accept_snapshots, out)
+            .and_then(|o| validate::run_case(&o)),
+        Command::Render(options) => render::render(&options).map(|()| true),
+        Command::List => {
             for c in validation::cases::CASES {
                 let marker = if c.in_default_suite {
                     ""
@@ -64,13 +116,6 @@ fn main() -> ExitCode {
             }
             Ok(true)
         }
-        Some("help") | Some("--help") | Some("-h") | None => {
-            print!("{HELP}");
-            Ok(true)
-        }
-        Some(other) => Err(anyhow::anyhow!(
-            "unknown command `{other}`; see `cargo xtask help`"
-        )),
     };
     match result {
         Ok(true) => ExitCode::SUCCESS,
@@ -83,7 +128,65 @@ fn main() -> ExitCode {
 }
 
 /// Parses a tier name with a clear error.
-fn parse_tier(s: &str) -> anyhow::Result<Tier> {
-    Tier::parse(s)
-        .ok_or_else(|| anyhow::anyhow!("unknown tier `{s}`: use smoke, standard or paper"))
+fn parse_tier(s: &str) -> Result<Tier, String> {
+    Tier::parse(s).ok_or_else(|| format!("unknown tier `{s}`: use smoke, standard or paper"))
+}
+
+fn parse_jobs(s: &str) -> Result<usize, String> {
+    s.parse()
+        .ok()
+        .filter(|&n: &usize| n > 0)
+        .ok_or_else(|| format!("must be a positive integer, got `{s}`"))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::CommandFactory;
+
+    #[test]
+    fn the_command_line_is_consistent_and_checks_its_values() {
+        Cli::command().debug_assert();
+        let parse = |args: &str| Cli::try_parse_from(args.split_whitespace());
+        match parse("xtask validate hydrostatic --tier smoke --jobs 2 --resume")
+            .unwrap()
+            .command
+        {
+            Command::Validate {
+                cases,
+                tier,
+                jobs,
+                resume,
+                ..
+            } => {
+                assert_eq!(
+                    (cases, tier, jobs, resume),
+                    (vec!["hydrostatic".to_string()], Tier::Smoke, 2, true)
+                );
+            }
+            _ => panic!("not validate"),
+        }
+        assert!(parse("xtask validate --tier huge").is_err());
+        assert!(parse("xtask validate --jobs 0").is_err());
+        assert!(parse("xtask render out/x --time 1 --x-range 1 --out a.svg").is_err());
+        assert!(
+            parse("xtask render out/x --out a.svg").is_err(),
+            "--time is required"
+        );
+        assert!(parse("xtask render out/x --time 2.5 --x-range 1.0:1.5 --out a.svg").is_ok());
+        // An unknown case is named with the list of cases.
+        let e = validate::options(&["nope".into()], false, Tier::Smoke, 1, false, false, None)
+            .unwrap_err();
+        assert!(e.to_string().contains("hydrostatic"), "{e}");
+        assert!(validate::options(
+            &["hydrostatic".into()],
+            true,
+            Tier::Smoke,
+            1,
+            false,
+            false,
+            None
+        )
+        .is_err());
+    }
 }

@@ -11,7 +11,6 @@ use validation::report::{Check, SummaryRow};
 use validation::{cases, Tier};
 
 use crate::output::{self, SnapshotOutcome};
-use crate::parse_tier;
 
 /// Options of `validate`.
 #[derive(Clone, Debug)]
@@ -118,47 +117,25 @@ fn lookup(name: &str) -> Result<&'static cases::Case> {
     })
 }
 
-fn value<'a>(args: &'a [String], i: &mut usize, flag: &str) -> Result<&'a str> {
-    *i += 1;
-    args.get(*i)
-        .map(String::as_str)
-        .with_context(|| format!("{flag} needs a value"))
-}
-
-/// Parses `validate`'s arguments.
-pub fn parse(args: &[String]) -> Result<ValidateOptions> {
+/// `validate`'s options from its command line: the named cases (the suite when none are
+/// named, the ablation alone with `ablation`).
+pub fn options(
+    names: &[String],
+    ablation: bool,
+    tier: Tier,
+    jobs: usize,
+    resume: bool,
+    accept: bool,
+    out: Option<PathBuf>,
+) -> Result<ValidateOptions> {
     let mut o = ValidateOptions {
-        cases: Vec::new(),
-        tier: Tier::Standard,
-        jobs: 1,
-        resume: false,
-        accept: false,
-        out: workspace_root().join("target/validation"),
+        cases: names.iter().map(|n| lookup(n)).collect::<Result<_>>()?,
+        tier,
+        jobs,
+        resume,
+        accept,
+        out: out.unwrap_or_else(|| workspace_root().join("target/validation")),
     };
-    let mut ablation = false;
-    let mut i = 0;
-    while i < args.len() {
-        match args[i].as_str() {
-            "--tier" => o.tier = parse_tier(value(args, &mut i, "--tier")?)?,
-            "--jobs" => {
-                let v = value(args, &mut i, "--jobs")?;
-                o.jobs = v
-                    .parse()
-                    .ok()
-                    .filter(|&n| n > 0)
-                    .with_context(|| format!("--jobs must be a positive integer, got `{v}`"))?;
-            }
-            "--resume" => o.resume = true,
-            "--accept-snapshots" => o.accept = true,
-            "--ablation" => ablation = true,
-            "--out" => o.out = PathBuf::from(value(args, &mut i, "--out")?),
-            flag if flag.starts_with('-') => {
-                bail!("unknown option `{flag}`; see `cargo xtask help`")
-            }
-            name => o.cases.push(lookup(name)?),
-        }
-        i += 1;
-    }
     if ablation {
         // The ablation alone: it runs the suite's scenes itself.
         if !o.cases.is_empty() {
@@ -172,26 +149,19 @@ pub fn parse(args: &[String]) -> Result<ValidateOptions> {
     Ok(o)
 }
 
-/// Parses `run-case`'s arguments.
-pub fn parse_run_case(args: &[String]) -> Result<RunCaseOptions> {
-    let name = args.first().context("run-case needs a case name")?;
-    let mut o = RunCaseOptions {
+/// `run-case`'s options.
+pub fn run_case_options(
+    name: &str,
+    tier: Tier,
+    accept: bool,
+    out: Option<PathBuf>,
+) -> Result<RunCaseOptions> {
+    Ok(RunCaseOptions {
         case: lookup(name)?,
-        tier: Tier::Standard,
-        accept: false,
-        out: workspace_root().join("target/validation"),
-    };
-    let mut i = 1;
-    while i < args.len() {
-        match args[i].as_str() {
-            "--tier" => o.tier = parse_tier(value(args, &mut i, "--tier")?)?,
-            "--accept-snapshots" => o.accept = true,
-            "--out" => o.out = PathBuf::from(value(args, &mut i, "--out")?),
-            other => bail!("unknown run-case argument `{other}`"),
-        }
-        i += 1;
-    }
-    Ok(o)
+        tier,
+        accept,
+        out: out.unwrap_or_else(|| workspace_root().join("target/validation")),
+    })
 }
 
 /// Finished runs of a case as JSON files in `<out>/<case>/runs/`, written atomically, so

@@ -74,23 +74,7 @@ enum Command {
     },
     /// Draw one frame of a run: its fluid particles coloured by a field, at the frame
     /// nearest to --time.
-    Render {
-        /// The run's output folder (holding particles.pvd).
-        run: PathBuf,
-        /// Simulated time of the frame, seconds.
-        #[arg(long)]
-        time: f64,
-        /// The point array that colours the particles (a scalar field of the frame:
-        /// pressure, free_surface, number_density, turbulent_energy, ...).
-        #[arg(long, default_value = "pressure")]
-        field: String,
-        /// Only the particles with A <= x <= B, metres.
-        #[arg(long, value_name = "A:B", value_parser = parse_range)]
-        x_range: Option<(f64, f64)>,
-        /// The SVG to write (default: RUN/plots/frame_T.svg).
-        #[arg(long)]
-        out: Option<PathBuf>,
-    },
+    Render(mps_plot::render::RenderOptions),
     /// Check a scene and print particle counts, steps and memory, without running it.
     Check {
         /// The scene file.
@@ -114,16 +98,6 @@ fn set_keys(path: &std::path::Path, text: &str, sets: &[String]) -> Result<Strin
         })
 }
 
-fn parse_range(s: &str) -> Result<(f64, f64), String> {
-    let (a, b) = s.split_once(':').ok_or("use A:B")?;
-    let n = |v: &str| {
-        v.trim()
-            .parse::<f64>()
-            .map_err(|_| format!("`{v}` is not a number"))
-    };
-    Ok((n(a)?, n(b)?))
-}
-
 /// An error of the figures, as the program reports it.
 fn figure_error(e: anyhow::Error) -> CliError {
     CliError::Usage(format!("{e:#}"))
@@ -143,29 +117,9 @@ fn main() -> ExitCode {
                 })
                 .map_err(figure_error)
         }
-        Command::Render {
-            run,
-            time,
-            field,
-            x_range,
-            out,
-        } => {
-            let out = out.unwrap_or_else(|| run.join("plots").join(format!("frame_{time}.svg")));
-            let options = mps_plot::render::RenderOptions {
-                run,
-                time,
-                field,
-                x_range,
-                out,
-            };
-            std::fs::create_dir_all(options.out.parent().unwrap_or(std::path::Path::new(".")))
-                .map_err(|e| CliError::Io {
-                    path: options.out.clone(),
-                    error: e.to_string(),
-                })
-                .and_then(|()| mps_plot::render::render(&options).map_err(figure_error))
-                .map(|()| 0)
-        }
+        Command::Render(options) => mps_plot::render::render(&options)
+            .map(|()| 0)
+            .map_err(figure_error),
         Command::Check { scene, sets } => read_scene(&scene)
             .and_then(|text| set_keys(&scene, &text, &sets))
             .and_then(|text| mps_cli::check::check(&scene, &text))

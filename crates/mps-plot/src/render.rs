@@ -1,4 +1,4 @@
-//! `cargo xtask render`: a picture of one frame of an `mps run` output folder, fluid
+//! `mps render` (and `cargo xtask render`): a picture of one frame of an `mps run` output folder, fluid
 //! particles coloured by a field, for reports and the README.
 
 use std::path::{Path, PathBuf};
@@ -8,63 +8,46 @@ use vtkio::model::{Attribute, DataSet, Piece, Vtk};
 
 use crate::chart::{field_panels, FieldPanel};
 
-/// Options of `render`.
-#[derive(Debug)]
+/// Options of `render`, as `mps render` and `cargo xtask render` take them.
+#[derive(Debug, clap::Args)]
 pub struct RenderOptions {
-    /// The run's output folder (holding `particles.pvd`).
+    /// The run's output folder (holding particles.pvd).
     pub run: PathBuf,
-    /// Simulated time of the frame to draw (the nearest frame is taken).
+    /// Simulated time of the frame to draw (the nearest frame is taken), seconds.
+    #[arg(long)]
     pub time: f64,
-    /// Point array that colours the particles.
+    /// The point array that colours the fluid particles (a scalar field of the frame:
+    /// pressure, free_surface, number_density, turbulent_energy, ...).
+    #[arg(long, default_value = "pressure")]
     pub field: String,
-    /// Crop in x, metres.
+    /// Only the particles with A <= x <= B, metres.
+    #[arg(long, value_name = "A:B", value_parser = parse_range)]
     pub x_range: Option<(f64, f64)>,
-    /// The SVG to write.
-    pub out: PathBuf,
+    /// The SVG to write (default: RUN/plots/frame_T.svg).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
 }
 
-/// Parses `RUN_DIR --time T [--field NAME] [--x-range A:B] --out FILE.svg`.
-pub fn parse(args: &[String]) -> Result<RenderOptions> {
-    let mut run = None;
-    let (mut time, mut field, mut x_range, mut out) = (None, "pressure".to_string(), None, None);
-    let mut it = args.iter();
-    while let Some(a) = it.next() {
-        let mut value = |name: &str| {
-            it.next()
-                .cloned()
-                .with_context(|| format!("{name} needs a value"))
-        };
-        match a.as_str() {
-            "--time" => {
-                let v = value("--time")?;
-                time = Some(
-                    v.parse()
-                        .with_context(|| format!("--time {v}: not a number"))?,
-                );
-            }
-            "--field" => field = value("--field")?,
-            "--x-range" => {
-                let v = value("--x-range")?;
-                let (a, b) = v
-                    .split_once(':')
-                    .with_context(|| format!("--x-range {v}: use A:B"))?;
-                x_range = Some((
-                    a.parse().with_context(|| format!("--x-range {v}"))?,
-                    b.parse().with_context(|| format!("--x-range {v}"))?,
-                ));
-            }
-            "--out" => out = Some(PathBuf::from(value("--out")?)),
-            s if s.starts_with("--") => bail!("unknown option {s}"),
-            s => run = Some(PathBuf::from(s)),
-        }
+impl RenderOptions {
+    /// The SVG written: `out`, or `RUN/plots/frame_T.svg`.
+    pub fn out_path(&self) -> PathBuf {
+        self.out.clone().unwrap_or_else(|| {
+            self.run
+                .join("plots")
+                .join(format!("frame_{}.svg", self.time))
+        })
     }
-    Ok(RenderOptions {
-        run: run.context("name the run's output folder")?,
-        time: time.context("--time is required")?,
-        field,
-        x_range,
-        out: out.context("--out FILE.svg is required")?,
-    })
+}
+
+/// Parses an x range `A:B` (metres) as `--x-range` takes it.
+pub fn parse_range(s: &str) -> std::result::Result<(f64, f64), String> {
+    let (a, b) = s.split_once(':').ok_or("use A:B")?;
+    let n = |v: &str| {
+        v.trim()
+            .parse::<f64>()
+            .map_err(|_| format!("`{v}` is not a number"))
+    };
+    Ok((n(a)?, n(b)?))
 }
 
 /// The particle frames of a collection: (time, file).
@@ -147,8 +130,13 @@ pub fn render(o: &RenderOptions) -> Result<()> {
         .map_err(|e| anyhow::anyhow!("{}: {e}", o.run.join("scene.toml").display()))?;
     let l0 = scene.particles.size;
     let unit = if o.field == "pressure" { " [Pa]" } else { "" };
+    let out = o.out_path();
+    if let Some(folder) = out.parent() {
+        std::fs::create_dir_all(folder)
+            .with_context(|| format!("creating {}", folder.display()))?;
+    }
     field_panels(
-        &o.out,
+        &out,
         &scene.name,
         &format!("{}{unit}", o.field),
         None,
@@ -160,7 +148,7 @@ pub fn render(o: &RenderOptions) -> Result<()> {
             value: v,
         }],
     )?;
-    println!("wrote {} (frame {file}, t = {time:.4} s)", o.out.display());
+    println!("wrote {} (frame {file}, t = {time:.4} s)", out.display());
     Ok(())
 }
 
@@ -196,16 +184,5 @@ mod tests {
             .to_string()
             .contains("no particle frames"));
         std::fs::remove_dir_all(&dir).unwrap();
-    }
-
-    #[test]
-    fn options_are_checked() {
-        let args = |s: &str| s.split_whitespace().map(String::from).collect::<Vec<_>>();
-        let o = parse(&args("out/x --time 2.5 --x-range 1.0:1.5 --out a.svg")).unwrap();
-        assert_eq!(o.x_range, Some((1.0, 1.5)));
-        assert_eq!(o.field, "pressure");
-        assert!(parse(&args("out/x --out a.svg")).is_err());
-        assert!(parse(&args("out/x --time x --out a.svg")).is_err());
-        assert!(parse(&args("out/x --time 1 --x-range 1 --out a.svg")).is_err());
     }
 }

@@ -40,20 +40,10 @@ pub fn wall_pressure(
     density: f64,
     gravity: Vec2,
 ) -> Option<f64> {
-    let r2max = radius * radius;
-    let (mut num, mut den) = (0.0, 0.0);
-    for i in 0..p.len() {
-        if p.kind[i] != ParticleKind::Fluid {
-            continue;
-        }
-        let r = wall - p.position[i];
-        let w = weight_sq(r.norm_squared(), r2max);
-        if w > 0.0 {
-            num += w * (p.pressure[i] + density * gravity.dot(&r));
-            den += w;
-        }
-    }
-    (den > 0.0).then(|| (num / den).max(0.0))
+    kernel_average(p, wall, radius, |i| {
+        p.pressure[i] + density * gravity.dot(&(wall - p.position[i]))
+    })
+    .map(|pw| pw.max(0.0))
 }
 
 /// Force per unit width (N/m) that the water's pressure exerts on the wall polyline
