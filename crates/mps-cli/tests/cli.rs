@@ -999,3 +999,37 @@ fn mps_plot_and_render_draw_a_run_from_its_folder() {
     assert!(text.contains("vorticity"), "{text}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// `cargo install --path crates/mps-cli` (README) gives a working `mps`. The test installs
+/// the test profile's build, which `cargo test` has just made, into a temporary root, so
+/// that it costs seconds; the release install differs only in the profile.
+#[test]
+fn cargo_install_gives_a_working_mps() {
+    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+    let root = tmp("install");
+    let o = std::process::Command::new(cargo)
+        .args([
+            "install",
+            "--quiet",
+            "--offline",
+            "--locked",
+            "--profile",
+            "test",
+            "--path",
+        ])
+        .arg(env!("CARGO_MANIFEST_DIR"))
+        .arg("--root")
+        .arg(&root)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = std::process::Command::new(root.join("bin").join("mps"))
+        .arg("--version")
+        .output()
+        .unwrap();
+    assert_eq!(
+        String::from_utf8_lossy(&o.stdout).trim(),
+        format!("mps {}", env!("CARGO_PKG_VERSION"))
+    );
+    let _ = std::fs::remove_dir_all(&root);
+}
