@@ -13,6 +13,7 @@
 //! describes each command.
 
 mod output;
+mod readme;
 mod validate;
 
 use mps_plot::render;
@@ -83,6 +84,9 @@ enum Command {
     Render(render::RenderOptions),
     /// List the cases.
     List,
+    /// Write the README's headline table from the recorded standard tier
+    /// (validation/snapshots/*__standard.snap); a test fails while it is stale.
+    Readme,
 }
 
 fn main() -> ExitCode {
@@ -105,6 +109,12 @@ fn main() -> ExitCode {
         } => validate::run_case_options(&case, tier, accept_snapshots, out)
             .and_then(|o| validate::run_case(&o)),
         Command::Render(options) => render::render(&options).map(|()| true),
+        Command::Readme => {
+            let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+                .parent()
+                .expect("xtask lives in the workspace");
+            readme::write(root).map(|()| true)
+        }
         Command::List => {
             for c in validation::cases::CASES {
                 let marker = if c.in_default_suite {

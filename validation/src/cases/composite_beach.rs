@@ -27,6 +27,7 @@ use std::path::PathBuf;
 
 use mps_core::wavemaker::{PaddleMotion, TanhPaddle};
 use mps_core::{ParticleKind, Vec2};
+use mps_scene::build::WALL_FORCE_PIECES_PER_L0;
 use mps_scene::format::{DomainSpec, PaddleSpec};
 use mps_scene::Scene;
 use serde::{Deserialize, Serialize};
@@ -34,7 +35,7 @@ use serde_json::json;
 
 use crate::cases::runup::with_cost;
 use crate::cases::{run_concurrently, scene_hash, CaseError, Context, Scheduled};
-use crate::probes::{runup_layer, runup_tip_and_film, surface_elevation_in, LayerRule};
+use crate::probes::{runup_layer, runup_tip_and_film, surface_elevation_in, wall_force, LayerRule};
 use crate::report::{
     CaseReport, Check, Curve, CurveStyle, Figure, Limit, Panel, SummaryRow, Table,
 };
@@ -393,6 +394,10 @@ pub struct RunResult {
     /// (tip, film, then the judged layer) above the still level, m (NaN where a probe
     /// sees no water).
     pub samples: Vec<Vec<f64>>,
+    /// Every sample's horizontal force of the water on the vertical wall per unit
+    /// width, N/m (`probes::wall_force`; empty in runs stored before it was recorded).
+    #[serde(default)]
+    pub wall_force: Vec<f64>,
     /// Laboratory time minus model time, from the G4 crests.
     pub clock_offset: f64,
     /// Fastest fluid particle over the run, m/s.
@@ -491,6 +496,10 @@ pub fn run_one_with(
     let mut gauge_x = vec![spec.wave.g4_lab_x() - SHORTENING];
     gauge_x.extend(GAUGE_LAB_X.iter().map(|x| x - SHORTENING));
     let line = [Vec2::new(WALL_X, WALL_TOP), Vec2::new(WALL_X, WALL_FOOT)];
+    // The wall from its foot up, the water on the line's left.
+    let force_line = [line[1], line[0]];
+    let force_radius = sim.params.density_radius_over_l0 * l0;
+    let mut forces: Vec<f64> = Vec::new();
     let resting: Vec<Vec2> = sim.scene.walls[0].points[1..]
         .iter()
         .map(|p| Vec2::new(p[0], p[1]))
@@ -550,6 +559,16 @@ pub fn run_one_with(
                 row.push(layer.map_or(f64::NAN, |y| y - still));
                 let g4 = row[1];
                 samples.push(row);
+                let (force, _) = wall_force(
+                    p,
+                    &force_line,
+                    force_line[0],
+                    l0 / WALL_FORCE_PIECES_PER_L0,
+                    force_radius,
+                    sim.physics.density,
+                    sim.physics.gravity,
+                );
+                forces.push(force.x);
                 max_nu = p
                     .eddy_viscosity
                     .iter()
@@ -597,6 +616,7 @@ pub fn run_one_with(
         l0,
         still_level: still,
         samples,
+        wall_force: forces,
         clock_offset,
         max_speed,
         wall_corrections: corrections,
@@ -611,6 +631,47 @@ pub fn run_one_with(
         result.frames = fig16_frames(&result, measured, stored);
     }
     Ok(result)
+}
+
+/// The water's horizontal force on the vertical wall (per unit width): its maximum and
+/// when (laboratory clock), against the still water's `rho g d_w^2 / 2` at the wall
+/// (`d_w`, the model's still depth there). Nulls for a run stored without the force.
+fn wall_force_metrics(r: &RunResult) -> serde_json::Value {
+    let still_depth = r.still_level - WALL_FOOT;
+    let still_force = 0.5 * 1000.0 * 9.81 * still_depth * still_depth;
+    let max = r
+        .wall_force
+        .iter()
+        .zip(&r.samples)
+        .filter(|(f, _)| f.is_finite())
+        .fold(None::<(f64, f64)>, |best, (&f, row)| match best {
+            Some((b, _)) if b >= f => best,
+            _ => Some((f, row[0] + r.clock_offset)),
+        });
+    // MPS's pressure spikes at impacts (a particle or two at the wall): the maximum of
+    // the force averaged over the gauges' window too.
+    let half = GAUGE_SMOOTHING / 2;
+    let finite: Vec<f64> = r
+        .wall_force
+        .iter()
+        .map(|f| if f.is_finite() { *f } else { 0.0 })
+        .collect();
+    let smoothed_max = (0..finite.len())
+        .map(|k| {
+            let w = &finite[k.saturating_sub(half)..(k + half + 1).min(finite.len())];
+            w.iter().sum::<f64>() / w.len() as f64
+        })
+        .fold(f64::NEG_INFINITY, f64::max);
+    match max {
+        Some((f, t)) => json!({
+            "max_n_per_m": f, "max_time_s": t,
+            "max_averaged_n_per_m": smoothed_max,
+            "averaged_over_s": GAUGE_SMOOTHING as f64 * SAMPLE,
+            "still_water_n_per_m": still_force, "max_over_still_water": f / still_force,
+            "measure": "pressure extrapolated to the wall and integrated (probes::wall_force), every sample",
+        }),
+        None => json!({"max_n_per_m": null, "max_time_s": null}),
+    }
 }
 
 /// The model's series of one column (1-7 gauges, 8 tip, 9 film) on the laboratory clock,
@@ -901,6 +962,7 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
                 "collisions_per_step": r.collisions as f64 / steps,
                 "stranded_cluster_particles_released": r.stranded_released,
                 "fluid_behind_walls": r.outside,
+                "wall_force": wall_force_metrics(r),
             }),
             &r.stats,
         ));
@@ -960,6 +1022,7 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
         t.columns.push("R tip [m]".into());
         t.columns.push("R film [m]".into());
         t.columns.push("R [m]".into());
+        t.columns.push("F wall [N/m]".into());
         let smoothed: Vec<Vec<(f64, f64)>> =
             (0..GAUGES.len()).map(|g| gauge_series(r, g)).collect();
         t.rows = r
@@ -970,6 +1033,7 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
                 let mut v = vec![row[0] + r.clock_offset];
                 v.extend(smoothed.iter().map(|s| s[k].1));
                 v.extend_from_slice(&row[8..]);
+                v.push(r.wall_force.get(k).copied().unwrap_or(f64::NAN));
                 v
             })
             .collect();
@@ -1202,6 +1266,31 @@ fn figures(results: &[RunResult], list: &[Spec]) -> Vec<Figure> {
             panels: [0, 2, 4, 6].iter().map(|&g| panels[g].clone()).collect(),
             shared_legend: false,
         });
+        if runs.iter().any(|(r, _)| !r.wall_force.is_empty()) {
+            figures.push(Figure::Lines {
+                name: format!("wall_force_{name}"),
+                title: format!(
+                    "Case {}: the water's horizontal force on the vertical wall, per unit width",
+                    wave.key()
+                ),
+                x_label: "t [s]".into(),
+                y_label: "F [N/m]".into(),
+                x_log: false,
+                y_log: false,
+                y_range: None,
+                curves: runs
+                    .iter()
+                    .map(|(r, s)| Curve {
+                        label: format!("MPS, {} paddle, l0 = {} m", r.paddle.key(), r.l0),
+                        table: format!("model_{}", s.label()),
+                        x: "t [s]".into(),
+                        y: "F wall [N/m]".into(),
+                        style: CurveStyle::Line,
+                    })
+                    .collect(),
+                frame: None,
+            });
+        }
     }
     for (r, s) in results.iter().zip(list) {
         if r.frames.is_empty() {
