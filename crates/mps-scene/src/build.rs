@@ -20,8 +20,8 @@ use mps_core::{ParticleKind, Particles, Physics, Solver, Vec2};
 use crate::error::SceneError;
 use crate::format::*;
 use crate::probes::{
-    kernel_average, runup_film, runup_layer, runup_tip, surface_elevation_in, wall_force,
-    LayerRule, RunupMeasure,
+    column_depth, kernel_average, runup_film, runup_layer, runup_tip, surface_elevation_in,
+    wall_force, LayerRule, RunupMeasure,
 };
 
 /// Layers of a fixed-particle wall (wall layer plus dummies): `ceil(re_lap / l0) = 4` for
@@ -83,8 +83,11 @@ pub enum Probe {
         x: f64,
         /// Still level.
         still_level: f64,
-        /// Half-width of the strip, metres.
+        /// Half-width of the strip (of the triangular weight, by volume), metres.
         half_width: f64,
+        /// By volume: the column's depth at the start ([`column_depth`]), which the
+        /// gauge reads its elevation from.
+        start_depth: Option<f64>,
     },
     /// Kernel average of a particle quantity at a point.
     PointAverage {
@@ -282,7 +285,11 @@ impl Simulation {
                     x,
                     still_level,
                     half_width,
-                } => surface_elevation_in(particles, *x, *half_width, l0, *still_level),
+                    start_depth,
+                } => match start_depth {
+                    None => surface_elevation_in(particles, *x, *half_width, l0, *still_level),
+                    Some(start) => Some(column_depth(particles, *x, *half_width, l0) - start),
+                },
                 Probe::PointAverage {
                     point,
                     radius,
@@ -1036,6 +1043,7 @@ pub fn build(scene: &Scene) -> Result<Simulation, SceneError> {
                 x,
                 still_level,
                 half_width_over_l0,
+                measure,
                 ..
             } => {
                 if !x.is_finite() {
@@ -1044,12 +1052,20 @@ pub fn build(scene: &Scene) -> Result<Simulation, SceneError> {
                         format!("must be finite, got {x}"),
                     ));
                 }
-                let w = half_width_over_l0.unwrap_or(0.5);
+                let by_volume = *measure == GaugeMeasureSpec::Volume;
+                let w = half_width_over_l0.unwrap_or(if by_volume { 2.0 } else { 0.5 });
                 positive(&format!("{key}.half_width_over_l0"), w)?;
+                if by_volume && (w < 1.0 || w.fract() != 0.0) {
+                    return Err(SceneError::at(
+                        format!("{key}.half_width_over_l0"),
+                        format!("a gauge by volume needs a whole number of spacings, at least 1, got {w}"),
+                    ));
+                }
                 Probe::WaveGauge {
                     x: *x,
                     still_level: still(*still_level)?,
                     half_width: w * l0,
+                    start_depth: by_volume.then(|| column_depth(&particles, *x, w * l0, l0)),
                 }
             }
             ProbeSpec::Pressure {

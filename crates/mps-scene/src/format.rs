@@ -532,9 +532,13 @@ pub enum ProbeSpec {
         /// Still level, metres (default: the still-water level of the scene).
         #[serde(default)]
         still_level: Option<f64>,
-        /// Half-width of the strip over l0 (default 0.5).
+        /// Half-width of the strip over l0 (default 0.5; with `measure = "volume"`, the
+        /// half-width of the triangular weight, a whole number of spacings, default 2).
         #[serde(default)]
         half_width_over_l0: Option<f64>,
+        /// What the gauge reads (default `top`, the highest particle).
+        #[serde(default)]
+        measure: GaugeMeasureSpec,
     },
     /// Kernel-averaged fluid pressure at a point, Pa.
     Pressure {
@@ -633,6 +637,19 @@ impl ProbeSpec {
             | ProbeSpec::Runup { name, .. } => name,
         }
     }
+}
+
+/// `measure` of a wave gauge (docs/scene-format.md).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum GaugeMeasureSpec {
+    /// The highest fluid particle in the strip, plus l0/2 (METHOD.md section 9).
+    #[default]
+    Top,
+    /// The water's volume over the gauge: the particles' area `l0^2` spread over a
+    /// triangular weight in x, against the same at the start, so a particle's jump
+    /// between rows moves it by a fraction of l0, not a whole one.
+    Volume,
 }
 
 /// `measure` of a run-up probe (docs/runup-measures.md).

@@ -113,6 +113,24 @@ pub fn surface_elevation_in(
     top.map(|t| t + 0.5 * l0 - still_level)
 }
 
+/// The depth of water over `x` by volume: every fluid particle's area `l0^2` spread in x
+/// by a triangular weight of half-width `half_width` (`(1 - |x_i - x| / b) / b`), summed.
+/// On a lattice of spacing `l0` and a half-width of a whole number of spacings it is the
+/// lattice's depth exactly, wherever `x` falls between columns; a particle that moves up
+/// or down does not change it, one that moves sideways changes it by a fraction of l0.
+pub fn column_depth(p: &Particles, x: f64, half_width: f64, l0: f64) -> f64 {
+    let mut sum = 0.0;
+    for i in 0..p.len() {
+        if p.kind[i] == ParticleKind::Fluid {
+            let d = (p.position[i].x - x).abs();
+            if d < half_width {
+                sum += 1.0 - d / half_width;
+            }
+        }
+    }
+    sum * l0 * l0 / half_width
+}
+
 /// Run-up tip (METHOD.md section 9): the highest fluid particle within `band` of the
 /// wall polyline (on either side of it, whichever way the polyline runs) that is still
 /// connected to the main body, through chains of particles
@@ -367,6 +385,34 @@ mod tests {
             }
         }
         p
+    }
+
+    #[test]
+    fn column_depth_is_the_lattice_depth_wherever_the_gauge_stands() {
+        use super::*;
+        let (l0, depth) = (0.01, 0.1);
+        let p = water_column(l0, 0.5, depth, |_| 0.0);
+        for k in 0..20 {
+            let x = 0.2 + 0.0007 * k as f64;
+            for half_width in [l0, 2.0 * l0, 3.0 * l0] {
+                let h = column_depth(&p, x, half_width, l0);
+                assert!(
+                    (h - depth).abs() < 1e-12,
+                    "{h} at x = {x}, b = {half_width}"
+                );
+            }
+        }
+        // A particle that jumps a row up leaves the depth as it was; one more particle on
+        // top over the gauge raises it by a fraction of l0.
+        let mut q = p.clone();
+        let top = (0..q.len())
+            .max_by(|&a, &b| q.position[a].y.total_cmp(&q.position[b].y))
+            .unwrap();
+        q.position[top].y += l0;
+        assert!((column_depth(&q, 0.25, 2.0 * l0, l0) - depth).abs() < 1e-12);
+        q.push(ParticleKind::Fluid, Vec2::new(0.25, depth + 0.5 * l0));
+        let raised = column_depth(&q, 0.25, 2.0 * l0, l0) - depth;
+        assert!((raised - 0.5 * l0).abs() < 1e-12, "{raised}");
     }
 
     #[test]
