@@ -154,45 +154,38 @@ fn every_shipped_scene_survives_five_perturbations() {
 /// The largest fluid speed in one second of a scene's still water (walls held where they
 /// are at t = 0), after `settle` seconds of settling, over `sqrt(g h)`; and where.
 fn still_water(text: &str, size: f64, settle: Option<f64>) -> (f64, Vec2) {
-    {
-        let mut scene = mps_scene::Scene::from_toml(text).unwrap();
-        scene.particles.settle = settle;
-        let text = toml_of(&scene);
-        let sim = coarse(&text, size, 1.0, None);
-        let bed = sim
-            .scene
-            .walls
-            .iter()
-            .flat_map(|w| w.points.iter().map(|p| p[1]))
-            .fold(f64::INFINITY, f64::min);
-        // The water's top: the still level, or the top of the particle layer plus l0/2.
-        let top = sim.still_level.unwrap_or_else(|| {
-            let p = &sim.state.particles;
-            p.indices_of(ParticleKind::Fluid)
-                .map(|i| p.position[i].y)
-                .fold(f64::NEG_INFINITY, f64::max)
-                + 0.5 * size
-        });
-        let depth = top - bed;
-        let mut state = sim.state.clone();
-        let mut solver = sim.solver().unwrap();
-        let mut fastest = (0.0f64, Vec2::zeros());
-        run_with_threads(1, &mut solver, &mut state, sim.end_time, |s, _| {
-            let p = &s.particles;
-            for i in p.indices_of(ParticleKind::Fluid) {
-                let v = p.velocity[i].norm();
-                if v > fastest.0 {
-                    fastest = (v, p.position[i]);
-                }
+    let mut scene = mps_scene::Scene::from_toml(text).unwrap();
+    scene.particles.settle = settle;
+    let sim = coarse(&scene.to_toml(), size, 1.0, None);
+    let bed = sim
+        .scene
+        .walls
+        .iter()
+        .flat_map(|w| w.points.iter().map(|p| p[1]))
+        .fold(f64::INFINITY, f64::min);
+    // The water's top: the still level, or the top of the particle layer plus l0/2.
+    let top = sim.still_level.unwrap_or_else(|| {
+        let p = &sim.state.particles;
+        p.indices_of(ParticleKind::Fluid)
+            .map(|i| p.position[i].y)
+            .fold(f64::NEG_INFINITY, f64::max)
+            + 0.5 * size
+    });
+    let depth = top - bed;
+    let mut state = sim.state.clone();
+    let mut solver = sim.solver().unwrap();
+    let mut fastest = (0.0f64, Vec2::zeros());
+    run_with_threads(1, &mut solver, &mut state, sim.end_time, |s, _| {
+        let p = &s.particles;
+        for i in p.indices_of(ParticleKind::Fluid) {
+            let v = p.velocity[i].norm();
+            if v > fastest.0 {
+                fastest = (v, p.position[i]);
             }
-        })
-        .unwrap();
-        (fastest.0 / (9.81 * depth).sqrt(), fastest.1)
-    }
-}
-
-fn toml_of(scene: &mps_scene::Scene) -> String {
-    scene.to_toml()
+        }
+    })
+    .unwrap();
+    (fastest.0 / (9.81 * depth).sqrt(), fastest.1)
 }
 
 /// Flat-bedded tanks, whose lattice fills the water: their still water must stay still.

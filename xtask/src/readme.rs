@@ -30,8 +30,20 @@ fn snapshot(dir: &Path, case: &str) -> Result<BTreeMap<String, f64>> {
 
 /// The table, as markdown lines.
 pub fn headline_table(snapshots: &Path) -> Result<String> {
+    // Each case's snapshot read once.
+    let mut cases: BTreeMap<String, BTreeMap<String, f64>> = BTreeMap::new();
+    for case in [
+        "hydrostatic",
+        "solitary_profile",
+        "runup_vertical_wall",
+        "runup_slope",
+        "wall_treatment",
+        "composite_beach",
+    ] {
+        cases.insert(case.into(), snapshot(snapshots, case)?);
+    }
     let get = |case: &str, key: &str| -> Result<f64> {
-        snapshot(snapshots, case)?
+        cases[case]
             .get(key)
             .copied()
             .with_context(|| format!("{case}__standard.snap has no `{key}`"))

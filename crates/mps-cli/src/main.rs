@@ -87,7 +87,11 @@ enum Command {
 
 /// The scene text with its walls' `points_file`s read (relative to the scene's folder)
 /// and `--set` applied, errors naming the scene file.
-fn set_keys(path: &std::path::Path, text: &str, sets: &[String]) -> Result<String, CliError> {
+fn prepare_scene_text(
+    path: &std::path::Path,
+    text: &str,
+    sets: &[String],
+) -> Result<String, CliError> {
     let folder = path.parent().unwrap_or(std::path::Path::new("."));
     let read = |name: &str| std::fs::read_to_string(folder.join(name)).map_err(|e| e.to_string());
     mps_scene::inline_point_files(text, read)
@@ -121,7 +125,7 @@ fn main() -> ExitCode {
             .map(|()| 0)
             .map_err(figure_error),
         Command::Check { scene, sets } => read_scene(&scene)
-            .and_then(|text| set_keys(&scene, &text, &sets))
+            .and_then(|text| prepare_scene_text(&scene, &text, &sets))
             .and_then(|text| mps_cli::check::check(&scene, &text))
             .map(|report| {
                 print!("{report}");
@@ -160,7 +164,7 @@ fn main() -> ExitCode {
             let start = match (scene, restart) {
                 (_, Some(checkpoint)) => Ok(Start::Restart(checkpoint)),
                 (Some(path), None) => read_scene(&path)
-                    .and_then(|text| set_keys(&path, &text, &sets))
+                    .and_then(|text| prepare_scene_text(&path, &text, &sets))
                     .map(|text| Start::Scene { text, path }),
                 (None, None) => Err(CliError::Usage("give a scene file or --restart".into())),
             };
