@@ -1010,8 +1010,9 @@ fn mps_plot_and_render_draw_a_run_from_its_folder() {
 }
 
 /// `cargo install --path crates/mps-cli` (README) gives a working `mps`. The test installs
-/// the test profile's build, which `cargo test` has just made, into a temporary root, so
-/// that it costs seconds; the release install differs only in the profile.
+/// the test profile's build into a temporary root; `cargo install` builds in a folder of
+/// its own, so this is a second build of `mps` and its dependencies (about two minutes on
+/// two cores); the release install differs only in the profile.
 #[test]
 fn cargo_install_gives_a_working_mps() {
     let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
