@@ -22,8 +22,12 @@ fn main() {
     for seed in 0..=seeds {
         // Seed 0 is the scene as it stands.
         let perturb = (seed > 0).then_some(seed);
-        let r =
-            composite_beach::run_one_with(&spec, &measured, 1, |s| s.particles.perturb = perturb);
+        let r = composite_beach::run_one_with(
+            &spec,
+            &measured,
+            &validation::checkpoints::Slot::threads(1),
+            |s| s.particles.perturb = perturb,
+        );
         match r {
             Ok(r) => println!(
                 "seed {seed}: completed, {} steps, fastest particle {:.3} m/s, {} collisions",

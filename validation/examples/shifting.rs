@@ -157,7 +157,12 @@ fn main() {
                 paddle: Paddle::Tanh,
                 l0,
             };
-            let r = composite_beach::run_one_with(&spec, &measured, threads, |s| job.apply(s))?;
+            let r = composite_beach::run_one_with(
+                &spec,
+                &measured,
+                &validation::checkpoints::Slot::threads(threads),
+                |s| job.apply(s),
+            )?;
             let gauges = composite_beach::gauge_metrics(&r, &measured);
             let crest =
                 gauges.iter().map(|g| g.peak_error.abs()).sum::<f64>() / gauges.len() as f64;

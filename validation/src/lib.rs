@@ -11,10 +11,13 @@
 //! - [`analytic`]: solitary waves, run-up laws.
 //! - [`probes`], [`runner`]: re-exported from `mps-scene` (measurements on particle sets;
 //!   the time loop with timing and solver statistics).
+//! - [`checkpoints`]: runs that write checkpoints into a case's store and continue from
+//!   them.
 //! - [`cases`]: one module per paper test, and the registry of cases.
 
 pub mod analytic;
 pub mod cases;
+pub mod checkpoints;
 pub mod report;
 pub mod series;
 pub mod tier;

@@ -71,6 +71,10 @@ enum Command {
         /// Output folder (default: target/validation).
         #[arg(long)]
         out: Option<PathBuf>,
+        /// Wall-clock seconds between a long run's checkpoints; 0: none.
+        #[arg(long, value_name = "SECONDS", default_value_t = validate::DEFAULT_CHECKPOINT_EVERY_S,
+              value_parser = parse_checkpoint_every)]
+        checkpoint_every: f64,
     },
     /// Draw one frame of an `mps run` output folder (as `mps render`).
     Render(render::RenderOptions),
@@ -99,7 +103,8 @@ fn main() -> ExitCode {
             tier,
             accept_snapshots,
             out,
-        } => validate::run_case_options(&case, tier, accept_snapshots, out)
+            checkpoint_every,
+        } => validate::run_case_options(&case, tier, accept_snapshots, out, checkpoint_every)
             .and_then(|o| validate::run_case(&o)),
         Command::Render(options) => render::render(&options).map(|()| true),
         Command::Readme => {
@@ -140,6 +145,13 @@ pub(crate) fn parse_jobs(s: &str) -> Result<usize, String> {
         .ok()
         .filter(|&n: &usize| n > 0)
         .ok_or_else(|| format!("must be a positive integer, got `{s}`"))
+}
+
+pub(crate) fn parse_checkpoint_every(s: &str) -> Result<f64, String> {
+    s.parse()
+        .ok()
+        .filter(|&x: &f64| x.is_finite() && x >= 0.0)
+        .ok_or_else(|| format!("must be a number of seconds, 0 or more, got `{s}`"))
 }
 
 #[cfg(test)]

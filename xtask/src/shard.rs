@@ -120,6 +120,7 @@ pub fn run_shard(o: &ValidateOptions, (k, n): (usize, usize)) -> Result<bool> {
         let shard = Shard::new(keys);
         let store = FileStore {
             dir: o.out.join(case.name).join("runs"),
+            checkpoint_every_s: o.checkpoint_every_s,
         };
         fs::create_dir_all(&store.dir)
             .with_context(|| format!("creating {}", store.dir.display()))?;
@@ -255,6 +256,7 @@ pub fn merge(a: &MergeArgs) -> Result<bool> {
             .out
             .clone()
             .unwrap_or_else(|| validate::workspace_root().join("target/validation")),
+        checkpoint_every_s: validate::checkpoint_interval(validate::DEFAULT_CHECKPOINT_EVERY_S),
     };
     let (mut copied, mut kept) = (0, 0);
     for dir in &a.dirs {

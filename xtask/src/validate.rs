@@ -21,6 +21,7 @@ pub struct ValidateOptions {
     pub(crate) resume: bool,
     pub(crate) accept: bool,
     pub(crate) out: PathBuf,
+    pub(crate) checkpoint_every_s: Option<f64>,
 }
 
 /// Options of the internal `run-case`.
@@ -30,6 +31,7 @@ pub struct RunCaseOptions {
     tier: Tier,
     accept: bool,
     out: PathBuf,
+    checkpoint_every_s: Option<f64>,
 }
 
 /// What a case process leaves in `status.json`, written last: its presence with
@@ -152,6 +154,20 @@ pub struct ValidateArgs {
     /// nothing (`cargo xtask merge` does).
     #[arg(long, value_name = "K/N", value_parser = crate::shard::parse_shard)]
     pub shard: Option<(usize, usize)>,
+    /// Wall-clock seconds between the checkpoints of a long run (the composite beach),
+    /// from which `--resume` continues it; 0: none.
+    #[arg(long, value_name = "SECONDS", default_value_t = DEFAULT_CHECKPOINT_EVERY_S,
+          value_parser = crate::parse_checkpoint_every)]
+    pub checkpoint_every: f64,
+}
+
+/// Seconds of wall time between a run's checkpoints, by default: a cut-off paper-tier run
+/// loses at most this much, at the cost of one write of its state (a few MB) each time.
+pub const DEFAULT_CHECKPOINT_EVERY_S: f64 = 300.0;
+
+/// `Some(seconds)`, or none for 0.
+pub(crate) fn checkpoint_interval(seconds: f64) -> Option<f64> {
+    (seconds > 0.0).then_some(seconds)
 }
 
 /// `validate`'s options from its command line: the named cases (the suite when none are
@@ -167,6 +183,7 @@ pub fn options(a: &ValidateArgs) -> Result<ValidateOptions> {
             .out
             .clone()
             .unwrap_or_else(|| workspace_root().join("target/validation")),
+        checkpoint_every_s: checkpoint_interval(a.checkpoint_every),
     };
     if a.ablation {
         // The ablation alone: it runs the suite's scenes itself.
@@ -187,19 +204,31 @@ pub fn run_case_options(
     tier: Tier,
     accept: bool,
     out: Option<PathBuf>,
+    checkpoint_every: f64,
 ) -> Result<RunCaseOptions> {
     Ok(RunCaseOptions {
         case: lookup(name)?,
         tier,
         accept,
         out: out.unwrap_or_else(|| workspace_root().join("target/validation")),
+        checkpoint_every_s: checkpoint_interval(checkpoint_every),
     })
 }
 
-/// Finished runs of a case as JSON files in `<out>/<case>/runs/`, written atomically, so
-/// that `--resume` continues a long case from its last finished run.
+/// Finished runs of a case as JSON files in `<out>/<case>/runs/`, and the checkpoints of
+/// unfinished ones beside them (`<key>.ckpt`), written atomically, so that `--resume`
+/// continues a long case from its last finished run and each unfinished run from its last
+/// checkpoint.
 pub(crate) struct FileStore {
     pub(crate) dir: PathBuf,
+    /// Seconds between checkpoints; none: no checkpoints.
+    pub(crate) checkpoint_every_s: Option<f64>,
+}
+
+impl FileStore {
+    fn checkpoint_path(&self, key: &str) -> PathBuf {
+        self.dir.join(format!("{key}.ckpt"))
+    }
 }
 
 impl cases::RunStore for FileStore {
@@ -212,6 +241,28 @@ impl cases::RunStore for FileStore {
         if let Err(e) = output::write_atomic(&path, value.to_string().as_bytes()) {
             eprintln!("warning: could not store {}: {e:#}", path.display());
         }
+    }
+
+    fn checkpoint_every_s(&self) -> Option<f64> {
+        self.checkpoint_every_s
+    }
+
+    fn load_checkpoint(&self, key: &str) -> Option<Vec<u8>> {
+        fs::read(self.checkpoint_path(key)).ok()
+    }
+
+    fn save_checkpoint(&self, key: &str, bytes: &[u8]) {
+        let path = self.checkpoint_path(key);
+        if let Err(e) = output::write_atomic(&path, bytes) {
+            eprintln!(
+                "warning: could not write the checkpoint {}: {e:#}",
+                path.display()
+            );
+        }
+    }
+
+    fn remove_checkpoint(&self, key: &str) {
+        let _ = fs::remove_file(self.checkpoint_path(key));
     }
 }
 
@@ -265,6 +316,8 @@ pub fn validate(o: &ValidateOptions) -> Result<bool> {
             if o.accept {
                 cmd.arg("--accept-snapshots");
             }
+            cmd.arg("--checkpoint-every")
+                .arg(o.checkpoint_every_s.unwrap_or(0.0).to_string());
             cmd.env("MPS_THREADS", &threads);
             if o.jobs > 1 {
                 let log = fs::File::create(dir.join("log.txt"))?;
@@ -613,6 +666,7 @@ pub fn run_case(o: &RunCaseOptions) -> Result<bool> {
     let start = Instant::now();
     let store = FileStore {
         dir: dir.join("runs"),
+        checkpoint_every_s: o.checkpoint_every_s,
     };
     let ctx = cases::Context {
         tier: o.tier,
@@ -692,6 +746,31 @@ pub fn run_case(o: &RunCaseOptions) -> Result<bool> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_file_store_keeps_one_checkpoint_per_run_until_the_run_is_stored() {
+        use cases::RunStore;
+        let dir = std::env::temp_dir().join(format!("xtask-store-{}", std::process::id()));
+        fs::create_dir_all(&dir).unwrap();
+        let store = FileStore {
+            dir: dir.clone(),
+            checkpoint_every_s: checkpoint_interval(DEFAULT_CHECKPOINT_EVERY_S),
+        };
+        assert_eq!(store.checkpoint_every_s(), Some(300.0));
+        assert_eq!(store.load_checkpoint("a"), None);
+        store.save_checkpoint("a", b"first");
+        store.save_checkpoint("a", b"second");
+        assert_eq!(store.load_checkpoint("a").as_deref(), Some(&b"second"[..]));
+        assert_eq!(store.load_checkpoint("b"), None);
+        store.remove_checkpoint("a");
+        assert_eq!(store.load_checkpoint("a"), None);
+        let off = FileStore {
+            dir: dir.clone(),
+            checkpoint_every_s: checkpoint_interval(0.0),
+        };
+        assert_eq!(off.checkpoint_every_s(), None);
+        let _ = fs::remove_dir_all(&dir);
+    }
 
     fn status(case: &str, case_wall: f64, runs: &[f64]) -> Status {
         Status {

@@ -13,8 +13,10 @@
 //! - [`probes`]: wave gauges, pressure points, run-up tips on particle sets.
 //! - [`build`]: checks a [`Scene`] and builds a [`Simulation`].
 //! - [`runner`]: the time loop, with timing and pressure-solver statistics.
+//! - [`checkpoint`]: a run's state and bookkeeping as bytes that restart it bitwise.
 
 pub mod build;
+pub mod checkpoint;
 pub mod error;
 pub mod format;
 pub mod overrides;

@@ -48,6 +48,7 @@ use crate::cases::{
     composite_beach, estimated_particle_steps, fnv1a, hydrostatic, run_concurrently, runup_slope,
     runup_vertical_wall, scene_hash, solitary_profile, CaseError, Context, Scheduled,
 };
+use crate::checkpoints::Slot;
 use crate::report::{
     CaseReport, Check, Curve, CurveStyle, Figure, Limit, Panel, SummaryRow, Table,
 };
@@ -357,7 +358,10 @@ fn run_item(tier: Tier, item: &Item, threads: usize) -> Result<Row, String> {
                 paddle: Paddle::Tanh,
                 l0: item.l0,
             };
-            composite_beach::run_one_with(&spec, &measured, threads, |s| change.apply(s)).map(|r| {
+            composite_beach::run_one_with(&spec, &measured, &Slot::threads(threads), |s| {
+                change.apply(s)
+            })
+            .map(|r| {
                 let gauges = composite_beach::gauge_metrics(&r, &measured);
                 let crest =
                     gauges.iter().map(|g| g.peak_error.abs()).sum::<f64>() / gauges.len() as f64;
@@ -460,7 +464,7 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
         NAME,
         &scheduled,
         ctx,
-        |item, threads| run_item(tier, item, threads),
+        |item, slot| run_item(tier, item, slot.threads),
         |r: &Row| match &r.failure {
             Some(f) => format!("stopped: {f}"),
             None => format!(

@@ -37,11 +37,12 @@ use crate::cases::runup::with_cost;
 use crate::cases::{
     estimated_particle_steps, run_concurrently, scene_hash, CaseError, Context, Scheduled,
 };
+use crate::checkpoints::{run_resumable, Slot};
 use crate::probes::{runup_layer, runup_tip_and_film, surface_elevation_in, wall_force, LayerRule};
 use crate::report::{
     CaseReport, Check, Curve, CurveStyle, Figure, Limit, Panel, SummaryRow, Table,
 };
-use crate::runner::{pool, run_controlled, RunStats};
+use crate::runner::{pool, RunStats};
 use crate::series::{clipped_at, normalised_rms, paired, peak, willmott};
 use crate::tier::Tier;
 
@@ -478,15 +479,38 @@ pub fn model_still_level(sim: &mps_scene::Simulation, l0: f64) -> Result<f64, St
 }
 
 /// Runs one spec on `threads` solver threads, to the end of the compared record.
-pub fn run_one(spec: &Spec, measured: &Measured, threads: usize) -> Result<RunResult, String> {
-    run_one_with(spec, measured, threads, |_| {})
+pub fn run_one(spec: &Spec, measured: &Measured, slot: &Slot<'_>) -> Result<RunResult, String> {
+    run_one_with(spec, measured, slot, |_| {})
+}
+
+/// What a run measures as it steps (a checkpoint holds it, [`crate::checkpoints`]).
+#[derive(Debug, Default, Serialize, Deserialize)]
+struct Gathered {
+    /// Rows of time, gauge elevations, run-up tip, film and layer.
+    #[serde(deserialize_with = "crate::cases::nan::rows")]
+    samples: Vec<Vec<f64>>,
+    /// The water's horizontal force on the vertical wall at each sample.
+    #[serde(deserialize_with = "crate::cases::nan::vec")]
+    forces: Vec<f64>,
+    /// Highest G4 elevation so far (NaN before the first reading).
+    #[serde(deserialize_with = "crate::cases::nan::f64")]
+    g4_max: f64,
+    /// Laboratory minus model time, once the G4 crest has passed.
+    offset: Option<f64>,
+    max_speed: f64,
+    corrections: u64,
+    collisions: u64,
+    released: u64,
+    max_nu: f64,
+    /// Frames kept for the Fig. 16 snapshots (the breaking case, tanh paddle).
+    frames: Vec<Frame>,
 }
 
 /// [`run_one`] with the scene changed by `change` first (the ablation).
 pub fn run_one_with(
     spec: &Spec,
     measured: &Measured,
-    threads: usize,
+    slot: &Slot<'_>,
     change: impl FnOnce(&mut Scene),
 ) -> Result<RunResult, String> {
     let l0 = spec.l0;
@@ -504,102 +528,103 @@ pub fn run_one_with(
     // The wall from its foot up, the water on the line's left.
     let force_line = [line[1], line[0]];
     let force_radius = sim.params.density_radius_over_l0 * l0;
-    let mut forces: Vec<f64> = Vec::new();
     let resting: Vec<Vec2> = sim.scene.walls[0].points[1..]
         .iter()
         .map(|p| Vec2::new(p[0], p[1]))
         .collect();
     let (t4_lab, e4) = measured.incident_crest(0);
-    let mut samples: Vec<Vec<f64>> = Vec::new();
-    let mut g4_max = f64::NEG_INFINITY;
-    let mut offset: Option<f64> = None;
-    let (mut max_speed, mut corrections, mut collisions, mut released) = (0.0f64, 0u64, 0u64, 0u64);
-    let mut max_nu = 0.0f64;
-    let mut stored: Vec<Frame> = Vec::new();
     let frames_every = ((0.1 / dt).round() as u64).max(1);
     let keep_frames = spec.wave.breaks() && spec.paddle == Paddle::Tanh;
-    let stats = pool(threads).install(|| {
-        run_controlled(
-            &mut solver,
-            &mut state,
+    let mut g = Gathered {
+        g4_max: f64::NAN,
+        ..Gathered::default()
+    };
+    let observe = |g: &mut Gathered, s: &mps_core::solver::State, report: &mps_core::StepReport| {
+        g.max_speed = g.max_speed.max(report.max_speed);
+        g.corrections += report.wall_corrections as u64;
+        g.collisions += report.collisions as u64;
+        g.released += report.pressure.released as u64;
+        let p = &s.particles;
+        if keep_frames && s.steps.is_multiple_of(frames_every) && g.offset.is_some() {
+            let (mut x, mut y, mut k) = (Vec::new(), Vec::new(), Vec::new());
+            for i in p.indices_of(ParticleKind::Fluid) {
+                if p.position[i].x >= FRAME_FROM_X {
+                    x.push(p.position[i].x as f32);
+                    y.push(p.position[i].y as f32);
+                    k.push(p.turbulent_energy[i] as f32);
+                }
+            }
+            g.frames.push(Frame {
+                phase: String::new(),
+                t: s.time,
+                x,
+                y,
+                k,
+            });
+        }
+        if !s.steps.is_multiple_of(every) {
+            return ControlFlow::Continue(());
+        }
+        let mut row = vec![s.time];
+        row.extend(gauge_x.iter().map(|&x| {
+            surface_elevation_in(p, x, GAUGE_HALF_WIDTH * l0, l0, still).unwrap_or(f64::NAN)
+        }));
+        let (band, link, body) = (1.5 * l0, 1.5 * l0, 0.5 * (still + WALL_FOOT));
+        let to_runup = |y: Option<f64>| y.map_or(f64::NAN, |y| y + 0.5 * l0 - still);
+        let (tip, film) = runup_tip_and_film(p, &line, band, link, body, l0);
+        row.push(to_runup(tip));
+        row.push(to_runup(film));
+        // The layer measure gives the water's top, not a particle's centre.
+        let layer = runup_layer(p, &line, l0, LayerRule::DEFAULT);
+        row.push(layer.map_or(f64::NAN, |y| y - still));
+        let g4 = row[1];
+        g.samples.push(row);
+        let (force, _) = wall_force(
+            p,
+            &force_line,
+            force_line[0],
+            l0 / WALL_FORCE_PIECES_PER_L0,
+            force_radius,
+            sim.physics.density,
+            sim.physics.gravity,
+        );
+        g.forces.push(force.x);
+        g.max_nu = p
+            .eddy_viscosity
+            .iter()
+            .zip(&p.kind)
+            .filter(|(_, &k)| k == ParticleKind::Fluid)
+            .fold(g.max_nu, |m, (v, _)| m.max(*v));
+        // The G4 crest has passed once the elevation there is back below half its
+        // maximum, a maximum of at least half the measured crest (NaN until the first
+        // reading: `max` takes the other).
+        if g4.is_finite() {
+            g.g4_max = g.g4_max.max(g4);
+        }
+        if g.offset.is_none() && g.g4_max > 0.5 * e4 && g4 < 0.5 * g.g4_max {
+            let g4_series: Vec<(f64, f64)> = g.samples.iter().map(|r| (r[0], r[1])).collect();
+            if let Some((t4, _)) = peak(&g4_series, 0.0, s.time) {
+                g.offset = Some(t4_lab - t4);
+            }
+        }
+        match g.offset {
+            Some(o) if s.time + o >= RECORD.1 + 0.05 => ControlFlow::Break(()),
+            _ => ControlFlow::Continue(()),
+        }
+    };
+    let stats = pool(slot.threads).install(|| {
+        run_resumable(
+            slot,
+            &scene.to_toml(),
+            (&mut solver, &mut state),
             scene.time.end,
             |s, t| sim.prepare(s, t),
-            |s, report| {
-                max_speed = max_speed.max(report.max_speed);
-                corrections += report.wall_corrections as u64;
-                collisions += report.collisions as u64;
-                released += report.pressure.released as u64;
-                let p = &s.particles;
-                if keep_frames && s.steps % frames_every == 0 && offset.is_some() {
-                    let (mut x, mut y, mut k) = (Vec::new(), Vec::new(), Vec::new());
-                    for i in p.indices_of(ParticleKind::Fluid) {
-                        if p.position[i].x >= FRAME_FROM_X {
-                            x.push(p.position[i].x as f32);
-                            y.push(p.position[i].y as f32);
-                            k.push(p.turbulent_energy[i] as f32);
-                        }
-                    }
-                    stored.push(Frame {
-                        phase: String::new(),
-                        t: s.time,
-                        x,
-                        y,
-                        k,
-                    });
-                }
-                if s.steps % every != 0 {
-                    return ControlFlow::Continue(());
-                }
-                let mut row = vec![s.time];
-                row.extend(gauge_x.iter().map(|&x| {
-                    surface_elevation_in(p, x, GAUGE_HALF_WIDTH * l0, l0, still).unwrap_or(f64::NAN)
-                }));
-                let (band, link, body) = (1.5 * l0, 1.5 * l0, 0.5 * (still + WALL_FOOT));
-                let to_runup = |y: Option<f64>| y.map_or(f64::NAN, |y| y + 0.5 * l0 - still);
-                let (tip, film) = runup_tip_and_film(p, &line, band, link, body, l0);
-                row.push(to_runup(tip));
-                row.push(to_runup(film));
-                // The layer measure gives the water's top, not a particle's centre.
-                let layer = runup_layer(p, &line, l0, LayerRule::DEFAULT);
-                row.push(layer.map_or(f64::NAN, |y| y - still));
-                let g4 = row[1];
-                samples.push(row);
-                let (force, _) = wall_force(
-                    p,
-                    &force_line,
-                    force_line[0],
-                    l0 / WALL_FORCE_PIECES_PER_L0,
-                    force_radius,
-                    sim.physics.density,
-                    sim.physics.gravity,
-                );
-                forces.push(force.x);
-                max_nu = p
-                    .eddy_viscosity
-                    .iter()
-                    .zip(&p.kind)
-                    .filter(|(_, &k)| k == ParticleKind::Fluid)
-                    .fold(max_nu, |m, (v, _)| m.max(*v));
-                // The G4 crest has passed once the elevation there is back below half
-                // its maximum, a maximum of at least half the measured crest.
-                if g4.is_finite() {
-                    g4_max = g4_max.max(g4);
-                }
-                if offset.is_none() && g4_max > 0.5 * e4 && g4 < 0.5 * g4_max {
-                    let g4_series: Vec<(f64, f64)> = samples.iter().map(|r| (r[0], r[1])).collect();
-                    if let Some((t4, _)) = peak(&g4_series, 0.0, s.time) {
-                        offset = Some(t4_lab - t4);
-                    }
-                }
-                match offset {
-                    Some(o) if s.time + o >= RECORD.1 + 0.05 => ControlFlow::Break(()),
-                    _ => ControlFlow::Continue(()),
-                }
-            },
+            &mut g,
+            observe,
         )
     });
     let stats = stats.map_err(|e| e.to_string())?;
-    let clock_offset = offset.ok_or_else(|| {
+    let clock_offset = g.offset.ok_or_else(|| {
         format!(
             "the wave never reached half the measured crest height at G4 by t = {:.2} s",
             state.time
@@ -620,20 +645,20 @@ pub fn run_one_with(
         paddle: spec.paddle,
         l0,
         still_level: still,
-        samples,
-        wall_force: forces,
+        samples: g.samples,
+        wall_force: g.forces,
         clock_offset,
-        max_speed,
-        wall_corrections: corrections,
-        collisions,
-        stranded_released: released,
+        max_speed: g.max_speed,
+        wall_corrections: g.corrections,
+        collisions: g.collisions,
+        stranded_released: g.released,
         outside,
-        max_eddy_viscosity: max_nu,
+        max_eddy_viscosity: g.max_nu,
         frames: Vec::new(),
         stats,
     };
     if keep_frames {
-        result.frames = fig16_frames(&result, measured, stored);
+        result.frames = fig16_frames(&result, measured, g.frames);
     }
     Ok(result)
 }
@@ -878,7 +903,7 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
         NAME,
         &scheduled,
         ctx,
-        |spec, threads| run_one(spec, measured(spec.wave), threads),
+        |spec, slot| run_one(spec, measured(spec.wave), slot),
         |r: &RunResult| {
             format!(
                 "wall R/d = {:.2} in {:.0} s",
@@ -1373,6 +1398,39 @@ mod tests {
         assert_eq!(breaking_pair(&c), Some(3));
         assert_eq!(pair_name(breaking_pair(&c)), "G7-G8");
         assert_eq!(breaking_pair(&[0.1, 0.11, 0.12]), None);
+    }
+
+    #[test]
+    fn what_a_run_has_gathered_survives_a_checkpoint_nan_included() {
+        let g = Gathered {
+            samples: vec![vec![0.01, f64::NAN, 0.003], vec![0.02, -0.001, f64::NAN]],
+            forces: vec![12.5, f64::NAN],
+            g4_max: f64::NAN,
+            offset: Some(261.25),
+            max_speed: 0.1 + 0.2,
+            corrections: 3,
+            collisions: 7,
+            released: 1,
+            max_nu: 1e-7,
+            frames: Vec::new(),
+        };
+        let back: Gathered = serde_json::from_str(&serde_json::to_string(&g).unwrap()).unwrap();
+        let bits = |v: &[f64]| -> Vec<Option<u64>> {
+            v.iter()
+                .map(|x| (!x.is_nan()).then(|| x.to_bits()))
+                .collect()
+        };
+        for (a, b) in g.samples.iter().zip(&back.samples) {
+            assert_eq!(bits(a), bits(b));
+        }
+        assert_eq!(bits(&g.forces), bits(&back.forces));
+        assert!(back.g4_max.is_nan());
+        assert_eq!(back.offset, g.offset);
+        assert_eq!(back.max_speed.to_bits(), g.max_speed.to_bits());
+        assert_eq!(
+            (back.corrections, back.collisions, back.released),
+            (3, 7, 1)
+        );
     }
 
     #[test]

@@ -344,9 +344,9 @@ fn run_variants(
         NAME,
         &scheduled,
         ctx,
-        |&(v, setup), threads| {
+        |&(v, setup), slot| {
             let name = format!("{name}{}", v.key());
-            run_scene(&name, v.scene(setup)?, setup, threads)
+            run_scene(&name, v.scene(setup)?, setup, slot.threads)
         },
         |r: &VariantResult| {
             format!(

@@ -1,5 +1,6 @@
 //! One module per paper test, and the registry that `xtask` and the smoke tests use.
 
+use crate::checkpoints::{Checkpoints, Slot};
 use crate::report::CaseReport;
 use crate::tier::Tier;
 
@@ -53,6 +54,21 @@ pub trait RunStore: Sync {
     fn load(&self, key: &str) -> Option<serde_json::Value>;
     /// Stores a result (best effort: a failure to store only costs a rerun).
     fn save(&self, key: &str, value: &serde_json::Value);
+    /// Wall-clock seconds between a run's checkpoints, if the store keeps them
+    /// ([`crate::checkpoints`]); none by default.
+    fn checkpoint_every_s(&self) -> Option<f64> {
+        None
+    }
+    /// The last checkpoint of the unfinished run `key`, if any.
+    fn load_checkpoint(&self, _key: &str) -> Option<Vec<u8>> {
+        None
+    }
+    /// Stores a checkpoint of the unfinished run `key` in place of the one before (best
+    /// effort, written whole or not at all: a failure costs only the steps since the
+    /// last one).
+    fn save_checkpoint(&self, _key: &str, _bytes: &[u8]) {}
+    /// Forgets the checkpoint of `key` (its run finished and is stored).
+    fn remove_checkpoint(&self, _key: &str) {}
 }
 
 /// Deserializers of stored runs' numbers that may be NaN: JSON has no NaN, and
@@ -264,7 +280,9 @@ pub struct Scheduled<'a, S> {
 /// runs make 1.5 times the progress of one run on two threads, whose CG is sequential).
 /// Results come back in the order of `list`; each run is deterministic whatever its
 /// thread count. Runs found in `store` are taken from it, and each run that finishes is
-/// saved there. `run(spec, threads)` runs one; `done(result)` is its progress line.
+/// saved there (and its checkpoint, if any, forgotten). `run(spec, slot)` runs one on
+/// `slot.threads` threads, with the slot's checkpoints where the store keeps them
+/// ([`crate::checkpoints`]); `done(result)` is its progress line.
 /// Under a [`Share::Plan`] no run is done (each is recorded), under a [`Share::Shard`]
 /// only the shard's; the others report [`NOT_RUN_HERE`].
 /// Returns the results, the number of concurrent runs and the threads of each.
@@ -272,7 +290,7 @@ pub fn run_concurrently<S: Sync, R: serde::Serialize + serde::de::DeserializeOwn
     case: &str,
     list: &[Scheduled<'_, S>],
     ctx: &Context<'_>,
-    run: impl Fn(&S, usize) -> Result<R, String> + Sync,
+    run: impl Fn(&S, &Slot<'_>) -> Result<R, String> + Sync,
     done: impl Fn(&R) -> String + Sync,
 ) -> (Vec<Result<R, String>>, usize, usize) {
     use std::sync::atomic::{AtomicUsize, Ordering};
@@ -325,7 +343,17 @@ pub fn run_concurrently<S: Sync, R: serde::Serialize + serde::de::DeserializeOwn
                     put(i, Err(NOT_RUN_HERE.to_string()));
                     continue;
                 }
-                let r = run(item.spec, per_run);
+                let slot = Slot {
+                    threads: per_run,
+                    checkpoints: store.and_then(|store| {
+                        Some(Checkpoints {
+                            store,
+                            key: &item.key,
+                            every_s: store.checkpoint_every_s()?,
+                        })
+                    }),
+                };
+                let r = run(item.spec, &slot);
                 if let (Some(shard), Err(e)) = (shard, &r) {
                     shard
                         .failed
@@ -338,6 +366,7 @@ pub fn run_concurrently<S: Sync, R: serde::Serialize + serde::de::DeserializeOwn
                         &item.key,
                         &serde_json::to_value(r).expect("a run result serialises"),
                     );
+                    store.remove_checkpoint(&item.key);
                 }
                 // Progress for long tiers (the harness passes a case's stderr through).
                 match &r {
@@ -515,7 +544,7 @@ mod tests {
             })
             .collect();
         let ran = std::sync::Mutex::new(Vec::new());
-        let run = |s: &u32, _: usize| -> Result<u32, String> {
+        let run = |s: &u32, _: &Slot<'_>| -> Result<u32, String> {
             ran.lock().unwrap().push(*s);
             if *s == 3 {
                 Err("blew up".into())

@@ -544,7 +544,7 @@ pub fn run_all(
         tank.case,
         &scheduled,
         ctx,
-        |spec, threads| run_one(tank, spec, threads),
+        |spec, slot| run_one(tank, spec, slot.threads),
         |r: &RunResult| {
             format!(
                 "R/h = {:.3} (tip {:.3}, film {:.3}) in {:.0} s",

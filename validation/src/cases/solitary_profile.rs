@@ -153,7 +153,7 @@ fn run_waves(ctx: &Context, models: &[WaveModel]) -> Vec<Result<Wave, String>> {
         NAME,
         &scheduled,
         ctx,
-        |&m, threads| run_wave(tier, m, threads).map_err(|e| e.message),
+        |&m, slot| run_wave(tier, m, slot.threads).map_err(|e| e.message),
         |w: &Wave| {
             format!(
                 "crest {:.4} m in {:.0} s",
