@@ -101,9 +101,12 @@ fn main() {
         }
         Job::Wall(setup) => {
             let spec = RunSpec::mirror(0.3, 0.005);
-            let r = runup::run_one_with(&runup_vertical_wall::TANK, &spec, threads, |sc| {
-                setup.apply(sc)
-            })?;
+            let r = runup::run_one_with(
+                &runup_vertical_wall::TANK,
+                &spec,
+                &validation::checkpoints::Slot::threads(threads),
+                |sc| setup.apply(sc),
+            )?;
             Ok(format!(
                 "vertical wall H/h 0.3 l0 0.005, {}: generated {:.4}, R/h {:.4} ({:+.1}% vs target, {:+.1}% vs generated), {:.0} s",
                 setup.label(),

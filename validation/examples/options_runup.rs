@@ -55,7 +55,9 @@ fn main() {
                 .map(move |&m| RunSpec::mirror(e, l0).as_member(m))
         })
         .collect();
-    let results = map_concurrently(&specs, |s, threads| runup::run_one(&tank, s, threads));
+    let results = map_concurrently(&specs, |s, threads| {
+        runup::run_one(&tank, s, &validation::checkpoints::Slot::threads(threads))
+    });
     println!("eps\tl0\tmember\tgenerated H/h\tR/h tip\tR/h film\twall s\tCG its");
     for (s, r) in specs.iter().zip(results) {
         match r {

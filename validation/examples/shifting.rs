@@ -190,7 +190,12 @@ fn main() {
                 (runup_vertical_wall::TANK, su_mirie_runup(0.3))
             };
             let spec = RunSpec::mirror(0.3, 0.005);
-            let r = runup::run_one_with(&tank, &spec, threads, |sc| job.apply(sc))?;
+            let r = runup::run_one_with(
+                &tank,
+                &spec,
+                &validation::checkpoints::Slot::threads(threads),
+                |sc| job.apply(sc),
+            )?;
             Ok(format!(
                 "{scene} {}: generated {:.4}, R/h {:.4} ({:+.1}% vs the reference at the target), {:.0} s",
                 job.label,

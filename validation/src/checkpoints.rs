@@ -127,6 +127,11 @@ pub fn run_resumable<G: Serialize + DeserializeOwned>(
             };
             c.store
                 .save_checkpoint(c.key, &encode(scene, s, gathered, so_far));
+            // A long run's progress, one line per checkpoint.
+            eprintln!(
+                "{}: checkpoint at t = {:.3} of {end_time:.3} s (step {}, {:.0} s of wall time)",
+                c.key, s.time, s.steps, so_far.wall_time_s
+            );
             last = Instant::now();
         }
         flow

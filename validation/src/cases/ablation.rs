@@ -334,20 +334,22 @@ fn run_item(tier: Tier, item: &Item, threads: usize) -> Result<Row, String> {
             if change == Change::FixedWalls {
                 spec.walls = WallTreatment::FixedParticles;
             }
-            runup::run_one_with(&tank, &spec, threads, |s| change.apply(s)).map(|r| {
-                let reference = if item.scenario == Scenario::VerticalWall {
-                    su_mirie_runup(EPS)
-                } else {
-                    synolakis_runup(EPS, runup_slope::SLOPES[0].degrees.to_radians())
-                };
-                row(
-                    vec![
-                        ("runup_rel_error", r.runup / reference - 1.0),
-                        ("generated_h_over_h", r.generated),
-                    ],
-                    &r.stats,
-                )
-            })
+            runup::run_one_with(&tank, &spec, &Slot::threads(threads), |s| change.apply(s)).map(
+                |r| {
+                    let reference = if item.scenario == Scenario::VerticalWall {
+                        su_mirie_runup(EPS)
+                    } else {
+                        synolakis_runup(EPS, runup_slope::SLOPES[0].degrees.to_radians())
+                    };
+                    row(
+                        vec![
+                            ("runup_rel_error", r.runup / reference - 1.0),
+                            ("generated_h_over_h", r.generated),
+                        ],
+                        &r.stats,
+                    )
+                },
+            )
         }
         Scenario::CompositeB => {
             use composite_beach::{Measured, Paddle, Spec, Wave};

@@ -118,6 +118,18 @@ pub mod nan {
             .map(|(k, v)| (k, v.unwrap_or(f64::NAN)))
             .collect())
     }
+
+    /// An `f64` that starts a running maximum at minus infinity (written as null), null
+    /// read as minus infinity.
+    pub fn max_so_far<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+        Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NEG_INFINITY))
+    }
+
+    /// An `f64` that starts a running minimum at plus infinity (written as null), null
+    /// read as plus infinity.
+    pub fn min_so_far<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+        Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::INFINITY))
+    }
 }
 
 /// What a case runs with: the tier, where finished runs are kept, and which of its runs

@@ -13,15 +13,19 @@
 
 use mps_core::params::{Params, SpsModel, TurbulenceModel};
 use mps_core::wavemaker::{GoringPiston, SolitaryTheory};
-use mps_core::{ParticleKind, Vec2};
+use std::ops::ControlFlow;
+
+use mps_core::solver::State;
+use mps_core::{ParticleKind, StepReport, Vec2};
 use mps_scene::format::{DomainSpec, PaddleSpec, Theory, WallTreatment};
 use mps_scene::Scene;
 use serde::{Deserialize, Serialize};
 
 use crate::cases::{estimated_particle_steps, run_concurrently, scene_hash, Context, Scheduled};
+use crate::checkpoints::{run_resumable, Slot};
 use crate::probes::{runup_layer, runup_tip_and_film, surface_elevation, LayerRule};
 use crate::report::{FrameSpec, Table};
-use crate::runner::{run_prepared_with_threads, RunStats};
+use crate::runner::{pool, RunStats};
 
 /// The still depth of every run-up tank, m.
 pub const DEPTH: f64 = 0.1;
@@ -321,16 +325,71 @@ pub fn scene_of(tank: &Tank, spec: &RunSpec) -> Result<(Scene, GoringPiston), St
     Ok((scene, piston))
 }
 
-/// Runs one spec on `threads` solver threads.
-pub fn run_one(tank: &Tank, spec: &RunSpec, threads: usize) -> Result<RunResult, String> {
-    run_one_with(tank, spec, threads, |_| {})
+/// Runs one spec on `slot.threads` solver threads, with the slot's checkpoints.
+pub fn run_one(tank: &Tank, spec: &RunSpec, slot: &Slot<'_>) -> Result<RunResult, String> {
+    run_one_with(tank, spec, slot, |_| {})
+}
+
+/// What a run measures as it steps (a checkpoint holds it, [`crate::checkpoints`]):
+/// running maxima start at minus infinity, the run-down at plus infinity.
+#[derive(Debug, Serialize, Deserialize)]
+struct Gathered {
+    /// Highest incident elevation at the gauge, m.
+    #[serde(deserialize_with = "crate::cases::nan::max_so_far")]
+    generated: f64,
+    /// Layer run-up over h.
+    #[serde(deserialize_with = "crate::cases::nan::max_so_far")]
+    runup: f64,
+    #[serde(deserialize_with = "crate::cases::nan::max_so_far")]
+    tip_max: f64,
+    #[serde(deserialize_with = "crate::cases::nan::max_so_far")]
+    film: f64,
+    fastest: f64,
+    #[serde(deserialize_with = "crate::cases::nan::f64")]
+    time_of_max: f64,
+    peak_frame: Vec<[f64; 2]>,
+    #[serde(deserialize_with = "crate::cases::nan::min_so_far")]
+    rundown: f64,
+    max_speed: f64,
+    corrections: u64,
+    released: u64,
+    collisions: u64,
+    #[serde(deserialize_with = "crate::cases::nan::quads")]
+    history: Vec<(f64, f64, f64, f64)>,
+    #[serde(deserialize_with = "crate::cases::nan::vec")]
+    highest_near_wall: Vec<f64>,
+    runup_point: Option<[f64; 2]>,
+    runup_window: Vec<[f64; 2]>,
+}
+
+impl Default for Gathered {
+    fn default() -> Gathered {
+        Gathered {
+            generated: f64::NEG_INFINITY,
+            runup: f64::NEG_INFINITY,
+            tip_max: f64::NEG_INFINITY,
+            film: f64::NEG_INFINITY,
+            fastest: 0.0,
+            time_of_max: f64::NAN,
+            peak_frame: Vec::new(),
+            rundown: f64::INFINITY,
+            max_speed: 0.0,
+            corrections: 0,
+            released: 0,
+            collisions: 0,
+            history: Vec::new(),
+            highest_near_wall: Vec::new(),
+            runup_point: None,
+            runup_window: Vec::new(),
+        }
+    }
 }
 
 /// [`run_one`] with the scene changed by `change` first (the ablation).
 pub fn run_one_with(
     tank: &Tank,
     spec: &RunSpec,
-    threads: usize,
+    slot: &Slot<'_>,
     change: impl FnOnce(&mut Scene),
 ) -> Result<RunResult, String> {
     let l0 = spec.l0;
@@ -352,110 +411,109 @@ pub fn run_one_with(
     // The reflection returns to the gauge no earlier than (toe + L_half + toe / 2) / c.
     let incident_until = (tank.toe + piston.half_length + 0.5 * tank.toe) / piston.celerity;
     let crest_speed = (G * (DEPTH + spec.eps * DEPTH)).sqrt();
-    let (mut generated, mut runup, mut tip_max, mut film) = (
-        f64::NEG_INFINITY,
-        f64::NEG_INFINITY,
-        f64::NEG_INFINITY,
-        f64::NEG_INFINITY,
-    );
-    let (mut fastest, mut time_of_max) = (0.0f64, f64::NAN);
-    let mut peak_frame = Vec::new();
-    let mut rundown = f64::INFINITY;
-    let (mut max_speed, mut corrections, mut released, mut collisions) = (0.0f64, 0u64, 0u64, 0u64);
-    let mut history = Vec::new();
-    let mut highest_near_wall = Vec::new();
-    let (mut runup_point, mut runup_window) = (None, Vec::new());
     let rule = LayerRule::DEFAULT;
     let every = ((0.01 / dt).round() as u64).max(1);
-    let stats = run_prepared_with_threads(
-        threads,
-        &mut solver,
-        &mut state,
-        end,
-        |s, t| sim.prepare(s, t),
-        |s, report| {
-            max_speed = max_speed.max(report.max_speed);
-            corrections += report.wall_corrections as u64;
-            released += report.pressure.released as u64;
-            collisions += report.collisions as u64;
-            let p = &s.particles;
-            if s.time < incident_until {
-                if let Some(e) = surface_elevation(p, gauge, l0, DEPTH) {
-                    generated = generated.max(e);
+    let observe = |g: &mut Gathered, s: &State, report: &StepReport| {
+        g.max_speed = g.max_speed.max(report.max_speed);
+        g.corrections += report.wall_corrections as u64;
+        g.released += report.pressure.released as u64;
+        g.collisions += report.collisions as u64;
+        let p = &s.particles;
+        if s.time < incident_until {
+            if let Some(e) = surface_elevation(p, gauge, l0, DEPTH) {
+                g.generated = g.generated.max(e);
+            }
+        }
+        if !s.steps.is_multiple_of(every) {
+            return;
+        }
+        // Band and links 1.5 l0; the body is the lower half of the water.
+        let (band, link, body) = (1.5 * l0, 1.5 * l0, 0.5 * DEPTH);
+        let (tip, top) = runup_tip_and_film(p, &line, band, link, body, l0);
+        let layer = runup_layer(p, &line, l0, rule);
+        // The tip and the film give a particle's centre; the layer its top.
+        let to_h = |y: f64| (y + 0.5 * l0 - DEPTH) / DEPTH;
+        let layer_to_h = |y: f64| (y - DEPTH) / DEPTH;
+        if let Some(y) = layer {
+            if layer_to_h(y) > g.runup {
+                g.runup = layer_to_h(y);
+                g.time_of_max = s.time;
+                g.rundown = g.runup;
+                g.runup_point = point_at_height(&line, y);
+                if let Some(c) = g.runup_point {
+                    let c = Vec2::new(c[0], c[1]);
+                    g.runup_window.clear();
+                    g.runup_window.extend(
+                        p.indices_of(ParticleKind::Fluid)
+                            .map(|i| p.position[i])
+                            .filter(|x| (x - c).norm() <= INSET_RADIUS)
+                            .map(|x| [x.x, x.y]),
+                    );
+                }
+                if let Some(x0) = tank.peak_frame_from_x {
+                    g.peak_frame.clear();
+                    g.peak_frame.extend(
+                        p.indices_of(ParticleKind::Fluid)
+                            .map(|i| p.position[i])
+                            .filter(|x| x.x >= x0)
+                            .map(|x| [x.x, x.y]),
+                    );
                 }
             }
-            if s.steps % every == 0 {
-                // Band and links 1.5 l0; the body is the lower half of the water.
-                let (band, link, body) = (1.5 * l0, 1.5 * l0, 0.5 * DEPTH);
-                let (tip, top) = runup_tip_and_film(p, &line, band, link, body, l0);
-                let layer = runup_layer(p, &line, l0, rule);
-                // The tip and the film give a particle's centre; the layer its top.
-                let to_h = |y: f64| (y + 0.5 * l0 - DEPTH) / DEPTH;
-                let layer_to_h = |y: f64| (y - DEPTH) / DEPTH;
-                if let Some(y) = layer {
-                    if layer_to_h(y) > runup {
-                        runup = layer_to_h(y);
-                        time_of_max = s.time;
-                        rundown = runup;
-                        runup_point = point_at_height(&line, y);
-                        if let Some(c) = runup_point {
-                            let c = Vec2::new(c[0], c[1]);
-                            runup_window.clear();
-                            runup_window.extend(
-                                p.indices_of(ParticleKind::Fluid)
-                                    .map(|i| p.position[i])
-                                    .filter(|x| (x - c).norm() <= INSET_RADIUS)
-                                    .map(|x| [x.x, x.y]),
-                            );
-                        }
-                        if let Some(x0) = tank.peak_frame_from_x {
-                            peak_frame.clear();
-                            peak_frame.extend(
-                                p.indices_of(ParticleKind::Fluid)
-                                    .map(|i| p.position[i])
-                                    .filter(|x| x.x >= x0)
-                                    .map(|x| [x.x, x.y]),
-                            );
-                        }
-                    }
-                    rundown = rundown.min(layer_to_h(y));
-                }
-                if let Some(tip) = tip {
-                    tip_max = tip_max.max(to_h(tip));
-                }
-                if let Some(top) = top {
-                    film = film.max(to_h(top));
-                }
-                history.push((
-                    s.time,
-                    layer.map_or(f64::NAN, layer_to_h),
-                    tip.map_or(f64::NAN, to_h),
-                    top.map_or(f64::NAN, to_h),
-                ));
-                // One pass over the fluid: the highest particle near the wall, and the
-                // fastest crest particle away from it.
-                let mut highest = f64::NEG_INFINITY;
-                for i in p.indices_of(ParticleKind::Fluid) {
-                    let x = p.position[i];
-                    let Some(d) = mps_core::geometry::signed_distance(&line, x) else {
-                        continue;
-                    };
-                    if d.abs() < rule.reach(l0) {
-                        highest = highest.max(x.y);
-                    }
-                    if x.y > DEPTH && d.abs() > 3.0 * l0 {
-                        fastest = fastest.max(p.velocity[i].x);
-                    }
-                }
-                highest_near_wall.push(if highest.is_finite() {
-                    to_h(highest)
-                } else {
-                    f64::NAN
-                });
+            g.rundown = g.rundown.min(layer_to_h(y));
+        }
+        if let Some(tip) = tip {
+            g.tip_max = g.tip_max.max(to_h(tip));
+        }
+        if let Some(top) = top {
+            g.film = g.film.max(to_h(top));
+        }
+        g.history.push((
+            s.time,
+            layer.map_or(f64::NAN, layer_to_h),
+            tip.map_or(f64::NAN, to_h),
+            top.map_or(f64::NAN, to_h),
+        ));
+        // One pass over the fluid: the highest particle near the wall, and the fastest
+        // crest particle away from it.
+        let mut highest = f64::NEG_INFINITY;
+        for i in p.indices_of(ParticleKind::Fluid) {
+            let x = p.position[i];
+            let Some(d) = mps_core::geometry::signed_distance(&line, x) else {
+                continue;
+            };
+            if d.abs() < rule.reach(l0) {
+                highest = highest.max(x.y);
             }
-        },
-    )
-    .map_err(|e| e.to_string())?;
+            if x.y > DEPTH && d.abs() > 3.0 * l0 {
+                g.fastest = g.fastest.max(p.velocity[i].x);
+            }
+        }
+        g.highest_near_wall.push(if highest.is_finite() {
+            to_h(highest)
+        } else {
+            f64::NAN
+        });
+    };
+    let mut g = Gathered::default();
+    // The ensemble member's change of the model is part of the run's scene.
+    let scene_text = format!("{}\n# member: {:?}\n", scene.to_toml(), spec.member);
+    let stats = pool(slot.threads)
+        .install(|| {
+            run_resumable(
+                slot,
+                &scene_text,
+                (&mut solver, &mut state),
+                end,
+                |s, t| sim.prepare(s, t),
+                &mut g,
+                |g, s, report| {
+                    observe(g, s, report);
+                    ControlFlow::Continue(())
+                },
+            )
+        })
+        .map_err(|e| e.to_string())?;
     let p = &state.particles;
     let paddle_x = state.walls.first().map_or(0.0, |w| w.polyline[1].x);
     let behind: Vec<Vec2> = p
@@ -482,23 +540,23 @@ pub fn run_one_with(
         l0,
         walls: walls_key(spec.walls).into(),
         member: spec.member,
-        generated: generated / DEPTH,
-        runup,
-        runup_tip: tip_max,
-        runup_film: film,
-        crest_speed_ratio: fastest / crest_speed,
+        generated: g.generated / DEPTH,
+        runup: g.runup,
+        runup_tip: g.tip_max,
+        runup_film: g.film,
+        crest_speed_ratio: g.fastest / crest_speed,
         outside,
-        rundown,
-        max_speed,
-        wall_corrections: corrections,
-        stranded_released: released,
-        collisions,
-        history,
-        time_of_max,
-        peak_frame,
-        highest_near_wall,
-        runup_point,
-        runup_window,
+        rundown: g.rundown,
+        max_speed: g.max_speed,
+        wall_corrections: g.corrections,
+        stranded_released: g.released,
+        collisions: g.collisions,
+        history: g.history,
+        time_of_max: g.time_of_max,
+        peak_frame: g.peak_frame,
+        highest_near_wall: g.highest_near_wall,
+        runup_point: g.runup_point,
+        runup_window: g.runup_window,
         stats,
     })
 }
@@ -544,7 +602,7 @@ pub fn run_all(
         tank.case,
         &scheduled,
         ctx,
-        |spec, slot| run_one(tank, spec, slot.threads),
+        |spec, slot| run_one(tank, spec, slot),
         |r: &RunResult| {
             format!(
                 "R/h = {:.3} (tip {:.3}, film {:.3}) in {:.0} s",
@@ -771,6 +829,26 @@ impl RunResult {
 mod tests {
     use super::*;
     use crate::cases::RunStore;
+
+    #[test]
+    fn what_a_run_has_gathered_survives_a_checkpoint_infinities_included() {
+        let fresh: Gathered =
+            serde_json::from_str(&serde_json::to_string(&Gathered::default()).unwrap()).unwrap();
+        assert_eq!(fresh.runup, f64::NEG_INFINITY);
+        assert_eq!(fresh.tip_max, f64::NEG_INFINITY);
+        assert_eq!(fresh.rundown, f64::INFINITY);
+        assert!(fresh.time_of_max.is_nan());
+        let g = Gathered {
+            runup: 0.61,
+            history: vec![(1.0, f64::NAN, 0.5, f64::NAN)],
+            highest_near_wall: vec![f64::NAN, 0.7],
+            ..Gathered::default()
+        };
+        let back: Gathered = serde_json::from_str(&serde_json::to_string(&g).unwrap()).unwrap();
+        assert_eq!(back.runup, 0.61);
+        assert!(back.history[0].1.is_nan() && back.history[0].2 == 0.5);
+        assert!(back.highest_near_wall[0].is_nan() && back.highest_near_wall[1] == 0.7);
+    }
     use std::collections::HashMap;
     use std::sync::Mutex;
 
