@@ -17,6 +17,7 @@
 
 mod output;
 mod readme;
+mod record;
 mod shard;
 mod validate;
 

@@ -161,6 +161,12 @@ pub struct MergeArgs {
     /// Record changed or new metric snapshots instead of failing.
     #[arg(long)]
     pub accept_snapshots: bool,
+    /// Record the judged cases under validation/records/<tier>/ (as `validate --record`).
+    #[arg(long)]
+    pub record: bool,
+    /// Compare the judged cases with their records (as `validate --compare-record`).
+    #[arg(long)]
+    pub compare_record: bool,
 }
 
 /// Reads a shard's manifest, naming the folder in errors.
@@ -257,6 +263,9 @@ pub fn merge(a: &MergeArgs) -> Result<bool> {
             .clone()
             .unwrap_or_else(|| validate::workspace_root().join("target/validation")),
         checkpoint_every_s: validate::checkpoint_interval(validate::DEFAULT_CHECKPOINT_EVERY_S),
+        record: a.record,
+        compare_record: a.compare_record,
+        records: validate::workspace_root().join("validation/records"),
     };
     let (mut copied, mut kept) = (0, 0);
     for dir in &a.dirs {
@@ -348,36 +357,87 @@ pub fn differences(a: &Path, b: &Path) -> Result<Vec<String>> {
         out.push(format!("no case output (metrics.json) in {}", a.display()));
     }
     for case in ca.iter().filter(|c| cb.contains(c)) {
-        let metrics = |dir: &Path| -> Result<serde_json::Value> {
-            let path = dir.join(case).join("metrics.json");
-            let text =
-                fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
-            Ok(without_timings(serde_json::from_str(&text)?))
-        };
-        if metrics(a)? != metrics(b)? {
-            out.push(format!("{case}: metrics.json differs"));
+        out.extend(
+            case_differences(case, &a.join(case), &b.join(case))?
+                .into_iter()
+                .map(|d| format!("{case}: {d}")),
+        );
+    }
+    Ok(out)
+}
+
+/// The differences between two folders of one case's output: each metric that moved
+/// (`key: A -> B`, or present in one only) and each table that differs, timings left
+/// out. Empty when they agree.
+pub fn case_differences(case: &str, a: &Path, b: &Path) -> Result<Vec<String>> {
+    let mut out = Vec::new();
+    let metrics = |dir: &Path| -> Result<BTreeMap<String, serde_json::Value>> {
+        let path = dir.join("metrics.json");
+        let text =
+            fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
+        let v: serde_json::Value =
+            serde_json::from_str(&text).with_context(|| format!("{}: not JSON", path.display()))?;
+        let mut flat = BTreeMap::new();
+        flatten(&without_timings(v), String::new(), &mut flat);
+        Ok(flat)
+    };
+    let (ma, mb) = (metrics(a)?, metrics(b)?);
+    for (key, va) in &ma {
+        match mb.get(key) {
+            Some(vb) if vb == va => {}
+            Some(vb) => out.push(format!("{key}: {va} -> {vb}")),
+            None => out.push(format!("{key}: {va} -> (absent)")),
         }
-        let tables = |dir: &Path| -> Result<Vec<String>> {
-            let mut v: Vec<String> = fs::read_dir(dir.join(case))?
-                .filter_map(|e| e.ok())
-                .filter_map(|e| e.file_name().to_str().map(String::from))
-                .filter(|n| n.ends_with(".csv"))
-                .collect();
-            v.sort();
-            Ok(v)
-        };
-        let (ta, tb) = (tables(a)?, tables(b)?);
-        if ta != tb {
-            out.push(format!("{case}: tables {ta:?} against {tb:?}"));
-        }
-        for t in ta.iter().filter(|t| tb.contains(t)) {
-            let (x, y) = (a.join(case).join(t), b.join(case).join(t));
-            if table_without_timings(&x)? != table_without_timings(&y)? {
-                out.push(format!("{case}: {t} differs"));
-            }
+    }
+    for (key, vb) in mb.iter().filter(|(k, _)| !ma.contains_key(*k)) {
+        out.push(format!("{key}: (absent) -> {vb}"));
+    }
+    let tables = |dir: &Path| -> Result<Vec<String>> {
+        let mut v: Vec<String> = fs::read_dir(dir)
+            .with_context(|| format!("{case}: reading {}", dir.display()))?
+            .filter_map(|e| e.ok())
+            .filter_map(|e| e.file_name().to_str().map(String::from))
+            .filter(|n| n.ends_with(".csv"))
+            .collect();
+        v.sort();
+        Ok(v)
+    };
+    let (ta, tb) = (tables(a)?, tables(b)?);
+    if ta != tb {
+        out.push(format!("tables {ta:?} against {tb:?}"));
+    }
+    for t in ta.iter().filter(|t| tb.contains(t)) {
+        if table_without_timings(&a.join(t))? != table_without_timings(&b.join(t))? {
+            out.push(format!("{t} differs"));
         }
     }
     Ok(out)
+}
+
+/// A JSON value's leaves by dotted path (`runs.0.max_speed`).
+fn flatten(v: &serde_json::Value, path: String, out: &mut BTreeMap<String, serde_json::Value>) {
+    let join = |k: &str| {
+        if path.is_empty() {
+            k.to_string()
+        } else {
+            format!("{path}.{k}")
+        }
+    };
+    match v {
+        serde_json::Value::Object(m) => {
+            for (k, x) in m {
+                flatten(x, join(k), out);
+            }
+        }
+        serde_json::Value::Array(a) => {
+            for (k, x) in a.iter().enumerate() {
+                flatten(x, join(&k.to_string()), out);
+            }
+        }
+        leaf => {
+            out.insert(path, leaf.clone());
+        }
+    }
 }
 
 /// `cargo xtask compare A B`: whether two output folders hold the same results.

@@ -22,6 +22,12 @@ pub struct ValidateOptions {
     pub(crate) accept: bool,
     pub(crate) out: PathBuf,
     pub(crate) checkpoint_every_s: Option<f64>,
+    /// Record the finished cases under `records` (`--record`).
+    pub(crate) record: bool,
+    /// Compare the cases with their records (`--compare-record`).
+    pub(crate) compare_record: bool,
+    /// The records' folder (default: validation/records).
+    pub(crate) records: PathBuf,
 }
 
 /// Options of the internal `run-case`.
@@ -41,11 +47,11 @@ pub struct Status {
     case: String,
     tier: Tier,
     complete: bool,
-    error: Option<String>,
+    pub(crate) error: Option<String>,
     checks: Vec<CheckRecord>,
     snapshot: Option<SnapshotOutcome>,
     summary: Vec<SummaryRecord>,
-    wall_time_s: f64,
+    pub(crate) wall_time_s: f64,
     /// The case's figures, file names in its folder, in the order it declared them.
     #[serde(default)]
     figures: Vec<String>,
@@ -94,7 +100,7 @@ impl From<&SummaryRow> for SummaryRecord {
 }
 
 impl Status {
-    fn passed(&self) -> bool {
+    pub(crate) fn passed(&self) -> bool {
         self.complete
             && self.error.is_none()
             && self.checks.iter().all(|c| c.passed)
@@ -159,6 +165,18 @@ pub struct ValidateArgs {
     #[arg(long, value_name = "SECONDS", default_value_t = DEFAULT_CHECKPOINT_EVERY_S,
           value_parser = crate::parse_checkpoint_every)]
     pub checkpoint_every: f64,
+    /// Record each finished case's metrics, checks, tables and figures, with the commit,
+    /// the runs' scene hashes, the machine and the wall time, under
+    /// validation/records/<tier>/<case>/ (to commit: the paper tier runs once).
+    #[arg(long, conflicts_with_all = ["shard", "list_runs"])]
+    pub record: bool,
+    /// Compare each case with its record and report what moved (with --resume, a
+    /// complete output folder is compared without running again).
+    #[arg(long)]
+    pub compare_record: bool,
+    /// Folder of the records (default: validation/records).
+    #[arg(long, hide = true)]
+    pub records: Option<PathBuf>,
 }
 
 /// Seconds of wall time between a run's checkpoints, by default: a cut-off paper-tier run
@@ -184,6 +202,12 @@ pub fn options(a: &ValidateArgs) -> Result<ValidateOptions> {
             .clone()
             .unwrap_or_else(|| workspace_root().join("target/validation")),
         checkpoint_every_s: checkpoint_interval(a.checkpoint_every),
+        record: a.record,
+        compare_record: a.compare_record,
+        records: a
+            .records
+            .clone()
+            .unwrap_or_else(|| workspace_root().join("validation/records")),
     };
     if a.ablation {
         // The ablation alone: it runs the suite's scenes itself.
@@ -266,7 +290,7 @@ impl cases::RunStore for FileStore {
     }
 }
 
-fn read_status(dir: &Path) -> Option<Status> {
+pub(crate) fn read_status(dir: &Path) -> Option<Status> {
     serde_json::from_str(&fs::read_to_string(dir.join("status.json")).ok()?).ok()
 }
 
@@ -353,10 +377,47 @@ pub fn validate(o: &ValidateOptions) -> Result<bool> {
         let ok = read_status(&o.out.join(case.name)).is_some_and(|s| s.passed());
         println!("[{}] {}", case.name, if ok { "passed" } else { "FAILED" });
     }
-    report(o, &launch_failed, start.elapsed().as_secs_f64())
+    // Compared before recording, so that the comparison is with the previous record.
+    let mut extra = String::new();
+    if o.compare_record {
+        let lines = crate::record::compare(o, &o.records)?;
+        println!("\nagainst the records in {}:", o.records.display());
+        for l in &lines {
+            println!("{l}");
+        }
+        extra.push_str("\n## Against the recorded results\n\n```\n");
+        extra.push_str(&lines.join("\n"));
+        extra.push_str("\n```\n");
+    }
+    if o.record {
+        let (recorded, left_out) = crate::record::record(o, &o.records)?;
+        let dir = crate::record::tier_dir(&o.records, o.tier.name());
+        println!(
+            "\nrecorded under {}: {}",
+            dir.display(),
+            recorded.join(", ")
+        );
+        for l in &left_out {
+            println!("not recorded: {l}");
+        }
+        extra.push_str(&format!(
+            "\n## Recorded\n\nUnder `{}`: {}.{}\n",
+            dir.display(),
+            if recorded.is_empty() {
+                "none".to_string()
+            } else {
+                recorded.join(", ")
+            },
+            left_out
+                .iter()
+                .map(|l| format!(" Not recorded: {l}."))
+                .collect::<String>()
+        ));
+    }
+    report(o, &launch_failed, start.elapsed().as_secs_f64(), &extra)
 }
 
-fn report(o: &ValidateOptions, launch_failed: &[String], wall: f64) -> Result<bool> {
+fn report(o: &ValidateOptions, launch_failed: &[String], wall: f64, extra: &str) -> Result<bool> {
     let mut md = String::new();
     md.push_str(&format!("# Validation summary ({} tier)\n\n", o.tier));
     md.push_str("| case | variant | key errors | wall time [s] | particle-steps/s | mean PPE iterations |\n");
@@ -508,6 +569,7 @@ fn report(o: &ValidateOptions, launch_failed: &[String], wall: f64) -> Result<bo
             ));
         }
     }
+    md.push_str(extra);
     let path = o.out.join("summary.md");
     output::write_atomic(&path, md.as_bytes())?;
     let html = report_html(o.tier, &statuses, &failures, drawn.then_some(figure), wall);

@@ -41,9 +41,29 @@ fn three_shards_merged_judge_as_one_process() {
         .iter()
         .all(|r| r["particle_steps"].as_f64().unwrap() > 1e5));
 
+    // One process, its cases recorded.
     let single = dir("single");
-    let (ok, log) = xtask(&[&args[..], &["--out", &single]].concat());
+    let records = dir("records");
+    let (ok, log) = xtask(
+        &[
+            &args[..],
+            &["--out", &single, "--record", "--records", &records],
+        ]
+        .concat(),
+    );
     assert!(ok, "{log}");
+    let info: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(root.join("records/smoke/hydrostatic/record.json")).unwrap(),
+    )
+    .unwrap();
+    assert_eq!(info["tier"], "smoke", "{info}");
+    assert_eq!(info["commit"].as_str().unwrap().len(), 40, "{info}");
+    assert_eq!(info["runs"].as_array().unwrap().len(), 7, "{info}");
+    assert!(info["machine"]["cores"].as_u64().unwrap() >= 1, "{info}");
+    assert!(root
+        .join("records/smoke/runup_vertical_wall/metrics.json")
+        .is_file());
+    assert!(!root.join("records/smoke/hydrostatic/runs").exists());
     let mut shard_dirs = Vec::new();
     let mut sharded = 0;
     for k in 1..=3 {
@@ -83,8 +103,41 @@ fn three_shards_merged_judge_as_one_process() {
     .unwrap();
     let (same, diff) = xtask(&["compare", &single, &merged]);
     assert!(
-        !same && diff.contains("hydrostatic: metrics.json differs"),
+        !same && diff.contains("hydrostatic: changed: (absent) -> 1"),
         "{diff}"
+    );
+    // Against the record: a complete folder is compared without running again, and a
+    // metric that moved is named with both values.
+    let compare_record = [
+        &args[..],
+        &[
+            "--out",
+            &single,
+            "--resume",
+            "--compare-record",
+            "--records",
+            &records,
+        ],
+    ]
+    .concat();
+    let (ok, log) = xtask(&compare_record);
+    assert!(ok && log.contains("hydrostatic: as recorded"), "{log}");
+    assert!(!log.contains("running at"), "{log}");
+    let recorded = root.join("records/smoke/runup_vertical_wall/metrics.json");
+    let mut m: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&recorded).unwrap()).unwrap();
+    m["concurrent_runs"] = serde_json::json!(99);
+    std::fs::write(&recorded, m.to_string()).unwrap();
+    let (_, log) = xtask(&compare_record);
+    assert!(
+        log.contains("runup_vertical_wall: 1 differences from the record")
+            && log.contains("concurrent_runs: 99 -> "),
+        "{log}"
+    );
+    let summary = std::fs::read_to_string(root.join("single/summary.md")).unwrap();
+    assert!(
+        summary.contains("## Against the recorded results"),
+        "{summary}"
     );
     // A merge of folders that are not shards, or of one shard twice, is refused.
     let (ok, log) = xtask(&["merge", "--out", &dir("bad"), &single]);
