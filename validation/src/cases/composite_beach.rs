@@ -38,7 +38,9 @@ use crate::cases::{
     estimated_particle_steps, run_concurrently, scene_hash, CaseError, Context, Scheduled,
 };
 use crate::checkpoints::{run_resumable, Slot};
-use crate::probes::{runup_layer, runup_tip_and_film, surface_elevation_in, wall_force, LayerRule};
+use crate::probes::{
+    column_depth, runup_layer, runup_tip_and_film, surface_elevation_in, wall_force, LayerRule,
+};
 use crate::report::{
     CaseReport, Check, Curve, CurveStyle, Figure, Limit, Panel, SummaryRow, Table,
 };
@@ -99,6 +101,19 @@ pub const TRAJECTORY_FROM: f64 = 260.0;
 /// strip of l0/2 (METHOD.md section 9's default) missed the top particle by 1-2.5 l0 at
 /// times in the smoke tier's flume.
 pub const GAUGE_HALF_WIDTH: f64 = 1.0;
+/// Half-width over l0 of the second reading of every gauge, by volume
+/// ([`column_depth`]: the fluid particles' area over a triangular weight, against the
+/// start), which reads still water exactly on a lattice that does not compact
+/// (`validation/tests/gauges.rs`) but reads a compaction of the water as a rise: reported
+/// beside the judged top-particle reading (docs/composite-beach.md).
+pub const VOLUME_GAUGE_HALF_WIDTH: f64 = 2.0;
+/// The column of a run's samples where the gauges by volume start (after time, the seven
+/// top-particle gauges and the tip, film and layer run-up).
+const VOLUME_COLUMN: usize = 1 + GAUGES.len() + 3;
+/// The first seconds of a run, before the wave reaches G4 (3 m or more from the paddle,
+/// at least 2 s at sqrt(g d) = 1.46 m/s): what the gauges read then is the flume's own
+/// settling from rest.
+const BEFORE_WAVE_S: f64 = 1.0;
 /// Sampling interval of the model's gauges, s.
 const SAMPLE: f64 = 0.01;
 
@@ -524,6 +539,11 @@ pub fn run_one_with(
     let every = ((SAMPLE / dt).round() as u64).max(1);
     let mut gauge_x = vec![spec.wave.g4_lab_x() - SHORTENING];
     gauge_x.extend(GAUGE_LAB_X.iter().map(|x| x - SHORTENING));
+    let volume_b = VOLUME_GAUGE_HALF_WIDTH * l0;
+    let start_depth: Vec<f64> = gauge_x
+        .iter()
+        .map(|&x| column_depth(&state.particles, x, volume_b, l0))
+        .collect();
     let line = [Vec2::new(WALL_X, WALL_TOP), Vec2::new(WALL_X, WALL_FOOT)];
     // The wall from its foot up, the water on the line's left.
     let force_line = [line[1], line[0]];
@@ -577,6 +597,12 @@ pub fn run_one_with(
         // The layer measure gives the water's top, not a particle's centre.
         let layer = runup_layer(p, &line, l0, LayerRule::DEFAULT);
         row.push(layer.map_or(f64::NAN, |y| y - still));
+        row.extend(
+            gauge_x
+                .iter()
+                .zip(&start_depth)
+                .map(|(&x, start)| column_depth(p, x, volume_b, l0) - start),
+        );
         let g4 = row[1];
         g.samples.push(row);
         let (force, _) = wall_force(
@@ -716,7 +742,51 @@ pub fn lab_series(r: &RunResult, column: usize) -> Vec<(f64, f64)> {
 /// A gauge's series on the laboratory clock, averaged over [`GAUGE_SMOOTHING`] samples
 /// centred on each (fewer at the ends; NaN samples left out).
 pub fn gauge_series(r: &RunResult, gauge: usize) -> Vec<(f64, f64)> {
-    let raw = lab_series(r, 1 + gauge);
+    smoothed(lab_series(r, 1 + gauge))
+}
+
+/// [`gauge_series`] of the gauge's reading by volume (NaN in runs stored without it).
+pub fn volume_series(r: &RunResult, gauge: usize) -> Vec<(f64, f64)> {
+    smoothed(
+        r.samples
+            .iter()
+            .map(|row| {
+                let v = row.get(VOLUME_COLUMN + gauge).copied();
+                (row[0] + r.clock_offset, v.unwrap_or(f64::NAN))
+            })
+            .collect(),
+    )
+}
+
+/// The r.m.s. reading over l0 of every gauge over the first [`BEFORE_WAVE_S`] of the run,
+/// top particle and by volume (NaN where a run has none): the flume's settling from rest
+/// as each reads it.
+pub fn rms_before_wave_over_l0(r: &RunResult) -> (f64, f64) {
+    let rms = |column: usize| {
+        let (mut sq, mut n) = (0.0, 0usize);
+        for row in r.samples.iter().filter(|row| row[0] < BEFORE_WAVE_S) {
+            for v in row
+                .iter()
+                .skip(column)
+                .take(GAUGES.len())
+                .filter(|v| v.is_finite())
+            {
+                sq += v * v;
+                n += 1;
+            }
+        }
+        if n == 0 {
+            f64::NAN
+        } else {
+            (sq / n as f64).sqrt() / r.l0
+        }
+    };
+    (rms(1), rms(VOLUME_COLUMN))
+}
+
+/// A series averaged over [`GAUGE_SMOOTHING`] samples centred on each (fewer at the
+/// ends; NaN samples left out).
+fn smoothed(raw: Vec<(f64, f64)>) -> Vec<(f64, f64)> {
     let half = GAUGE_SMOOTHING / 2;
     (0..raw.len())
         .map(|k| {
@@ -808,12 +878,25 @@ fn raw_max(samples: &[(f64, f64)], (from, to): (f64, f64)) -> Option<f64> {
 
 /// Every gauge's figures for a run.
 pub fn gauge_metrics(r: &RunResult, m: &Measured) -> Vec<GaugeMetrics> {
+    metrics_of(r, m, gauge_series)
+}
+
+/// [`gauge_metrics`] of the gauges' readings by volume (reported, not judged).
+pub fn volume_gauge_metrics(r: &RunResult, m: &Measured) -> Vec<GaugeMetrics> {
+    metrics_of(r, m, volume_series)
+}
+
+fn metrics_of(
+    r: &RunResult,
+    m: &Measured,
+    series: fn(&RunResult, usize) -> Vec<(f64, f64)>,
+) -> Vec<GaugeMetrics> {
     (0..GAUGES.len())
         .map(|g| {
             let measured_crest = m.incident_crest(g);
             let (t, e) = measured_crest;
             let window = (t - INCIDENT_BEFORE, t + INCIDENT_AFTER);
-            let model = gauge_series(r, g);
+            let model = series(r, g);
             let model_crest = peak(&model, window.0, window.1).unwrap_or((f64::NAN, f64::NAN));
             let inc = paired(&model, &m.gauges[g], window.0, window.1);
             let rec = paired(&model, &m.gauges[g], RECORD.0, RECORD.1);
@@ -927,7 +1010,8 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
         let shift = r.still_level - datum;
         if shift != 0.0 {
             for row in &mut r.samples {
-                row[1..].iter_mut().for_each(|v| *v += shift);
+                let end = VOLUME_COLUMN.min(row.len());
+                row[1..end].iter_mut().for_each(|v| *v += shift);
             }
             r.still_level = datum;
         }
@@ -994,6 +1078,16 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
                 "stranded_cluster_particles_released": r.stranded_released,
                 "fluid_behind_walls": r.outside,
                 "wall_force": wall_force_metrics(r),
+                "gauges_by_volume": volume_gauge_metrics(r, m).iter().map(|g| json!({
+                    "gauge": g.gauge, "peak_error": g.peak_error,
+                    "arrival_error_s": g.arrival_error_s,
+                    "willmott_incident": g.willmott_incident,
+                })).collect::<Vec<_>>(),
+                "gauges_rms_before_wave_over_l0": {
+                    "top_particle": rms_before_wave_over_l0(r).0,
+                    "by_volume": rms_before_wave_over_l0(r).1,
+                    "first_s": BEFORE_WAVE_S,
+                },
             }),
             &r.stats,
         ));
@@ -1054,8 +1148,12 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
         t.columns.push("R film [m]".into());
         t.columns.push("R [m]".into());
         t.columns.push("F wall [N/m]".into());
+        t.columns
+            .extend(GAUGES.iter().map(|g| format!("{g} by volume")));
         let smoothed: Vec<Vec<(f64, f64)>> =
             (0..GAUGES.len()).map(|g| gauge_series(r, g)).collect();
+        let by_volume: Vec<Vec<(f64, f64)>> =
+            (0..GAUGES.len()).map(|g| volume_series(r, g)).collect();
         t.rows = r
             .samples
             .iter()
@@ -1063,8 +1161,9 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
             .map(|(k, row)| {
                 let mut v = vec![row[0] + r.clock_offset];
                 v.extend(smoothed.iter().map(|s| s[k].1));
-                v.extend_from_slice(&row[8..]);
+                v.extend_from_slice(&row[8..VOLUME_COLUMN]);
                 v.push(r.wall_force.get(k).copied().unwrap_or(f64::NAN));
+                v.extend(by_volume.iter().map(|s| s[k].1));
                 v
             })
             .collect();
@@ -1094,7 +1193,7 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
                   "wall_lab_x_m": WALL_X + SHORTENING},
         "compared_record_lab_s": [RECORD.0, RECORD.1],
         "incident_window_s": {"before_crest": INCIDENT_BEFORE, "after_crest": INCIDENT_AFTER},
-        "model_gauges": {"strip_half_width_over_l0": GAUGE_HALF_WIDTH, "sampled_every_s": SAMPLE, "averaged_over_samples": GAUGE_SMOOTHING},
+        "model_gauges": {"strip_half_width_over_l0": GAUGE_HALF_WIDTH, "sampled_every_s": SAMPLE, "averaged_over_samples": GAUGE_SMOOTHING, "by_volume_half_width_over_l0": VOLUME_GAUGE_HALF_WIDTH},
         "break_drop": BREAK_DROP,
         "headline_paddle": "tanh (the paper's Table 2 fit): the paper's configuration; the measured trajectory runs in the paper tier",
         "paper_fig14_gauges": {"gauge 1": "G4 (flat)", "gauge 2": "G6 (1:53)", "gauge 3": "G8 (1:150)", "gauge 4": "G10 (1:13)"},
