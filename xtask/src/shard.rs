@@ -53,10 +53,29 @@ pub fn plan(o: &ValidateOptions) -> Vec<PlannedRun> {
     runs
 }
 
-/// `validate --list-runs`: the tier's runs as JSON lines.
+/// `validate --list-runs`: the tier's runs as JSON lines, each with where it stands in
+/// `--out` (`"state"`: `"stored"`, `"checkpoint"` with its simulated time and step, or
+/// `"not started"`), so that a tier run over several sittings shows what is left.
 pub fn list_runs(o: &ValidateOptions) -> Result<bool> {
     for run in plan(o) {
-        println!("{}", serde_json::to_string(&run)?);
+        let mut line = serde_json::to_value(&run)?;
+        let runs = o.out.join(&run.case).join("runs");
+        let state = if runs.join(format!("{}.json", run.key)).is_file() {
+            serde_json::json!({"state": "stored"})
+        } else if let Ok(bytes) = fs::read(runs.join(format!("{}.ckpt", run.key))) {
+            match mps_scene::checkpoint::Checkpoint::<serde_json::Value>::decode(&bytes) {
+                Ok(c) => {
+                    serde_json::json!({"state": "checkpoint", "time_s": c.state.time, "step": c.state.steps})
+                }
+                Err(e) => serde_json::json!({"state": "unreadable checkpoint", "error": e}),
+            }
+        } else {
+            serde_json::json!({"state": "not started"})
+        };
+        if let (Some(line), serde_json::Value::Object(state)) = (line.as_object_mut(), state) {
+            line.extend(state);
+        }
+        println!("{line}");
     }
     Ok(true)
 }

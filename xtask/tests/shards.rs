@@ -40,6 +40,10 @@ fn three_shards_merged_judge_as_one_process() {
     assert!(runs
         .iter()
         .all(|r| r["particle_steps"].as_f64().unwrap() > 1e5));
+    assert!(
+        runs.iter().all(|r| r["state"] == "not started"),
+        "{listing}"
+    );
 
     // One process, its cases recorded.
     let single = dir("single");
@@ -64,6 +68,14 @@ fn three_shards_merged_judge_as_one_process() {
         .join("records/smoke/runup_vertical_wall/metrics.json")
         .is_file());
     assert!(!root.join("records/smoke/hydrostatic/runs").exists());
+    // Where each run stands in an output folder: every one stored.
+    let (ok, listing) = xtask(&[&args[..], &["--list-runs", "--out", &single]].concat());
+    assert!(ok, "{listing}");
+    assert_eq!(
+        listing.matches("\"state\":\"stored\"").count(),
+        8,
+        "{listing}"
+    );
     let mut shard_dirs = Vec::new();
     let mut sharded = 0;
     for k in 1..=3 {
