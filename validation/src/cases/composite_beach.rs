@@ -1055,6 +1055,7 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
             breaking_pair(&crests_measured),
         );
         let steps = r.stats.steps.max(1) as f64;
+        let before_wave = rms_before_wave_over_l0(r);
         let crest_speed = (9.81 * DEPTH * (1.0 + r.wave.target())).sqrt();
         runs_json.push(with_cost(
             json!({
@@ -1084,8 +1085,8 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
                     "willmott_incident": g.willmott_incident,
                 })).collect::<Vec<_>>(),
                 "gauges_rms_before_wave_over_l0": {
-                    "top_particle": rms_before_wave_over_l0(r).0,
-                    "by_volume": rms_before_wave_over_l0(r).1,
+                    "top_particle": before_wave.0,
+                    "by_volume": before_wave.1,
                     "first_s": BEFORE_WAVE_S,
                 },
             }),
