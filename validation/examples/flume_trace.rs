@@ -10,7 +10,7 @@
 use std::io::Write;
 
 use mps_scene::format::PreconditionerSpec;
-use validation::cases::composite_beach::{self, Measured, Paddle, Spec, Wave};
+use validation::cases::composite_beach::{self, Measured, Paddle, Spec, Step, Wave};
 
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
@@ -33,6 +33,7 @@ fn main() {
         wave: Wave::B,
         paddle: Paddle::Tanh,
         l0: 0.04,
+        step: Step::Fixed,
     };
     let measured = Measured::load(&composite_beach::reference_dir(), Wave::B)
         .unwrap_or_else(|e| panic!("{e}"));

@@ -5,7 +5,7 @@
 //! `cargo run --release -p validation --example perturbed_flume -- [SEEDS] [L0]`
 //! (default 8 seeds, 0.04 m).
 
-use validation::cases::composite_beach::{self, Measured, Paddle, Spec, Wave};
+use validation::cases::composite_beach::{self, Measured, Paddle, Spec, Step, Wave};
 
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
@@ -15,6 +15,7 @@ fn main() {
         wave: Wave::B,
         paddle: Paddle::Tanh,
         l0,
+        step: Step::Fixed,
     };
     let measured = Measured::load(&composite_beach::reference_dir(), Wave::B)
         .unwrap_or_else(|e| panic!("{e}"));

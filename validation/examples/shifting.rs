@@ -140,7 +140,7 @@ fn main() {
             ))
         }
         "composite" | "composite01" | "compositeC" | "compositeC01" => {
-            use composite_beach::{Measured, Paddle, Spec, Wave};
+            use composite_beach::{Measured, Paddle, Spec, Step, Wave};
             let l0 = if job.scene.ends_with("01") {
                 0.01
             } else {
@@ -156,6 +156,7 @@ fn main() {
                 wave,
                 paddle: Paddle::Tanh,
                 l0,
+                step: Step::Fixed,
             };
             let r = composite_beach::run_one_with(
                 &spec,

@@ -79,6 +79,9 @@ enum Command {
         #[arg(long, value_name = "SECONDS", default_value_t = validate::DEFAULT_CHECKPOINT_EVERY_S,
               value_parser = parse_checkpoint_every)]
         checkpoint_every: f64,
+        /// Only the runs with these labels (comma-separated), as `validate --runs`.
+        #[arg(long, value_name = "LABEL", value_delimiter = ',')]
+        runs: Vec<String>,
     },
     /// Draw one frame of an `mps run` output folder (as `mps render`).
     Render(render::RenderOptions),
@@ -112,7 +115,8 @@ fn main() -> ExitCode {
             accept_snapshots,
             out,
             checkpoint_every,
-        } => validate::run_case_options(&case, tier, accept_snapshots, out, checkpoint_every)
+            runs,
+        } => validate::run_case_options(&case, tier, accept_snapshots, out, checkpoint_every, runs)
             .and_then(|o| validate::run_case(&o)),
         Command::Render(options) => render::render(&options).map(|()| true),
         Command::Bench(args) => bench::bench(&args),
@@ -198,6 +202,19 @@ mod tests {
             );
         }
         assert!(parse("xtask validate --shard 1/2 --list-runs").is_err());
+        match parse("xtask validate composite_beach --tier paper --runs a_l0_0.005,b")
+            .unwrap()
+            .command
+        {
+            Command::Validate(a) => assert_eq!(a.runs, ["a_l0_0.005", "b"]),
+            _ => panic!("not validate"),
+        }
+        for other in ["--shard 1/2", "--record", "--list-runs"] {
+            assert!(
+                parse(&format!("xtask validate --runs a {other}")).is_err(),
+                "--runs with {other}"
+            );
+        }
         assert!(parse("xtask merge").is_err(), "merge needs folders");
         assert!(parse("xtask validate --tier huge").is_err());
         assert!(parse("xtask validate --jobs 0").is_err());

@@ -185,6 +185,8 @@ pub enum SnapshotOutcome {
     Changed,
     /// They differed and `--accept-snapshots` recorded the new values.
     Accepted,
+    /// Not asserted: the report covers a selection of the tier's runs (`--runs`).
+    NotAsserted,
 }
 
 /// Asserts the case's rounded metrics against `validation/snapshots/<case>__<tier>.snap`.

@@ -285,6 +285,7 @@ pub fn merge(a: &MergeArgs) -> Result<bool> {
         record: a.record,
         compare_record: a.compare_record,
         records: validate::workspace_root().join("validation/records"),
+        runs: Vec::new(),
     };
     let (mut copied, mut kept) = (0, 0);
     for dir in &a.dirs {

@@ -28,6 +28,8 @@ pub struct ValidateOptions {
     pub(crate) compare_record: bool,
     /// The records' folder (default: validation/records).
     pub(crate) records: PathBuf,
+    /// Only these runs, by label (`--runs`); empty: every run.
+    pub(crate) runs: Vec<String>,
 }
 
 /// Options of the internal `run-case`.
@@ -38,6 +40,8 @@ pub struct RunCaseOptions {
     accept: bool,
     out: PathBuf,
     checkpoint_every_s: Option<f64>,
+    /// Only these runs, by label; empty: every run.
+    runs: Vec<String>,
 }
 
 /// What a case process leaves in `status.json`, written last: its presence with
@@ -55,6 +59,9 @@ pub struct Status {
     /// The case's figures, file names in its folder, in the order it declared them.
     #[serde(default)]
     figures: Vec<String>,
+    /// The runs it reported on when given a selection (`--runs`); empty: the whole tier.
+    #[serde(default)]
+    selection: Vec<String>,
 }
 
 #[derive(Clone, Debug, Serialize, Deserialize)]
@@ -104,10 +111,11 @@ impl Status {
         self.complete
             && self.error.is_none()
             && self.checks.iter().all(|c| c.passed)
-            && matches!(
-                self.snapshot,
-                Some(SnapshotOutcome::Matched | SnapshotOutcome::Accepted)
-            )
+            && match self.snapshot {
+                Some(SnapshotOutcome::Matched | SnapshotOutcome::Accepted) => true,
+                Some(SnapshotOutcome::NotAsserted) => !self.selection.is_empty(),
+                _ => false,
+            }
     }
 }
 
@@ -177,6 +185,14 @@ pub struct ValidateArgs {
     /// Folder of the records (default: validation/records).
     #[arg(long, hide = true)]
     pub records: Option<PathBuf>,
+    /// Run only the runs with these labels (comma-separated, as `--list-runs` prints
+    /// them), resuming their stored runs and checkpoints in --out, and report on them
+    /// alone: the report is written but not snapshot-asserted nor recorded, and it is not
+    /// the tier's complete output for a later `--resume`. The composite beach reports on
+    /// a selection; a case that cannot fails, saying its other runs were not run.
+    #[arg(long, value_name = "LABEL", value_delimiter = ',',
+          conflicts_with_all = ["shard", "list_runs", "record", "compare_record", "ablation"])]
+    pub runs: Vec<String>,
 }
 
 /// Seconds of wall time between a run's checkpoints, by default: a cut-off paper-tier run
@@ -208,6 +224,7 @@ pub fn options(a: &ValidateArgs) -> Result<ValidateOptions> {
             .records
             .clone()
             .unwrap_or_else(|| workspace_root().join("validation/records")),
+        runs: a.runs.clone(),
     };
     if a.ablation {
         // The ablation alone: it runs the suite's scenes itself.
@@ -219,6 +236,35 @@ pub fn options(a: &ValidateArgs) -> Result<ValidateOptions> {
     if o.cases.is_empty() {
         o.cases = cases::CASES.iter().filter(|c| c.in_default_suite).collect();
     }
+    if !o.runs.is_empty() {
+        let planned = crate::shard::plan(&o);
+        let unknown: Vec<&String> = o
+            .runs
+            .iter()
+            .filter(|l| !planned.iter().any(|r| &r.label == *l))
+            .collect();
+        if !unknown.is_empty() {
+            bail!(
+                "--runs: no run of the {} tier of {} is labelled {}; its runs are: {}",
+                o.tier,
+                o.cases
+                    .iter()
+                    .map(|c| c.name)
+                    .collect::<Vec<_>>()
+                    .join(", "),
+                unknown
+                    .iter()
+                    .map(|l| format!("`{l}`"))
+                    .collect::<Vec<_>>()
+                    .join(", "),
+                planned
+                    .iter()
+                    .map(|r| r.label.as_str())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            );
+        }
+    }
     Ok(o)
 }
 
@@ -229,6 +275,7 @@ pub fn run_case_options(
     accept: bool,
     out: Option<PathBuf>,
     checkpoint_every: f64,
+    runs: Vec<String>,
 ) -> Result<RunCaseOptions> {
     Ok(RunCaseOptions {
         case: lookup(name)?,
@@ -236,6 +283,7 @@ pub fn run_case_options(
         accept,
         out: out.unwrap_or_else(|| workspace_root().join("target/validation")),
         checkpoint_every_s: checkpoint_interval(checkpoint_every),
+        runs,
     })
 }
 
@@ -307,7 +355,13 @@ pub fn validate(o: &ValidateOptions) -> Result<bool> {
     for case in &o.cases {
         let dir = o.out.join(case.name);
         match read_status(&dir) {
-            Some(s) if o.resume && s.complete && s.tier == o.tier => {
+            Some(s)
+                if o.resume
+                    && s.complete
+                    && s.tier == o.tier
+                    && s.selection.is_empty()
+                    && o.runs.is_empty() =>
+            {
                 println!(
                     "[{}] resumed: complete output for the {} tier exists",
                     case.name, o.tier
@@ -342,6 +396,9 @@ pub fn validate(o: &ValidateOptions) -> Result<bool> {
             }
             cmd.arg("--checkpoint-every")
                 .arg(o.checkpoint_every_s.unwrap_or(0.0).to_string());
+            if !o.runs.is_empty() {
+                cmd.arg("--runs").arg(o.runs.join(","));
+            }
             cmd.env("MPS_THREADS", &threads);
             if o.jobs > 1 {
                 let log = fs::File::create(dir.join("log.txt"))?;
@@ -468,6 +525,9 @@ fn report(o: &ValidateOptions, launch_failed: &[String], wall: f64, extra: &str)
                         s.case, s.case, s.tier
                     )),
                     None if s.error.is_none() => failures.push(format!("{}: no snapshot assertion ran", s.case)),
+                    Some(SnapshotOutcome::NotAsserted) if s.selection.is_empty() => failures.push(
+                        format!("{}: its snapshot was not asserted", s.case),
+                    ),
                     _ => {}
                 }
             }
@@ -488,6 +548,14 @@ fn report(o: &ValidateOptions, launch_failed: &[String], wall: f64, extra: &str)
                 ));
             }
         }
+    }
+    if !o.runs.is_empty() {
+        md.push_str(&format!(
+            "\nA selection of the {} tier's runs ({}): the cases report on them alone, and \
+             their metrics are not snapshot-asserted.\n",
+            o.tier,
+            o.runs.join(", ")
+        ));
     }
     if failures.is_empty() {
         md.push_str(&format!(
@@ -733,7 +801,11 @@ pub fn run_case(o: &RunCaseOptions) -> Result<bool> {
     let ctx = cases::Context {
         tier: o.tier,
         store: Some(&store),
-        share: cases::Share::All,
+        share: if o.runs.is_empty() {
+            cases::Share::All
+        } else {
+            cases::Share::Only(&o.runs)
+        },
     };
     let status = match (o.case.run)(&ctx) {
         Err(e) => {
@@ -748,6 +820,7 @@ pub fn run_case(o: &RunCaseOptions) -> Result<bool> {
                 summary: Vec::new(),
                 wall_time_s: start.elapsed().as_secs_f64(),
                 figures: Vec::new(),
+                selection: o.runs.clone(),
             }
         }
         Ok(report) => {
@@ -768,12 +841,23 @@ pub fn run_case(o: &RunCaseOptions) -> Result<bool> {
                     figures.push(name.to_string());
                 }
             }
-            let snapshot = output::assert_snapshot(
-                &workspace_root().join("validation/snapshots"),
-                &report,
-                o.tier,
-                o.accept,
-            );
+            let snapshot = if o.runs.is_empty() {
+                output::assert_snapshot(
+                    &workspace_root().join("validation/snapshots"),
+                    &report,
+                    o.tier,
+                    o.accept,
+                )
+            } else {
+                println!(
+                    "[{}] a selection of the {} tier's runs ({}): its metrics are not \
+                     snapshot-asserted",
+                    o.case.name,
+                    o.tier,
+                    o.runs.join(", ")
+                );
+                SnapshotOutcome::NotAsserted
+            };
             for c in &report.checks {
                 println!(
                     "[{}] {} {} = {:.5} ({})",
@@ -794,6 +878,7 @@ pub fn run_case(o: &RunCaseOptions) -> Result<bool> {
                 summary: report.summary.iter().map(SummaryRecord::from).collect(),
                 wall_time_s: start.elapsed().as_secs_f64(),
                 figures,
+                selection: o.runs.clone(),
             }
         }
     };
@@ -854,7 +939,19 @@ mod tests {
                 .collect(),
             wall_time_s: case_wall,
             figures: Vec::new(),
+            selection: Vec::new(),
         }
+    }
+
+    #[test]
+    fn a_report_on_a_selection_passes_unasserted_and_the_whole_tier_does_not() {
+        let mut s = status("a", 1.0, &[]);
+        s.snapshot = Some(SnapshotOutcome::NotAsserted);
+        assert!(!s.passed(), "the whole tier must be snapshot-asserted");
+        s.selection = vec!["B_tanh_l0_0.005_courant".into()];
+        assert!(s.passed());
+        s.snapshot = Some(SnapshotOutcome::Changed);
+        assert!(!s.passed());
     }
 
     #[test]

@@ -220,6 +220,25 @@ impl Paddle {
     }
 }
 
+/// The time step of a run.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub enum Step {
+    /// The paper's fixed step, `dt = 0.1 l0` (s, with l0 in m): the judged runs.
+    Fixed,
+    /// A Courant step, `dt = COURANT l0 / max|u|`, at most [`COURANT_MAX_DT_OVER_L0`] l0
+    /// (and the viscous bound): the paper's resolutions in a fraction of the steps
+    /// (docs/composite-beach.md, "The Courant step").
+    Courant,
+}
+
+/// The Courant number of [`Step::Courant`] (METHOD.md's C).
+pub const COURANT: f64 = 0.2;
+/// The largest step of [`Step::Courant`] over l0, s/m: four times the fixed step. The
+/// fastest particle of the flume moves at 0.5-1 m/s through the whole record (splash at
+/// the paddle and the wall, as much as the wave), so the Courant bound sets the step
+/// most of the time (median 0.35 l0 at l0 = 0.02 m).
+pub const COURANT_MAX_DT_OVER_L0: f64 = 0.4;
+
 /// One run.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Spec {
@@ -229,12 +248,38 @@ pub struct Spec {
     pub paddle: Paddle,
     /// Particle size, m.
     pub l0: f64,
+    /// Time step.
+    pub step: Step,
 }
 
 impl Spec {
-    /// Label, e.g. `B_tanh_l0_0.01`.
+    /// Label, e.g. `B_tanh_l0_0.01`, `B_tanh_l0_0.005_courant`.
     pub fn label(&self) -> String {
-        format!("{}_{}_l0_{}", self.wave.key(), self.paddle.key(), self.l0)
+        let step = match self.step {
+            Step::Fixed => "",
+            Step::Courant => "_courant",
+        };
+        format!(
+            "{}_{}_l0_{}{step}",
+            self.wave.key(),
+            self.paddle.key(),
+            self.l0
+        )
+    }
+
+    /// How figures and tables name the run: `tanh paddle, l0 = 0.01 m` (`, Courant step`).
+    pub fn describe(&self) -> String {
+        let step = match self.step {
+            Step::Fixed => "",
+            Step::Courant => ", Courant step",
+        };
+        format!("{} paddle, l0 = {} m{step}", self.paddle.key(), self.l0)
+    }
+
+    /// Whether the case's tolerances judge this run: [`JUDGED_L0`], the headline paddle,
+    /// the paper's fixed step.
+    pub fn judged(&self) -> bool {
+        self.l0 == JUDGED_L0 && self.paddle == Paddle::Tanh && self.step == Step::Fixed
     }
 }
 
@@ -250,22 +295,37 @@ impl Spec {
 /// 0.02 m a run is 5066 particles
 /// for about 8,800 steps, an eighth of the cost.
 pub fn specs(tier: Tier) -> Vec<Spec> {
-    let s = |wave, paddle, l0| Spec { wave, paddle, l0 };
+    let s = |wave, paddle, l0| Spec {
+        wave,
+        paddle,
+        l0,
+        step: Step::Fixed,
+    };
+    let courant = |wave, paddle, l0| Spec {
+        step: Step::Courant,
+        ..s(wave, paddle, l0)
+    };
     use Paddle::*;
     use Wave::*;
     match tier {
         // The measured paddle at the smoke size too, so that its replay is exercised.
         Tier::Smoke => vec![s(B, Tanh, 0.04), s(C, Tanh, 0.04), s(B, Measured, 0.04)],
         Tier::Standard => vec![s(B, Tanh, 0.02), s(C, Tanh, 0.02)],
+        // The fixed step where it is judged (0.01 m) and once at 0.005 m; beside each, and
+        // at every finer size, the Courant step (docs/composite-beach.md, "The Courant
+        // step").
         Tier::Paper => vec![
             s(B, Tanh, 0.01),
+            courant(B, Tanh, 0.01),
             s(C, Tanh, 0.01),
+            courant(C, Tanh, 0.01),
             s(C, Tanh, 0.02),
             s(B, Tanh, 0.005),
-            s(C, Tanh, 0.005),
-            s(B, Measured, 0.005),
-            s(C, Measured, 0.005),
-            s(B, Tanh, 0.0025),
+            courant(B, Tanh, 0.005),
+            courant(C, Tanh, 0.005),
+            courant(B, Measured, 0.005),
+            courant(C, Measured, 0.005),
+            courant(B, Tanh, 0.0025),
         ],
     }
 }
@@ -444,13 +504,20 @@ pub struct RunResult {
     pub stats: RunStats,
 }
 
-/// The scene of a run: the case's scene at this size with `dt = 0.1 l0` and the paddle
-/// asked for.
+/// The scene of a run: the case's scene at this size with its time step (`dt = 0.1 l0`,
+/// or the Courant step) and the paddle asked for.
 pub fn scene_of(spec: &Spec, measured: &Measured) -> Result<Scene, String> {
     let mut scene = Scene::from_toml(spec.wave.scene()).map_err(|e| format!("scene: {e}"))?;
     let l0 = spec.l0;
     scene.particles.size = l0;
-    scene.time.dt = Some(0.1 * l0);
+    match spec.step {
+        Step::Fixed => scene.time.dt = Some(0.1 * l0),
+        Step::Courant => {
+            scene.time.dt = None;
+            scene.time.courant = Some(COURANT);
+            scene.time.max_dt = Some(COURANT_MAX_DT_OVER_L0 * l0);
+        }
+    }
     // Long enough for any run: the case stops at the end of the compared record.
     scene.time.end = 40.0;
     scene.domain = Some(DomainSpec {
@@ -541,8 +608,9 @@ pub fn run_one_with(
     let still = model_still_level(&sim, l0)?;
     let mut state = sim.state.clone();
     let mut solver = sim.solver().map_err(|e| e.to_string())?;
-    let dt = 0.1 * l0;
-    let every = ((SAMPLE / dt).round() as u64).max(1);
+    let due = |period: f64, s: &mps_core::solver::State, dt: f64| {
+        due_every(spec.step, 0.1 * l0, period, s.steps, s.time, dt)
+    };
     let mut gauge_x = vec![spec.wave.g4_lab_x() - SHORTENING];
     gauge_x.extend(GAUGE_LAB_X.iter().map(|x| x - SHORTENING));
     let volume_b = VOLUME_GAUGE_HALF_WIDTH * l0;
@@ -559,7 +627,6 @@ pub fn run_one_with(
         .map(|p| Vec2::new(p[0], p[1]))
         .collect();
     let (t4_lab, e4) = measured.incident_crest(0);
-    let frames_every = ((0.1 / dt).round() as u64).max(1);
     let keep_frames = spec.wave.breaks() && spec.paddle == Paddle::Tanh;
     let mut g = Gathered {
         g4_max: f64::NAN,
@@ -571,7 +638,7 @@ pub fn run_one_with(
         g.collisions += report.collisions as u64;
         g.released += report.pressure.released as u64;
         let p = &s.particles;
-        if keep_frames && s.steps.is_multiple_of(frames_every) && g.offset.is_some() {
+        if keep_frames && due(FRAME_EVERY, s, report.dt) && g.offset.is_some() {
             let (mut x, mut y, mut k) = (Vec::new(), Vec::new(), Vec::new());
             for i in p.indices_of(ParticleKind::Fluid) {
                 if p.position[i].x >= FRAME_FROM_X {
@@ -588,7 +655,7 @@ pub fn run_one_with(
                 k,
             });
         }
-        if !s.steps.is_multiple_of(every) {
+        if !due(SAMPLE, s, report.dt) {
             return ControlFlow::Continue(());
         }
         let mut row = vec![s.time];
@@ -695,6 +762,24 @@ pub fn run_one_with(
         result.frames = fig16_frames(&result, measured, g.frames);
     }
     Ok(result)
+}
+
+/// Seconds between the frames kept for the Fig. 16 snapshots.
+const FRAME_EVERY: f64 = 0.1;
+
+/// Whether a run's observer reads after the step that ended at `time` (step `steps`,
+/// of `dt` seconds): every `period` seconds, as a whole number of steps of the fixed
+/// step `fixed_dt`; under a Courant step, after the first step at or past each multiple
+/// of `period` (a sample then lags its nominal time by less than one step).
+fn due_every(step: Step, fixed_dt: f64, period: f64, steps: u64, time: f64, dt: f64) -> bool {
+    match step {
+        Step::Fixed => steps.is_multiple_of(((period / fixed_dt).round() as u64).max(1)),
+        Step::Courant => {
+            // A millionth of the period absorbs the sum of the steps' rounding.
+            let tick = |t: f64| (t / period + 1e-6).floor();
+            tick(time) > tick(time - dt)
+        }
+    }
 }
 
 /// The water's horizontal force on the vertical wall (per unit width): its maximum and
@@ -986,7 +1071,19 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
         })?);
     }
     let measured = |w: Wave| &data[if w == Wave::B { 0 } else { 1 }];
-    let list = specs(tier);
+    // A selection of the tier's runs (`validate --runs`) is reported on alone.
+    let list: Vec<Spec> = specs(tier)
+        .into_iter()
+        .filter(|s| ctx.share.selects(&s.label()))
+        .collect();
+    if list.is_empty() {
+        return Err(fail(format!(
+            "no run of the {} tier is selected (`cargo xtask validate {NAME} --tier {} \
+             --list-runs` lists their labels)",
+            tier.name(),
+            tier.name()
+        )));
+    }
     let scheduled: Vec<Scheduled<Spec>> = list
         .iter()
         .map(|spec| Scheduled {
@@ -1137,7 +1234,7 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
             wall_smooth_runup(r),
             1,
         ));
-        if r.l0 == JUDGED_L0 && r.paddle == Paddle::Tanh {
+        if spec.judged() {
             judge(
                 &mut checks,
                 &key,
@@ -1153,15 +1250,10 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
         summary.push(SummaryRow::of_run(
             &r.stats,
             format!(
-                "case {} {} paddle l0={}{}",
+                "case {} {}{}",
                 r.wave.key(),
-                r.paddle.key(),
-                r.l0,
-                if r.l0 == JUDGED_L0 && r.paddle == Paddle::Tanh {
-                    ""
-                } else {
-                    " (not judged)"
-                }
+                spec.describe(),
+                if spec.judged() { "" } else { " (not judged)" }
             ),
             vec![
                 ("mean |gauge crest error|".into(), peak_mean),
@@ -1206,9 +1298,7 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
         }
     }
     let figures = figures(&results, &list);
-    let judged_here = results
-        .iter()
-        .any(|r| r.l0 == JUDGED_L0 && r.paddle == Paddle::Tanh);
+    let judged_here = list.iter().any(Spec::judged);
     if !judged_here {
         eprintln!(
             "[{NAME}] no run at l0 = {JUDGED_L0} m at this tier: the gauge and run-up \
@@ -1340,8 +1430,8 @@ fn figures(results: &[RunResult], list: &[Spec]) -> Vec<Figure> {
         let panel = |g: usize| {
             let mut curves: Vec<Curve> = runs
                 .iter()
-                .map(|(r, s)| Curve {
-                    label: format!("MPS, {} paddle, l0 = {} m", r.paddle.key(), r.l0),
+                .map(|(_, s)| Curve {
+                    label: format!("MPS, {}", s.describe()),
                     table: format!("model_{}", s.label()),
                     x: "t [s]".into(),
                     y: GAUGES[g].into(),
@@ -1377,13 +1467,13 @@ fn figures(results: &[RunResult], list: &[Spec]) -> Vec<Figure> {
             y_range: None,
             curves: runs
                 .iter()
-                .flat_map(|(r, s)| {
+                .flat_map(|(_, s)| {
                     [
                         ("layer", "R [m]", CurveStyle::Line),
                         ("tip", "R tip [m]", CurveStyle::Dashed),
                     ]
                     .map(|(measure, column, style)| Curve {
-                        label: format!("MPS {measure}, {} paddle, l0 = {} m", r.paddle.key(), r.l0),
+                        label: format!("MPS {measure}, {}", s.describe()),
                         table: format!("model_{}", s.label()),
                         x: "t [s]".into(),
                         y: column.into(),
@@ -1439,8 +1529,8 @@ fn figures(results: &[RunResult], list: &[Spec]) -> Vec<Figure> {
                 y_range: None,
                 curves: runs
                     .iter()
-                    .map(|(r, s)| Curve {
-                        label: format!("MPS, {} paddle, l0 = {} m", r.paddle.key(), r.l0),
+                    .map(|(_, s)| Curve {
+                        label: format!("MPS, {}", s.describe()),
                         table: format!("model_{}", s.label()),
                         x: "t [s]".into(),
                         y: "F wall [N/m]".into(),
@@ -1505,7 +1595,7 @@ mod tests {
         let judged = |tier| {
             specs(tier)
                 .iter()
-                .filter(|s| s.l0 == JUDGED_L0 && s.paddle == Paddle::Tanh)
+                .filter(|s| s.judged())
                 .map(|s| s.wave)
                 .collect::<Vec<_>>()
         };
@@ -1517,6 +1607,55 @@ mod tests {
         let standard = specs(Tier::Standard);
         assert!(standard.iter().any(|s| s.wave == Wave::B));
         assert!(standard.iter().any(|s| s.wave == Wave::C));
+    }
+
+    #[test]
+    fn a_courant_run_samples_once_per_period_whatever_its_steps() {
+        // Steps of 0.3-1.1 times a tenth of the period, in an irregular pattern.
+        let (period, mut t, mut samples) = (0.01, 0.0, Vec::new());
+        for k in 0..2000u64 {
+            let dt = 1e-3 * (0.3 + 0.8 * ((k * 7919 % 101) as f64 / 100.0));
+            t += dt;
+            if due_every(Step::Courant, f64::NAN, period, k + 1, t, dt) {
+                samples.push(t);
+            }
+        }
+        let expected = (t / period).floor() as usize;
+        assert_eq!(samples.len(), expected);
+        for (n, s) in samples.iter().enumerate() {
+            let nominal = (n + 1) as f64 * period;
+            assert!(*s >= nominal - 1e-12 && *s < nominal + 1.1e-3, "{n}: {s}");
+        }
+        // The fixed step samples every whole number of steps.
+        let fixed: Vec<u64> = (1..=50)
+            .filter(|&k| due_every(Step::Fixed, 1e-3, period, k, f64::NAN, 1e-3))
+            .collect();
+        assert_eq!(fixed, vec![10, 20, 30, 40, 50]);
+    }
+
+    #[test]
+    fn the_courant_step_replaces_the_fixed_one_and_keys_its_runs_apart() {
+        let m = Measured {
+            wave: Wave::B,
+            gauges: Vec::new(),
+            paddle: Vec::new(),
+        };
+        let fixed = Spec {
+            wave: Wave::B,
+            paddle: Paddle::Tanh,
+            l0: 0.01,
+            step: Step::Fixed,
+        };
+        let courant = Spec {
+            step: Step::Courant,
+            ..fixed
+        };
+        let t = scene_of(&courant, &m).unwrap().time;
+        assert_eq!((t.dt, t.courant), (None, Some(COURANT)));
+        assert_eq!(t.max_dt, Some(COURANT_MAX_DT_OVER_L0 * 0.01));
+        assert_eq!(scene_of(&fixed, &m).unwrap().time.dt, Some(1e-3));
+        assert_ne!(fixed.label(), courant.label());
+        assert!(fixed.judged() && !courant.judged());
     }
 
     #[test]
@@ -1573,6 +1712,7 @@ mod tests {
                 wave,
                 paddle: Paddle::Tanh,
                 l0: 0.02,
+                step: Step::Fixed,
             };
             let scene = scene_of(&spec, &m).unwrap();
             let PaddleSpec::Tanh { a1, a2, a3, a4 } =

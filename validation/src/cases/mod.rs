@@ -170,6 +170,21 @@ pub enum Share<'a> {
     Plan(&'a Plan),
     /// Only the shard's runs; the others are taken from the store or reported as not run.
     Shard(&'a Shard),
+    /// Only the runs with these labels (`validate --runs`): a case that can report on a
+    /// part of its tier ([`Share::selects`]) reports on them alone; for any other the rest
+    /// are not run and the case fails, saying so.
+    Only(&'a [String]),
+}
+
+impl Share<'_> {
+    /// Whether the run labelled `label` is one this process reports on: every run, but
+    /// under [`Share::Only`] the named ones.
+    pub fn selects(&self, label: &str) -> bool {
+        match self {
+            Share::Only(labels) => labels.iter().any(|l| l == label),
+            _ => true,
+        }
+    }
 }
 
 /// A run as a plan lists it.
@@ -351,7 +366,7 @@ pub fn run_concurrently<S: Sync, R: serde::Serialize + serde::de::DeserializeOwn
                     Share::Shard(shard) => Some(shard),
                     _ => None,
                 };
-                if shard.is_some_and(|s| !s.holds(&item.key)) {
+                if shard.is_some_and(|s| !s.holds(&item.key)) || !ctx.share.selects(&item.label) {
                     put(i, Err(NOT_RUN_HERE.to_string()));
                     continue;
                 }
@@ -597,10 +612,21 @@ mod tests {
         let (results, _, _) = run_concurrently("c", &list, &ctx, run, |r| r.to_string());
         assert_eq!(results[0], Err(NOT_RUN_HERE.to_string()));
         assert_eq!(results[1], Ok(20));
-        let mut ran = ran.into_inner().unwrap();
-        ran.sort();
-        assert_eq!(ran, [2, 3]);
+        let mut ran_so_far = ran.lock().unwrap().clone();
+        ran_so_far.sort();
+        assert_eq!(ran_so_far, [2, 3]);
         assert_eq!(shard.failures(), ["c run 3: blew up"]);
+        // A selection by label runs the named runs alone.
+        let only = ["run 1".to_string()];
+        let ctx = Context {
+            share: Share::Only(&only),
+            ..Context::new(Tier::Smoke)
+        };
+        assert!(ctx.share.selects("run 1") && !ctx.share.selects("run 2"));
+        let (results, _, _) = run_concurrently("c", &list, &ctx, run, |r| r.to_string());
+        assert_eq!(results[0], Ok(10));
+        assert_eq!(results[1], Err(NOT_RUN_HERE.to_string()));
+        assert_eq!(ran.into_inner().unwrap().len(), 3);
     }
 
     #[test]
