@@ -151,6 +151,121 @@ fn replace_with_copy(from: &Path, to: &Path, info: &RecordInfo) -> Result<()> {
     Ok(())
 }
 
+/// The folder of a case's kept runs: `records/runs/<tier>/<case>/`. A paper-tier run
+/// costs hours and an output folder may not outlive the machine it ran on, so its
+/// stored result (the same JSON as in `<out>/<case>/runs/`) is kept in the repository
+/// (`validate --keep-runs`), and `validate --resume` takes it where the output folder has
+/// none: a tier's runs can be gathered over several sittings and machines, then judged
+/// and recorded whole. `index.json` beside the runs says where each came from.
+pub fn kept_dir(records: &Path, tier: &str, case: &str) -> PathBuf {
+    records.join("runs").join(tier).join(case)
+}
+
+/// Where a kept run comes from (its entry in `index.json`).
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct KeptRun {
+    /// `git rev-parse HEAD` of the workspace that kept it, or "unknown".
+    pub commit: String,
+    /// Whether the tree had uncommitted changes to tracked files.
+    pub uncommitted_changes: bool,
+    /// The machine that kept it (the run may have been continued from checkpoints made
+    /// on others).
+    pub machine: Machine,
+    /// When it was kept, UTC.
+    pub kept_at: String,
+}
+
+/// The file name of a stored run: `<label>_scene<hash>.json` (`cases::Scheduled::key`).
+fn run_label(file_name: &str) -> Option<&str> {
+    let key = file_name.strip_suffix(".json")?;
+    key.rsplit_once("_scene").map(|(label, _)| label)
+}
+
+/// Keeps the finished runs of each case of `o` (those `--runs` names, if it names any)
+/// from `o.out` under [`kept_dir`], replacing a kept run of the same key; returns a line
+/// per case that kept any.
+pub fn keep_runs(o: &ValidateOptions, records: &Path) -> Result<Vec<String>> {
+    let commit = git(&["rev-parse", "HEAD"]).unwrap_or_else(|| "unknown".into());
+    let uncommitted_changes =
+        git(&["status", "--porcelain", "--untracked-files=no"]).is_some_and(|s| !s.is_empty());
+    let origin = KeptRun {
+        commit,
+        uncommitted_changes,
+        machine: machine(),
+        kept_at: utc_now(),
+    };
+    let mut lines = Vec::new();
+    for case in &o.cases {
+        let from = o.out.join(case.name).join("runs");
+        let Ok(entries) = fs::read_dir(&from) else {
+            continue;
+        };
+        let mut names: Vec<String> = entries
+            .filter_map(|e| e.ok())
+            .filter_map(|e| e.file_name().to_str().map(String::from))
+            .filter(|n| {
+                run_label(n).is_some_and(|l| o.runs.is_empty() || o.runs.iter().any(|r| r == l))
+            })
+            .collect();
+        if names.is_empty() {
+            continue;
+        }
+        names.sort();
+        let to = kept_dir(records, o.tier.name(), case.name);
+        fs::create_dir_all(&to).with_context(|| format!("creating {}", to.display()))?;
+        let index_path = to.join("index.json");
+        let mut index: std::collections::BTreeMap<String, KeptRun> =
+            match fs::read_to_string(&index_path) {
+                Ok(text) => serde_json::from_str(&text)
+                    .with_context(|| format!("reading {}", index_path.display()))?,
+                Err(_) => Default::default(),
+            };
+        for name in &names {
+            let bytes = fs::read(from.join(name))
+                .with_context(|| format!("reading {}", from.join(name).display()))?;
+            output::write_atomic(&to.join(name), &bytes)?;
+            index.insert(name.trim_end_matches(".json").to_string(), origin.clone());
+        }
+        output::write_atomic(
+            &index_path,
+            (serde_json::to_string_pretty(&index)? + "\n").as_bytes(),
+        )?;
+        lines.push(format!(
+            "{}: {} under {}",
+            case.name,
+            names
+                .iter()
+                .map(|n| n.trim_end_matches(".json"))
+                .collect::<Vec<_>>()
+                .join(", "),
+            to.display()
+        ));
+    }
+    Ok(lines)
+}
+
+/// Copies the kept runs of `case` into its store folder `store` where it has none of the
+/// same key; returns how many.
+pub fn seed_store(records: &Path, tier: &str, case: &str, store: &Path) -> Result<usize> {
+    let from = kept_dir(records, tier, case);
+    let Ok(entries) = fs::read_dir(&from) else {
+        return Ok(0);
+    };
+    let mut copied = 0;
+    for entry in entries.filter_map(|e| e.ok()) {
+        let name = entry.file_name();
+        let Some(name) = name.to_str() else { continue };
+        if run_label(name).is_none() || store.join(name).exists() {
+            continue;
+        }
+        fs::create_dir_all(store).with_context(|| format!("creating {}", store.display()))?;
+        fs::copy(entry.path(), store.join(name))
+            .with_context(|| format!("copying {}", entry.path().display()))?;
+        copied += 1;
+    }
+    Ok(copied)
+}
+
 /// What moved between each case's output in `o.out` and its record: a line per metric
 /// (recorded value, new value) and per table that changed, timings aside; a line for a
 /// case that has no record. Empty when every case matches its record.
@@ -280,6 +395,16 @@ mod tests {
         assert_eq!(utc(0), "1970-01-01T00:00:00Z");
         assert_eq!(utc(951_782_400), "2000-02-29T00:00:00Z");
         assert_eq!(utc(1_798_329_600 + 3_723), "2026-12-27T01:02:03Z");
+    }
+
+    #[test]
+    fn kept_runs_are_named_by_their_label() {
+        assert_eq!(
+            run_label("B_tanh_l0_0.005_courant_scene7dd8d49506449afb.json"),
+            Some("B_tanh_l0_0.005_courant")
+        );
+        assert_eq!(run_label("index.json"), None);
+        assert_eq!(run_label("B_scene1.ckpt"), None);
     }
 
     #[test]

@@ -286,6 +286,7 @@ pub fn merge(a: &MergeArgs) -> Result<bool> {
         compare_record: a.compare_record,
         records: validate::workspace_root().join("validation/records"),
         runs: Vec::new(),
+        keep_runs: false,
     };
     let (mut copied, mut kept) = (0, 0);
     for dir in &a.dirs {

@@ -30,6 +30,8 @@ pub struct ValidateOptions {
     pub(crate) records: PathBuf,
     /// Only these runs, by label (`--runs`); empty: every run.
     pub(crate) runs: Vec<String>,
+    /// Keep the finished runs in the repository (`--keep-runs`).
+    pub(crate) keep_runs: bool,
 }
 
 /// Options of the internal `run-case`.
@@ -193,6 +195,12 @@ pub struct ValidateArgs {
     #[arg(long, value_name = "LABEL", value_delimiter = ',',
           conflicts_with_all = ["shard", "list_runs", "record", "compare_record", "ablation"])]
     pub runs: Vec<String>,
+    /// Keep each finished run of the cases (of the --runs selection, if any) under
+    /// validation/records/runs/<tier>/<case>/, to commit: a later `--resume` takes a kept
+    /// run where its output folder has none, so that a tier's hours-long runs gather over
+    /// several sittings.
+    #[arg(long, conflicts_with_all = ["shard", "list_runs"])]
+    pub keep_runs: bool,
 }
 
 /// Seconds of wall time between a run's checkpoints, by default: a cut-off paper-tier run
@@ -225,6 +233,7 @@ pub fn options(a: &ValidateArgs) -> Result<ValidateOptions> {
             .clone()
             .unwrap_or_else(|| workspace_root().join("validation/records")),
         runs: a.runs.clone(),
+        keep_runs: a.keep_runs,
     };
     if a.ablation {
         // The ablation alone: it runs the suite's scenes itself.
@@ -384,6 +393,21 @@ pub fn validate(o: &ValidateOptions) -> Result<bool> {
                 let _ = fs::remove_dir_all(dir.join("runs"));
             }
             fs::create_dir_all(&dir)?;
+            if o.resume {
+                let kept = crate::record::seed_store(
+                    &o.records,
+                    o.tier.name(),
+                    case.name,
+                    &dir.join("runs"),
+                )?;
+                if kept > 0 {
+                    println!(
+                        "[{}] {kept} kept runs taken from {}",
+                        case.name,
+                        crate::record::kept_dir(&o.records, o.tier.name(), case.name).display()
+                    );
+                }
+            }
             let mut cmd = Command::new(&exe);
             cmd.arg("run-case")
                 .arg(case.name)
@@ -445,6 +469,20 @@ pub fn validate(o: &ValidateOptions) -> Result<bool> {
         extra.push_str("\n## Against the recorded results\n\n```\n");
         extra.push_str(&lines.join("\n"));
         extra.push_str("\n```\n");
+    }
+    if o.keep_runs {
+        let lines = crate::record::keep_runs(o, &o.records)?;
+        println!("\nkept runs:");
+        for l in &lines {
+            println!("  {l}");
+        }
+        extra.push_str("\n## Kept runs\n\n");
+        if lines.is_empty() {
+            extra.push_str("None: no finished run.\n");
+        }
+        for l in &lines {
+            extra.push_str(&format!("- {l}\n"));
+        }
     }
     if o.record {
         let (recorded, left_out) = crate::record::record(o, &o.records)?;

@@ -76,6 +76,46 @@ fn three_shards_merged_judge_as_one_process() {
         8,
         "{listing}"
     );
+    // Kept runs: the vertical wall's run kept in the records' folder serves a later
+    // `--resume` into a new output folder, which then runs nothing.
+    let wall = ["validate", "--tier", "smoke", "runup_vertical_wall"];
+    let keep = [
+        &wall[..],
+        &[
+            "--out",
+            &single,
+            "--resume",
+            "--keep-runs",
+            "--records",
+            &records,
+        ],
+    ]
+    .concat();
+    let (ok, log) = xtask(&keep);
+    assert!(ok, "{log}");
+    let kept = root.join("records/runs/smoke/runup_vertical_wall");
+    let index: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(kept.join("index.json")).unwrap()).unwrap();
+    assert_eq!(index.as_object().unwrap().len(), 1, "{index}");
+    let from_kept = dir("from_kept");
+    let (ok, log) = xtask(
+        &[
+            &wall[..],
+            &["--out", &from_kept, "--resume", "--records", &records],
+        ]
+        .concat(),
+    );
+    assert!(ok && log.contains("1 kept runs taken"), "{log}");
+    assert_eq!(
+        log.matches("resumed from the stored run").count(),
+        1,
+        "{log}"
+    );
+    assert_eq!(
+        std::fs::read_to_string(root.join("from_kept/runup_vertical_wall/runup_vs_height.csv"))
+            .ok(),
+        std::fs::read_to_string(root.join("single/runup_vertical_wall/runup_vs_height.csv")).ok(),
+    );
     let mut shard_dirs = Vec::new();
     let mut sharded = 0;
     for k in 1..=3 {

@@ -27,7 +27,7 @@ use std::time::{Duration, Instant};
 use mps_core::solver::State;
 use mps_core::ParticleKind;
 use mps_scene::format::EncodingSpec;
-use mps_scene::runner::{pool, run_controlled, RunError};
+use mps_scene::runner::{due, pool, run_controlled, RunError};
 use mps_scene::Simulation;
 use serde_json::json;
 
@@ -453,16 +453,6 @@ fn clear_earlier_run(out: &Path, overwrite: bool) -> Result<(), CliError> {
     Ok(())
 }
 
-/// Whether a schedule of period `every` has a point in `(t - dt, t]` (with a half-step
-/// tolerance, so rounding of the clock does not skip or double a point).
-fn due(t: f64, dt: f64, every: f64) -> bool {
-    if every <= 0.0 {
-        return true;
-    }
-    let k = ((t + 0.5 * dt) / every).floor();
-    k * every > t - 0.5 * dt
-}
-
 /// Runs a scene (or continues a checkpoint) to its end time.
 pub fn run(start: Start, options: &RunOptions) -> Result<Outcome, CliError> {
     let (sim, scene_text, checkpoint) = load(&start, options.perturb)?;
@@ -581,18 +571,18 @@ pub fn run(start: Start, options: &RunOptions) -> Result<Outcome, CliError> {
                     report,
                     checkpoint.bookkeeping.wall_time_s + started.elapsed().as_secs_f64(),
                 );
-                if !sim.probes.is_empty() && due(t, dt, output.probe_every) {
+                if !sim.probes.is_empty() && due(output.probe_every, t, dt) {
                     let mut row = vec![t];
                     row.extend(sim.measure(&s.particles));
                     writer.rows.push(row);
                 }
                 let at_end = t >= end - 0.5 * dt;
                 let mut result = Ok(());
-                if output.snapshot_every > 0.0 && due(t, dt, output.snapshot_every) && !at_end {
+                if output.snapshot_every > 0.0 && due(output.snapshot_every, t, dt) && !at_end {
                     result = writer.snapshot(s);
                 }
                 if let (Ok(()), Some(every)) = (&result, options.checkpoint_every) {
-                    checkpoint_due |= due(t, dt, every);
+                    checkpoint_due |= due(every, t, dt);
                     if checkpoint_due && solve_params.sets_up_at(s.steps) && !at_end {
                         checkpoint_due = false;
                         writer.book.ppe_iterations = iterations;
@@ -741,8 +731,6 @@ pub fn run(start: Start, options: &RunOptions) -> Result<Outcome, CliError> {
 
 #[cfg(test)]
 mod tests {
-    use super::due;
-
     #[test]
     fn run_outputs_are_recognised() {
         use super::is_run_output;
@@ -762,20 +750,5 @@ mod tests {
         ] {
             assert!(!is_run_output(name), "{name}");
         }
-    }
-
-    #[test]
-    fn schedules_hit_each_period_once() {
-        let dt = 1e-3;
-        let mut t = 0.0;
-        let mut hits = 0;
-        for _ in 0..1000 {
-            t += dt;
-            if due(t, dt, 0.1) {
-                hits += 1;
-            }
-        }
-        assert_eq!(hits, 10);
-        assert!(due(0.0123, dt, 0.0));
     }
 }

@@ -432,9 +432,33 @@ fn clip_segment(
     Some((at(t0), at(t1), t0 > 0.0, t1 < 1.0))
 }
 
-/// Picks the legend corner that overlaps the fewest data points.
-fn legend_corner(series: &[Series], xm: AxisMap, ym: AxisMap) -> SeriesLabelPosition {
-    // Counts for upper-right, upper-left, lower-right, lower-left.
+/// The legend box of `series` as shares of a plot area of `plot_px` pixels (width,
+/// height): a line per labelled series in the figures' legend font, with its margins.
+fn legend_extent(series: &[Series], plot_px: (f64, f64)) -> (f64, f64) {
+    let labelled = || series.iter().filter(|s| !s.label.is_empty());
+    let rows = labelled().count() as f64;
+    let longest = labelled()
+        .map(|s| s.label.chars().count())
+        .max()
+        .unwrap_or(0) as f64;
+    // The box's margin from the axes (12 px), its sample line (40 px) and padding; text
+    // about 0.6 em a character (a little over DejaVu Sans's mean), rows 1.4 em apart.
+    let width = 12.0 + 40.0 + 0.6 * LEGEND_PX * longest + 16.0;
+    let height = 12.0 + 1.4 * LEGEND_PX * rows + 12.0;
+    (
+        (width / plot_px.0.max(1.0)).min(1.0),
+        (height / plot_px.1.max(1.0)).min(1.0),
+    )
+}
+
+/// Data points under a legend box of `extent` (shares of the plot's width and height)
+/// in each corner: upper-right, upper-left, lower-right, lower-left.
+fn legend_corner_counts(
+    series: &[Series],
+    xm: AxisMap,
+    ym: AxisMap,
+    (w, h): (f64, f64),
+) -> [usize; 4] {
     let mut counts = [0usize; 4];
     for s in series {
         for &(x, y) in &s.points {
@@ -445,24 +469,25 @@ fn legend_corner(series: &[Series], xm: AxisMap, ym: AxisMap) -> SeriesLabelPosi
             if !(0.0..=1.0).contains(&u) || !(0.0..=1.0).contains(&v) {
                 continue;
             }
-            let right = u > 0.6;
-            let left = u < 0.4;
-            let upper = v > 0.6;
-            let lower = v < 0.4;
-            if upper && right {
-                counts[0] += 1;
-            }
-            if upper && left {
-                counts[1] += 1;
-            }
-            if lower && right {
-                counts[2] += 1;
-            }
-            if lower && left {
-                counts[3] += 1;
-            }
+            let (right, left) = (u > 1.0 - w, u < w);
+            let (upper, lower) = (v > 1.0 - h, v < h);
+            counts[0] += usize::from(upper && right);
+            counts[1] += usize::from(upper && left);
+            counts[2] += usize::from(lower && right);
+            counts[3] += usize::from(lower && left);
         }
     }
+    counts
+}
+
+/// Picks the legend corner that overlaps the fewest data points.
+fn legend_corner(
+    series: &[Series],
+    xm: AxisMap,
+    ym: AxisMap,
+    extent: (f64, f64),
+) -> SeriesLabelPosition {
+    let counts = legend_corner_counts(series, xm, ym, extent);
     let order = [
         SeriesLabelPosition::UpperRight,
         SeriesLabelPosition::UpperLeft,
@@ -472,6 +497,38 @@ fn legend_corner(series: &[Series], xm: AxisMap, ym: AxisMap) -> SeriesLabelPosi
     // The first minimum wins, so ties keep the conventional upper-right corner.
     let best = (0..4).min_by_key(|&i| counts[i]).unwrap_or(0);
     order[best].clone()
+}
+
+/// A linear y range that the data chose, raised where every corner's legend box would
+/// hide data (a time series that fills the width: a wave's crests under the legend), so
+/// that the data stay below the box's height.
+fn with_legend_room(
+    series: &[Series],
+    xm: AxisMap,
+    yr: (f64, f64),
+    extent: (f64, f64),
+) -> (f64, f64) {
+    let ym = AxisMap {
+        log: false,
+        lo: yr.0,
+        hi: yr.1,
+    };
+    let counts = legend_corner_counts(series, xm, ym, extent);
+    if counts.contains(&0) || extent.1 > 0.6 {
+        return yr;
+    }
+    let top = series
+        .iter()
+        .flat_map(|s| s.points.iter())
+        .filter(|&&(x, y)| xm.valid(x) && xm.inside(x) && y.is_finite())
+        .map(|p| p.1)
+        .fold(f64::NEG_INFINITY, f64::max);
+    if !top.is_finite() || top <= yr.0 {
+        return yr;
+    }
+    // The data's top at 97% of the height the box leaves free.
+    let hi = yr.0 + (top - yr.0) / (0.97 * (1.0 - extent.1));
+    (yr.0, yr.1.max(hi))
 }
 
 /// A 2D chart with a legend; colours picked from a fixed, colour-blind-friendly
@@ -703,6 +760,20 @@ fn draw_lines(
         lo: xr.0,
         hi: xr.1,
     };
+    // The plot area inside the chart's margins, label areas and caption (`LineCtx::draw`).
+    let (w, h) = area.dim_in_pixel();
+    let caption = if title.is_empty() {
+        0.0
+    } else {
+        1.6 * TITLE_PX
+    };
+    let plot_px = (f64::from(w) - 136.0, f64::from(h) - 92.0 - caption);
+    let extent = legend_extent(series, plot_px);
+    let yr = if legend && y.range.is_none() && !y.log {
+        with_legend_room(series, xm, yr, extent)
+    } else {
+        yr
+    };
     let ym = AxisMap {
         log: y.log,
         lo: yr.0,
@@ -716,6 +787,7 @@ fn draw_lines(
         series,
         colours,
         legend,
+        legend_extent: extent,
         xm,
         ym,
     };
@@ -827,6 +899,8 @@ struct LineCtx<'a, 'b> {
     series: &'a [Series],
     colours: &'a [usize],
     legend: bool,
+    /// The legend box's shares of the plot's width and height ([`legend_extent`]).
+    legend_extent: (f64, f64),
     xm: AxisMap,
     ym: AxisMap,
 }
@@ -913,7 +987,10 @@ impl LineCtx<'_, '_> {
             legend_entry(&mut chart, s, i)?;
         }
         if any_label {
-            legend_box(&mut chart, legend_corner(self.series, self.xm, self.ym))?;
+            legend_box(
+                &mut chart,
+                legend_corner(self.series, self.xm, self.ym, self.legend_extent),
+            )?;
         }
         Ok(())
     }

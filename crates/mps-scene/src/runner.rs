@@ -55,6 +55,20 @@ impl std::fmt::Display for RunError {
 
 impl std::error::Error for RunError {}
 
+/// Whether a schedule of one event every `period` seconds falls due at the step that
+/// ended at `time` after `dt` seconds: when the step's span `(time - dt, time]` holds a
+/// multiple of `period`. The spans of successive steps tile the time axis whatever the
+/// step's length, so a fixed or a Courant step meets each multiple exactly once, at the
+/// first step at or past it (a millionth of the period absorbs the sum of the steps'
+/// rounding). A `period` of zero or less is due at every step.
+pub fn due(period: f64, time: f64, dt: f64) -> bool {
+    if period <= 0.0 {
+        return true;
+    }
+    let tick = |t: f64| (t / period + 1e-6).floor();
+    tick(time) > tick(time - dt)
+}
+
 /// Number of worker threads for runs: `MPS_THREADS` if set, else every core.
 pub fn threads() -> usize {
     std::env::var("MPS_THREADS")
@@ -210,5 +224,40 @@ fn shares(a: StageTimes, b: StageTimes) -> [f64; 6] {
         d.map(|x| x / total)
     } else {
         [0.0; 6]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::due;
+
+    #[test]
+    fn a_schedule_falls_due_once_per_period_at_the_first_step_past_it() {
+        // A fixed step: every hundredth step.
+        let (dt, mut t, mut hits) = (1e-3, 0.0, Vec::new());
+        for k in 1..=1000u64 {
+            t += dt;
+            if due(0.1, t, dt) {
+                hits.push(k);
+            }
+        }
+        assert_eq!(hits, (1..=10).map(|n| 100 * n).collect::<Vec<u64>>());
+        // Steps of 0.3-1.1 times a tenth of the period, in an irregular pattern (a
+        // Courant step): one event per period, each within one step past its time.
+        let (period, mut t, mut at) = (0.01, 0.0, Vec::new());
+        for k in 0..2000u64 {
+            let dt = 1e-3 * (0.3 + 0.8 * ((k * 7919 % 101) as f64 / 100.0));
+            t += dt;
+            if due(period, t, dt) {
+                at.push(t);
+            }
+        }
+        assert_eq!(at.len(), (t / period).floor() as usize);
+        for (n, s) in at.iter().enumerate() {
+            let nominal = (n + 1) as f64 * period;
+            assert!(*s >= nominal - 1e-12 && *s < nominal + 1.1e-3, "{n}: {s}");
+        }
+        // No period: every step.
+        assert!(due(0.0, 0.0123, dt));
     }
 }

@@ -764,6 +764,11 @@ pub fn run_one_with(
     Ok(result)
 }
 
+/// Model time at which a run is estimated to stop, seconds: at the end of the measured
+/// record (case B at l0 = 0.005 m stopped at 17.6 s; the scene's own end, 40 s, is only
+/// a bound), for the run's cost estimate.
+const ESTIMATED_RUN_END: f64 = 20.0;
+
 /// Seconds between the frames kept for the Fig. 16 snapshots.
 const FRAME_EVERY: f64 = 0.1;
 
@@ -774,11 +779,7 @@ const FRAME_EVERY: f64 = 0.1;
 fn due_every(step: Step, fixed_dt: f64, period: f64, steps: u64, time: f64, dt: f64) -> bool {
     match step {
         Step::Fixed => steps.is_multiple_of(((period / fixed_dt).round() as u64).max(1)),
-        Step::Courant => {
-            // A millionth of the period absorbs the sum of the steps' rounding.
-            let tick = |t: f64| (t / period + 1e-6).floor();
-            tick(time) > tick(time - dt)
-        }
+        Step::Courant => mps_scene::runner::due(period, time, dt),
     }
 }
 
@@ -1094,9 +1095,9 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
                 scene_hash(spec.wave.scene())
             ),
             label: spec.label(),
-            // The scene's 40 s: an upper estimate (a run stops at the end of its record).
-            particle_steps: scene_of(spec, measured(spec.wave))
-                .map_or(0.0, |scene| estimated_particle_steps(&scene, None)),
+            particle_steps: scene_of(spec, measured(spec.wave)).map_or(0.0, |scene| {
+                estimated_particle_steps(&scene, Some(ESTIMATED_RUN_END))
+            }),
         })
         .collect();
     let (results, concurrent, per_run) = run_concurrently(
@@ -1610,27 +1611,16 @@ mod tests {
     }
 
     #[test]
-    fn a_courant_run_samples_once_per_period_whatever_its_steps() {
-        // Steps of 0.3-1.1 times a tenth of the period, in an irregular pattern.
-        let (period, mut t, mut samples) = (0.01, 0.0, Vec::new());
-        for k in 0..2000u64 {
-            let dt = 1e-3 * (0.3 + 0.8 * ((k * 7919 % 101) as f64 / 100.0));
-            t += dt;
-            if due_every(Step::Courant, f64::NAN, period, k + 1, t, dt) {
-                samples.push(t);
-            }
-        }
-        let expected = (t / period).floor() as usize;
-        assert_eq!(samples.len(), expected);
-        for (n, s) in samples.iter().enumerate() {
-            let nominal = (n + 1) as f64 * period;
-            assert!(*s >= nominal - 1e-12 && *s < nominal + 1.1e-3, "{n}: {s}");
-        }
-        // The fixed step samples every whole number of steps.
+    fn a_run_samples_by_step_count_or_by_the_clock() {
+        // The fixed step samples every whole number of steps (the clock is not read).
         let fixed: Vec<u64> = (1..=50)
-            .filter(|&k| due_every(Step::Fixed, 1e-3, period, k, f64::NAN, 1e-3))
+            .filter(|&k| due_every(Step::Fixed, 1e-3, 0.01, k, f64::NAN, 1e-3))
             .collect();
         assert_eq!(fixed, vec![10, 20, 30, 40, 50]);
+        // The Courant step samples at the first step past each period (the step count
+        // is not read): `mps_scene::runner::due`, tested there with irregular steps.
+        assert!(due_every(Step::Courant, f64::NAN, 0.01, 7, 0.0102, 4e-4));
+        assert!(!due_every(Step::Courant, f64::NAN, 0.01, 10, 0.0106, 4e-4));
     }
 
     #[test]

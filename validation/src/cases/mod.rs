@@ -269,16 +269,26 @@ pub fn balance(runs: &[PlannedRun], shards: usize) -> Vec<usize> {
     share
 }
 
+/// The mean of a Courant step against its bound `max_dt`, for estimates: the composite
+/// beach's Courant runs (the flow that sets the step in every case: a wave's crest and
+/// its run-up) took 11,623 steps for 17.6 s at l0 = 0.005 m (0.76 of `max_dt` on the
+/// mean) and 5,669 steps for 20 s at 0.01 m (0.88); the finer figure, where runs cost most.
+pub const COURANT_MEAN_STEP_OVER_MAX: f64 = 0.75;
+
 /// A run's estimated particle-steps: the particles of its scene as built (fluid, wall
-/// and dummy) times its steps (`end` over the fixed step, or over the largest adaptive
-/// step), `end` defaulting to the scene's. Zero for a scene that does not build (its run
-/// reports why).
+/// and dummy) times its steps (`end` over the fixed step, or over the Courant step's
+/// mean, [`COURANT_MEAN_STEP_OVER_MAX`] of its bound), `end` defaulting to the scene's.
+/// Zero for a scene that does not build (its run reports why).
 pub fn estimated_particle_steps(scene: &mps_scene::Scene, end: Option<f64>) -> f64 {
     let Ok(sim) = scene.build() else {
         return 0.0;
     };
     let end = end.unwrap_or(scene.time.end);
-    let dt = scene.time.dt.or(scene.time.max_dt).unwrap_or(f64::NAN);
+    let dt = match (scene.time.dt, scene.time.max_dt) {
+        (Some(dt), _) => dt,
+        (None, Some(max_dt)) => COURANT_MEAN_STEP_OVER_MAX * max_dt,
+        (None, None) => f64::NAN,
+    };
     let steps = (end / dt).ceil();
     let particles = sim.state.particles.len() as f64;
     if steps.is_finite() {
