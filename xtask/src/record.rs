@@ -223,8 +223,13 @@ pub fn keep_runs(o: &ValidateOptions, records: &Path) -> Result<Vec<String>> {
         for name in &names {
             let bytes = fs::read(from.join(name))
                 .with_context(|| format!("reading {}", from.join(name).display()))?;
+            let key = name.trim_end_matches(".json").to_string();
+            // A run taken from the kept runs (`--resume`) stays as it was, with its origin.
+            if index.contains_key(&key) && fs::read(to.join(name)).is_ok_and(|b| b == bytes) {
+                continue;
+            }
             output::write_atomic(&to.join(name), &bytes)?;
-            index.insert(name.trim_end_matches(".json").to_string(), origin.clone());
+            index.insert(key, origin.clone());
         }
         output::write_atomic(
             &index_path,

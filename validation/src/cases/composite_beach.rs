@@ -312,14 +312,17 @@ pub fn specs(tier: Tier) -> Vec<Spec> {
         Tier::Smoke => vec![s(B, Tanh, 0.04), s(C, Tanh, 0.04), s(B, Measured, 0.04)],
         Tier::Standard => vec![s(B, Tanh, 0.02), s(C, Tanh, 0.02)],
         // The fixed step where it is judged (0.01 m) and once at 0.005 m; beside each, and
-        // at every finer size, the Courant step (docs/composite-beach.md, "The Courant
-        // step").
+        // at every other size, the Courant step, so that the Courant runs make a
+        // convergence series 0.02 / 0.01 / 0.005 (/ 0.0025) m (docs/composite-beach.md,
+        // "The Courant step").
         Tier::Paper => vec![
             s(B, Tanh, 0.01),
             courant(B, Tanh, 0.01),
             s(C, Tanh, 0.01),
             courant(C, Tanh, 0.01),
             s(C, Tanh, 0.02),
+            courant(B, Tanh, 0.02),
+            courant(C, Tanh, 0.02),
             s(B, Tanh, 0.005),
             courant(B, Tanh, 0.005),
             courant(C, Tanh, 0.005),
@@ -1054,6 +1057,167 @@ fn largest_over_depth(r: &RunResult, column: usize) -> f64 {
     }
 }
 
+/// The observed order of convergence of a quantity read at three sizes in a constant
+/// ratio, coarse to fine: `log((f1 - f2) / (f2 - f3)) / log(ratio)`, where the two
+/// differences have one sign (the quantity moves monotonically) and neither is zero;
+/// none otherwise, or where the sizes' ratios differ by more than 1%.
+pub fn observed_order(l0: [f64; 3], f: [f64; 3]) -> Option<f64> {
+    let (r1, r2) = (l0[0] / l0[1], l0[1] / l0[2]);
+    if !(r1 > 1.0 && (r1 / r2 - 1.0).abs() < 0.01) {
+        return None;
+    }
+    let (d1, d2) = (f[0] - f[1], f[1] - f[2]);
+    let q = d1 / d2;
+    (q.is_finite() && q > 0.0 && d2 != 0.0).then(|| q.ln() / r1.ln())
+}
+
+/// The runs of one wave, paddle and time step over the sizes, coarse to fine: a
+/// convergence series (two sizes or more).
+fn convergence_series<'a>(
+    results: &'a [RunResult],
+    list: &'a [Spec],
+) -> Vec<(Spec, Vec<(&'a RunResult, &'a Spec)>)> {
+    let mut families: Vec<(Spec, Vec<(&RunResult, &Spec)>)> = Vec::new();
+    for (r, s) in results.iter().zip(list) {
+        let same = |f: &Spec| f.wave == s.wave && f.paddle == s.paddle && f.step == s.step;
+        match families.iter_mut().find(|(f, _)| same(f)) {
+            Some((_, runs)) => runs.push((r, s)),
+            None => families.push((*s, vec![(r, s)])),
+        }
+    }
+    families.retain(|(_, runs)| runs.len() >= 2);
+    for (_, runs) in &mut families {
+        runs.sort_by(|a, b| b.1.l0.total_cmp(&a.1.l0));
+    }
+    families
+}
+
+/// The name of a convergence series' table: `convergence_B_tanh_courant`.
+fn convergence_name(s: &Spec) -> String {
+    let step = match s.step {
+        Step::Fixed => "fixed",
+        Step::Courant => "courant",
+    };
+    format!("convergence_{}_{}_{step}", s.wave.key(), s.paddle.key())
+}
+
+/// Each convergence series as a table (a row per size: every gauge's crest error,
+/// arrival error and Willmott skill over the incident window, and the wall run-up by the
+/// layer against the measured) and as metrics, with the observed order of each
+/// gauge's model crest and of the run-up over the three finest sizes where it is
+/// monotone.
+fn convergence<'m>(
+    results: &[RunResult],
+    list: &[Spec],
+    measured: impl Fn(Wave) -> &'m Measured,
+) -> (Vec<Table>, Vec<serde_json::Value>) {
+    let (mut tables, mut json_rows) = (Vec::new(), Vec::new());
+    for (family, runs) in convergence_series(results, list) {
+        let m = measured(family.wave);
+        let metrics: Vec<Vec<GaugeMetrics>> =
+            runs.iter().map(|(r, _)| gauge_metrics(r, m)).collect();
+        let runups: Vec<f64> = runs.iter().map(|(r, _)| wall_runup(r).0).collect();
+        let l0: Vec<f64> = runs.iter().map(|(_, s)| s.l0).collect();
+        let mut t = Table::new(convergence_name(&family), &["l0 [m]"]);
+        for what in ["crest error", "arrival error [s]", "Willmott"] {
+            t.columns
+                .extend(GAUGES.iter().map(|g| format!("{g} {what}")));
+        }
+        t.columns.push("R/d".into());
+        t.columns.push("R/d error".into());
+        t.rows = metrics
+            .iter()
+            .zip(&l0)
+            .zip(&runups)
+            .map(|((g, &l0), &runup)| {
+                let mut row = vec![l0];
+                row.extend(g.iter().map(|g| g.peak_error));
+                row.extend(g.iter().map(|g| g.arrival_error_s));
+                row.extend(g.iter().map(|g| g.willmott_incident));
+                row.push(runup);
+                row.push(runup / family.wave.measured_runup() - 1.0);
+                row
+            })
+            .collect();
+        tables.push(t);
+        let finest = |v: &[f64]| -> Option<f64> {
+            let n = v.len();
+            (n >= 3).then(|| {
+                observed_order(
+                    [l0[n - 3], l0[n - 2], l0[n - 1]],
+                    [v[n - 3], v[n - 2], v[n - 1]],
+                )
+            })?
+        };
+        let gauges: Vec<serde_json::Value> = (0..GAUGES.len())
+            .map(|k| {
+                let crest: Vec<f64> = metrics.iter().map(|g| g[k].model_crest.1).collect();
+                json!({
+                    "gauge": GAUGES[k],
+                    "model_crest_m": crest,
+                    "crest_error": metrics.iter().map(|g| g[k].peak_error).collect::<Vec<_>>(),
+                    "arrival_error_s": metrics.iter().map(|g| g[k].arrival_error_s).collect::<Vec<_>>(),
+                    "willmott_incident": metrics.iter().map(|g| g[k].willmott_incident).collect::<Vec<_>>(),
+                    "observed_order_of_crest": finest(&crest),
+                })
+            })
+            .collect();
+        json_rows.push(json!({
+            "series": convergence_name(&family),
+            "l0_m": l0,
+            "gauges": gauges,
+            "wall_runup_over_d": runups,
+            "observed_order_of_wall_runup": finest(&runups),
+        }));
+    }
+    (tables, json_rows)
+}
+
+/// A figure per convergence table: each gauge's crest error and the wall run-up's
+/// error against l0 (log axis), the sizes the series ran.
+fn convergence_figures(tables: &[Table]) -> Vec<Figure> {
+    tables
+        .iter()
+        .map(|t| {
+            let mut curves: Vec<Curve> = GAUGES
+                .iter()
+                .map(|g| Curve {
+                    label: format!("{g} crest"),
+                    table: t.name.clone(),
+                    x: "l0 [m]".into(),
+                    y: format!("{g} crest error"),
+                    style: CurveStyle::LineAndPoints,
+                })
+                .collect();
+            curves.push(Curve {
+                label: "wall run-up (layer)".into(),
+                table: t.name.clone(),
+                x: "l0 [m]".into(),
+                y: "R/d error".into(),
+                style: CurveStyle::Dashed,
+            });
+            let mut words = t.name.trim_start_matches("convergence_").split('_');
+            let (wave, paddle, step) = (
+                words.next().unwrap_or(""),
+                words.next().unwrap_or(""),
+                words.next().unwrap_or(""),
+            );
+            let step = if step == "courant" { "Courant" } else { step };
+            Figure::Lines {
+                name: t.name.clone(),
+                title: format!("Case {wave}, {paddle} paddle, {step} step: error by particle size"),
+                x_label: "l0 [m]".into(),
+                y_label: "(model - measured) / measured".into(),
+                x_log: true,
+                y_log: false,
+                y_range: None,
+                curves,
+                frame: None,
+            }
+        })
+        .collect()
+}
+
 /// Runs the case.
 pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
     let tier = ctx.tier;
@@ -1298,7 +1462,10 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
             tables.push(t);
         }
     }
-    let figures = figures(&results, &list);
+    let (convergence_tables, convergence_json) = convergence(&results, &list, measured);
+    let mut figures = figures(&results, &list);
+    figures.extend(convergence_figures(&convergence_tables));
+    tables.extend(convergence_tables);
     let judged_here = list.iter().any(Spec::judged);
     if !judged_here {
         eprintln!(
@@ -1318,6 +1485,7 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
         "headline_paddle": "tanh (the paper's Table 2 fit): the paper's configuration; the measured trajectory runs in the paper tier",
         "paper_fig14_gauges": {"gauge 1": "G4 (flat)", "gauge 2": "G6 (1:53)", "gauge 3": "G8 (1:150)", "gauge 4": "G10 (1:13)"},
         "runs": runs_json, "concurrent_runs": concurrent, "threads_per_run": per_run,
+        "convergence": convergence_json,
         "tolerances_judged": judged_here,
         "tolerances_judged_at": format!("l0 = {JUDGED_L0} m, tanh paddle (the paper tier runs it)"),
     });
@@ -1621,6 +1789,65 @@ mod tests {
         // is not read): `mps_scene::runner::due`, tested there with irregular steps.
         assert!(due_every(Step::Courant, f64::NAN, 0.01, 7, 0.0102, 4e-4));
         assert!(!due_every(Step::Courant, f64::NAN, 0.01, 10, 0.0106, 4e-4));
+    }
+
+    #[test]
+    fn the_observed_order_is_that_of_a_power_law_and_none_where_not_monotone() {
+        let sizes = [0.02, 0.01, 0.005];
+        let order = |f: fn(f64) -> f64| observed_order(sizes, sizes.map(f));
+        assert!((order(|h| 0.3 + 2.0 * h).unwrap() - 1.0).abs() < 1e-9);
+        assert!((order(|h| 0.3 - 50.0 * h * h).unwrap() - 2.0).abs() < 1e-9);
+        assert_eq!(observed_order(sizes, [0.30, 0.35, 0.33]), None);
+        assert_eq!(observed_order(sizes, [0.30, 0.30, 0.30]), None);
+        assert_eq!(observed_order([0.02, 0.01, 0.004], [1.0, 0.5, 0.25]), None);
+    }
+
+    #[test]
+    fn convergence_series_gather_one_wave_paddle_and_step_coarse_to_fine() {
+        let run = |wave, l0| RunResult {
+            wave,
+            paddle: Paddle::Tanh,
+            l0,
+            still_level: DEPTH,
+            samples: Vec::new(),
+            wall_force: Vec::new(),
+            clock_offset: 0.0,
+            max_speed: 0.0,
+            wall_corrections: 0,
+            collisions: 0,
+            stranded_released: 0,
+            outside: 0,
+            max_eddy_viscosity: 0.0,
+            frames: Vec::new(),
+            stats: RunStats::default(),
+        };
+        let spec = |wave, l0, step| Spec {
+            wave,
+            paddle: Paddle::Tanh,
+            l0,
+            step,
+        };
+        let list = [
+            spec(Wave::B, 0.005, Step::Courant),
+            spec(Wave::B, 0.01, Step::Fixed),
+            spec(Wave::B, 0.02, Step::Courant),
+            spec(Wave::C, 0.01, Step::Courant),
+            spec(Wave::B, 0.01, Step::Courant),
+        ];
+        let results: Vec<RunResult> = list.iter().map(|s| run(s.wave, s.l0)).collect();
+        let series = convergence_series(&results, &list);
+        // One series: B with the Courant step (the fixed step and case C ran one size).
+        assert_eq!(series.len(), 1);
+        let (family, runs) = &series[0];
+        assert_eq!(convergence_name(family), "convergence_B_tanh_courant");
+        let sizes: Vec<f64> = runs
+            .iter()
+            .map(|(r, s)| {
+                assert_eq!(r.l0, s.l0);
+                s.l0
+            })
+            .collect();
+        assert_eq!(sizes, [0.02, 0.01, 0.005]);
     }
 
     #[test]
