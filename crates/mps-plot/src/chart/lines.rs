@@ -301,7 +301,18 @@ pub fn line_chart(
         let root = SVGBackend::with_string(&mut svg, LINE_CHART_SIZE).into_drawing_area();
         root.fill(&WHITE).map_err(pe)?;
         let colours: Vec<usize> = (0..series.len()).collect();
-        draw_lines(&root, title, x, y, series, (xr, yr), &colours, true)?;
+        draw_lines(
+            &root,
+            Chart {
+                title,
+                x,
+                y,
+                series,
+            },
+            (xr, yr),
+            &colours,
+            true,
+        )?;
         root.present().map_err(pe)?;
     }
     write_atomic(path, &svg)
@@ -342,7 +353,18 @@ pub fn line_chart_with_frame(
         root.fill(&WHITE).map_err(pe)?;
         let (left, right) = root.split_horizontally(LINE_CHART_SIZE.0);
         let colours: Vec<usize> = (0..series.len()).collect();
-        draw_lines(&left, title, x, y, series, (xr, yr), &colours, true)?;
+        draw_lines(
+            &left,
+            Chart {
+                title,
+                x,
+                y,
+                series,
+            },
+            (xr, yr),
+            &colours,
+            true,
+        )?;
         draw_frame(&right, frame)?;
         root.present().map_err(pe)?;
     }
@@ -490,20 +512,30 @@ pub(super) fn line_ranges(
     Ok((xr, yr))
 }
 
-/// Draws one chart on `area`.
-/// Draws one chart: series `i` in colour `colours[i]` (an index into the palette), with
-/// its own legend if `legend`.
-#[allow(clippy::too_many_arguments)]
+/// What one line chart draws: its caption, axes and series.
+#[derive(Clone, Copy)]
+pub(super) struct Chart<'a> {
+    pub(super) title: &'a str,
+    pub(super) x: &'a Axis,
+    pub(super) y: &'a Axis,
+    pub(super) series: &'a [Series],
+}
+
+/// Draws one chart on `area` within the ranges `(xr, yr)`: series `i` in colour
+/// `colours[i]` (an index into the palette), with its own legend if `legend`.
 pub(super) fn draw_lines(
     area: &DrawingArea<SVGBackend<'_>, Shift>,
-    title: &str,
-    x: &Axis,
-    y: &Axis,
-    series: &[Series],
+    chart: Chart<'_>,
     (xr, yr): ((f64, f64), (f64, f64)),
     colours: &[usize],
     legend: bool,
 ) -> anyhow::Result<()> {
+    let Chart {
+        title,
+        x,
+        y,
+        series,
+    } = chart;
     let xm = AxisMap {
         log: x.log,
         lo: xr.0,
@@ -630,7 +662,13 @@ pub fn line_grid(
         };
         let areas = body.split_evenly((rows, columns));
         for (((p, area), r), c) in panels.iter().zip(&areas).zip(ranges).zip(&colours) {
-            draw_lines(area, &p.title, &p.x, &p.y, &p.series, r, c, !shared_legend)?;
+            let chart = Chart {
+                title: &p.title,
+                x: &p.x,
+                y: &p.y,
+                series: &p.series,
+            };
+            draw_lines(area, chart, r, c, !shared_legend)?;
         }
         if shared_legend {
             draw_legend(&areas[panels.len()], &labelled)?;
