@@ -1174,7 +1174,7 @@ fn convergence<'m>(
 }
 
 /// A figure per convergence table: each gauge's crest error and the wall run-up's
-/// error against l0 (log axis), the sizes the series ran.
+/// error against l0, at the sizes the series ran.
 fn convergence_figures(tables: &[Table]) -> Vec<Figure> {
     tables
         .iter()
@@ -1208,7 +1208,7 @@ fn convergence_figures(tables: &[Table]) -> Vec<Figure> {
                 title: format!("Case {wave}, {paddle} paddle, {step} step: error by particle size"),
                 x_label: "l0 [m]".into(),
                 y_label: "(model - measured) / measured".into(),
-                x_log: true,
+                x_log: false,
                 y_log: false,
                 y_range: None,
                 curves,

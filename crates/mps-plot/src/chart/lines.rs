@@ -272,8 +272,9 @@ pub(super) fn with_legend_room(
     if !top.is_finite() || top <= yr.0 {
         return yr;
     }
-    // The data's top at 97% of the height the box leaves free.
-    let hi = yr.0 + (top - yr.0) / (0.97 * (1.0 - extent.1));
+    // The data's top at 92% of the height the box leaves free (the box's estimate is
+    // within a few pixels).
+    let hi = yr.0 + (top - yr.0) / (0.92 * (1.0 - extent.1));
     (yr.0, yr.1.max(hi))
 }
 
