@@ -293,30 +293,13 @@ pub fn line_chart(
     y: &Axis,
     series: &[Series],
 ) -> anyhow::Result<()> {
-    if series.is_empty() {
-        bail!("line chart {}: no series to plot", path.display());
-    }
-    let (xr, yr) = line_ranges(&format!("line chart {}", path.display()), x, y, series)?;
-    let mut svg = String::new();
-    {
-        let root = SVGBackend::with_string(&mut svg, LINE_CHART_SIZE).into_drawing_area();
-        root.fill(&WHITE).map_err(pe)?;
-        let colours: Vec<usize> = (0..series.len()).collect();
-        draw_lines(
-            &root,
-            Chart {
-                title,
-                x,
-                y,
-                series,
-            },
-            (xr, yr),
-            &colours,
-            true,
-        )?;
-        root.present().map_err(pe)?;
-    }
-    write_atomic(path, &svg)
+    let chart = Chart {
+        title,
+        x,
+        y,
+        series,
+    };
+    chart_beside(path, chart, None)
 }
 
 /// Width of the frame beside a [`line_chart_with_frame`], px.
@@ -333,12 +316,11 @@ pub fn line_chart_with_frame(
     series: &[Series],
     frame: &FrameInset,
 ) -> anyhow::Result<()> {
-    if series.is_empty() {
-        bail!("line chart {}: no series to plot", path.display());
-    }
     let finite =
         frame.half_width.is_finite() && frame.point.0.is_finite() && frame.point.1.is_finite();
-    if !(finite && frame.half_width > 0.0) {
+    let frame_ok = finite && frame.half_width > 0.0;
+    // An empty chart is the error to name first (`chart_beside`).
+    if !(frame_ok || series.is_empty()) {
         bail!(
             "line chart {}: the frame needs a finite point and a positive window, got {:?} and {}",
             path.display(),
@@ -346,27 +328,41 @@ pub fn line_chart_with_frame(
             frame.half_width
         );
     }
-    let (xr, yr) = line_ranges(&format!("line chart {}", path.display()), x, y, series)?;
+    let chart = Chart {
+        title,
+        x,
+        y,
+        series,
+    };
+    chart_beside(path, chart, Some(frame))
+}
+
+/// A line chart, with a frame to its right if given, written to `path`.
+fn chart_beside(path: &Path, chart: Chart<'_>, frame: Option<&FrameInset>) -> anyhow::Result<()> {
+    if chart.series.is_empty() {
+        bail!("line chart {}: no series to plot", path.display());
+    }
+    let ranges = line_ranges(
+        &format!("line chart {}", path.display()),
+        chart.x,
+        chart.y,
+        chart.series,
+    )?;
     let mut svg = String::new();
     {
-        let size = (LINE_CHART_SIZE.0 + FRAME_INSET_WIDTH, LINE_CHART_SIZE.1);
+        let inset = frame.map_or(0, |_| FRAME_INSET_WIDTH);
+        let size = (LINE_CHART_SIZE.0 + inset, LINE_CHART_SIZE.1);
         let root = SVGBackend::with_string(&mut svg, size).into_drawing_area();
         root.fill(&WHITE).map_err(pe)?;
-        let (left, right) = root.split_horizontally(LINE_CHART_SIZE.0);
-        let colours: Vec<usize> = (0..series.len()).collect();
-        draw_lines(
-            &left,
-            Chart {
-                title,
-                x,
-                y,
-                series,
-            },
-            (xr, yr),
-            &colours,
-            true,
-        )?;
-        draw_frame(&right, frame)?;
+        let colours: Vec<usize> = (0..chart.series.len()).collect();
+        match frame {
+            Some(frame) => {
+                let (left, right) = root.split_horizontally(LINE_CHART_SIZE.0);
+                draw_lines(&left, chart, ranges, &colours, true)?;
+                draw_frame(&right, frame)?;
+            }
+            None => draw_lines(&root, chart, ranges, &colours, true)?,
+        }
         root.present().map_err(pe)?;
     }
     write_atomic(path, &svg)
