@@ -445,8 +445,8 @@ pub fn validate(o: &ValidateOptions) -> Result<bool> {
         let mut finished = None;
         while finished.is_none() {
             for (k, (_, child)) in running.iter_mut().enumerate() {
-                if child.try_wait()?.is_some() {
-                    finished = Some(k);
+                if let Some(exit) = child.try_wait()? {
+                    finished = Some((k, exit));
                     break;
                 }
             }
@@ -454,9 +454,21 @@ pub fn validate(o: &ValidateOptions) -> Result<bool> {
                 std::thread::sleep(std::time::Duration::from_millis(100));
             }
         }
-        let (case, _) = running.swap_remove(finished.unwrap());
-        let ok = read_status(&o.out.join(case.name)).is_some_and(|s| s.passed());
-        println!("[{}] {}", case.name, if ok { "passed" } else { "FAILED" });
+        let (k, exit) = finished.expect("a case finished");
+        let (case, _) = running.swap_remove(k);
+        let status = read_status(&o.out.join(case.name));
+        let ok = status.as_ref().is_some_and(Status::passed);
+        // A process that left no status says how it ended (a signal: killed, or a crash).
+        let how = if status.is_none() {
+            ended(&exit)
+        } else {
+            String::new()
+        };
+        println!(
+            "[{}] {}{how}",
+            case.name,
+            if ok { "passed" } else { "FAILED" }
+        );
     }
     // Compared before recording, so that the comparison is with the previous record.
     let mut extra = String::new();
@@ -510,6 +522,18 @@ pub fn validate(o: &ValidateOptions) -> Result<bool> {
         ));
     }
     report(o, &launch_failed, start.elapsed().as_secs_f64(), &extra)
+}
+
+/// How a case process ended, for the line of a case that left no status: its signal or
+/// its exit code.
+fn ended(exit: &std::process::ExitStatus) -> String {
+    #[cfg(unix)]
+    if let Some(signal) = std::os::unix::process::ExitStatusExt::signal(exit) {
+        return format!(" (its process was killed by signal {signal})");
+    }
+    exit.code().map_or_else(String::new, |c| {
+        format!(" (its process exited with code {c})")
+    })
 }
 
 fn report(o: &ValidateOptions, launch_failed: &[String], wall: f64, extra: &str) -> Result<bool> {
@@ -931,6 +955,17 @@ pub fn run_case(o: &RunCaseOptions) -> Result<bool> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[cfg(unix)]
+    #[test]
+    fn a_case_process_that_left_no_status_says_how_it_ended() {
+        use std::os::unix::process::ExitStatusExt;
+        // Raw wait statuses: a signal in the low bits, an exit code shifted by eight.
+        let killed = std::process::ExitStatus::from_raw(9);
+        assert_eq!(ended(&killed), " (its process was killed by signal 9)");
+        let exited = std::process::ExitStatus::from_raw(101 << 8);
+        assert_eq!(ended(&exited), " (its process exited with code 101)");
+    }
 
     #[test]
     fn the_file_store_keeps_one_checkpoint_per_run_until_the_run_is_stored() {

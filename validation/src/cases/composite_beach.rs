@@ -1588,7 +1588,7 @@ fn judge(
 fn figures(results: &[RunResult], list: &[Spec]) -> Vec<Figure> {
     let mut figures = Vec::new();
     for wave in [Wave::B, Wave::C] {
-        let runs: Vec<(&RunResult, &Spec)> = results
+        let mut runs: Vec<(&RunResult, &Spec)> = results
             .iter()
             .zip(list)
             .filter(|(r, _)| r.wave == wave)
@@ -1596,6 +1596,8 @@ fn figures(results: &[RunResult], list: &[Spec]) -> Vec<Figure> {
         if runs.is_empty() {
             continue;
         }
+        // Coarse to fine, so that the sizes read in order in the legends.
+        runs.sort_by(|a, b| b.1.l0.total_cmp(&a.1.l0));
         let panel = |g: usize| {
             let mut curves: Vec<Curve> = runs
                 .iter()
