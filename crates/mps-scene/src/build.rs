@@ -21,7 +21,7 @@ use crate::error::SceneError;
 use crate::format::*;
 use crate::probes::{
     column_depth, kernel_average, runup_film, runup_layer, runup_smooth_layer, runup_tip,
-    surface_elevation_in, wall_force, LayerRule, RunupMeasure, WallReading,
+    surface_elevation_in, surface_level, wall_force, LayerRule, RunupMeasure, WallReading,
 };
 
 /// Layers of a fixed-particle wall (wall layer plus dummies): `ceil(re_lap / l0) = 4` for
@@ -74,6 +74,20 @@ pub struct Driver {
     rest: Vec<Vec2>,
 }
 
+/// What a wave gauge reads (docs/scene-format.md).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum GaugeReading {
+    /// The highest fluid particle in the strip, plus l0/2 ([`surface_elevation_in`]).
+    Top,
+    /// The column's depth by volume ([`column_depth`]) less its depth at the start.
+    Volume {
+        /// The depth at the start, metres.
+        start_depth: f64,
+    },
+    /// The level where the fluid fraction crosses 1/2 ([`surface_level`]).
+    Surface,
+}
+
 /// A measurement on the particles.
 #[derive(Clone, Debug, PartialEq)]
 pub enum Probe {
@@ -85,9 +99,8 @@ pub enum Probe {
         still_level: f64,
         /// Half-width of the strip (of the triangular weight, by volume), metres.
         half_width: f64,
-        /// By volume: the column's depth at the start ([`column_depth`]), which the
-        /// gauge reads its elevation from.
-        start_depth: Option<f64>,
+        /// What it reads.
+        reading: GaugeReading,
     },
     /// Kernel average of a particle quantity at a point.
     PointAverage {
@@ -287,10 +300,17 @@ impl Simulation {
                     x,
                     still_level,
                     half_width,
-                    start_depth,
-                } => match start_depth {
-                    None => surface_elevation_in(particles, *x, *half_width, l0, *still_level),
-                    Some(start) => Some(column_depth(particles, *x, *half_width, l0) - start),
+                    reading,
+                } => match reading {
+                    GaugeReading::Top => {
+                        surface_elevation_in(particles, *x, *half_width, l0, *still_level)
+                    }
+                    GaugeReading::Volume { start_depth } => {
+                        Some(column_depth(particles, *x, *half_width, l0) - start_depth)
+                    }
+                    GaugeReading::Surface => {
+                        surface_level(particles, *x, *half_width, l0).map(|y| y - still_level)
+                    }
                 },
                 Probe::PointAverage {
                     point,
@@ -1208,7 +1228,11 @@ fn probe_of(
                 ));
             }
             let by_volume = *measure == GaugeMeasureSpec::Volume;
-            let w = half_width_over_l0.unwrap_or(if by_volume { 2.0 } else { 0.5 });
+            let w = half_width_over_l0.unwrap_or(match measure {
+                GaugeMeasureSpec::Top => 0.5,
+                GaugeMeasureSpec::Volume => 2.0,
+                GaugeMeasureSpec::Surface => 1.0,
+            });
             positive(&format!("{key}.half_width_over_l0"), w)?;
             if by_volume && (w < 1.0 || w.fract() != 0.0) {
                 return Err(SceneError::at(
@@ -1222,7 +1246,13 @@ fn probe_of(
                 x: *x,
                 still_level: still(*still_level)?,
                 half_width: w * l0,
-                start_depth: by_volume.then(|| column_depth(particles, *x, w * l0, l0)),
+                reading: match measure {
+                    GaugeMeasureSpec::Top => GaugeReading::Top,
+                    GaugeMeasureSpec::Volume => GaugeReading::Volume {
+                        start_depth: column_depth(particles, *x, w * l0, l0),
+                    },
+                    GaugeMeasureSpec::Surface => GaugeReading::Surface,
+                },
             }
         }
         ProbeSpec::Pressure {

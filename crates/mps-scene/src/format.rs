@@ -533,7 +533,8 @@ pub enum ProbeSpec {
         #[serde(default)]
         still_level: Option<f64>,
         /// Half-width of the strip over l0 (default 0.5; with `measure = "volume"`, the
-        /// half-width of the triangular weight, a whole number of spacings, default 2).
+        /// half-width of the triangular weight, a whole number of spacings, default 2;
+        /// with `measure = "surface"`, the strip the level is averaged over, default 1).
         #[serde(default)]
         half_width_over_l0: Option<f64>,
         /// What the gauge reads (default `top`, the highest particle).
@@ -650,6 +651,9 @@ pub enum GaugeMeasureSpec {
     /// triangular weight in x, against the same at the start, so a particle's jump
     /// between rows moves it by a fraction of l0, not a whole one.
     Volume,
+    /// The free surface: the height where the kernel-interpolated fluid fraction crosses
+    /// 1/2, averaged over the strip ([`crate::probes::surface_level`]).
+    Surface,
 }
 
 /// `measure` of a run-up probe (docs/runup-measures.md).

@@ -140,6 +140,103 @@ pub fn column_depth(p: &Particles, x: f64, half_width: f64, l0: f64) -> f64 {
     sum * l0 * l0 / half_width
 }
 
+/// Smoothing length of the kernel that [`fluid_fraction`] reads the water with, over l0.
+/// On a square lattice at 1.3 l0 the fraction inside the water is 1 within 0.7% and its
+/// half crossing lies within 0.006 l0 of the lattice's top (top row + l0/2) wherever x
+/// falls between columns, while one particle alone reaches 0.33 and two side by side
+/// 0.39 at most: a drop does not read as water.
+pub const FRACTION_SMOOTHING_OVER_L0: f64 = 1.3;
+
+/// The 2-D Wendland C2 kernel of smoothing length `h` (support `2h`, unit integral) at
+/// squared distance `r2`.
+fn wendland(r2: f64, h: f64) -> f64 {
+    let q = r2.sqrt() / h;
+    if q >= 2.0 {
+        return 0.0;
+    }
+    let a = 1.0 - 0.5 * q;
+    7.0 / (4.0 * std::f64::consts::PI * h * h) * a * a * a * a * (1.0 + 2.0 * q)
+}
+
+/// The fluid fraction at `point`: every particle of `near` (fluid positions) taken as an
+/// area `l0^2` spread by a Wendland C2 kernel of smoothing length
+/// [`FRACTION_SMOOTHING_OVER_L0`] `l0`, summed. About 1 inside the water (more where the
+/// particles pack closer than the lattice), 0 outside, 1/2 at a plane surface.
+pub fn fluid_fraction(near: &[Vec2], point: Vec2, l0: f64) -> f64 {
+    let h = FRACTION_SMOOTHING_OVER_L0 * l0;
+    l0 * l0
+        * near
+            .iter()
+            .map(|&r| wendland((r - point).norm_squared(), h))
+            .sum::<f64>()
+}
+
+/// Free-surface level over `x`, metres: the highest height at which the fluid fraction
+/// ([`fluid_fraction`]) crosses 1/2 on the vertical through each of the points `x + k
+/// l0/2` within `half_width` of `x` (one point, `x` itself, for a strip narrower than
+/// l0), averaged over the points where water is found. A particle moving between rows
+/// moves it by a fraction of l0, not a whole one; a drop or a string of particles does not
+/// count (their fraction stays below 1/2). `None` when no point has water over it.
+pub fn surface_level(p: &Particles, x: f64, half_width: f64, l0: f64) -> Option<f64> {
+    let support = 2.0 * FRACTION_SMOOTHING_OVER_L0 * l0;
+    let strip: Vec<Vec2> = p
+        .indices_of(ParticleKind::Fluid)
+        .map(|i| p.position[i])
+        .filter(|r| (r.x - x).abs() < half_width + support)
+        .collect();
+    let spacing = 0.5 * l0;
+    let k_max = (half_width / spacing + 1e-9).floor() as i64;
+    let (mut sum, mut wet) = (0.0, 0usize);
+    for k in -k_max..=k_max {
+        let xs = x + k as f64 * spacing;
+        let near: Vec<Vec2> = strip
+            .iter()
+            .copied()
+            .filter(|r| (r.x - xs).abs() < support)
+            .collect();
+        if let Some(level) = half_crossing(&near, xs, l0) {
+            sum += level;
+            wet += 1;
+        }
+    }
+    (wet > 0).then(|| sum / wet as f64)
+}
+
+/// The highest `y` on the vertical through `x` where the fluid fraction of `near` is 1/2:
+/// down from above the highest particle's reach in steps of l0/4 to the first height at
+/// or above 1/2, then bisection to 1e-6 l0.
+fn half_crossing(near: &[Vec2], x: f64, l0: f64) -> Option<f64> {
+    let support = 2.0 * FRACTION_SMOOTHING_OVER_L0 * l0;
+    let (lowest, highest) = near
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), r| {
+            (lo.min(r.y), hi.max(r.y))
+        });
+    if near.is_empty() {
+        return None;
+    }
+    let at = |y: f64| fluid_fraction(near, Vec2::new(x, y), l0);
+    let step = 0.25 * l0;
+    let mut above = highest + support;
+    let mut below = above - step;
+    while at(below) < 0.5 {
+        if below < lowest - support {
+            return None;
+        }
+        above = below;
+        below -= step;
+    }
+    while above - below > 1e-6 * l0 {
+        let mid = 0.5 * (above + below);
+        if at(mid) >= 0.5 {
+            below = mid;
+        } else {
+            above = mid;
+        }
+    }
+    Some(0.5 * (above + below))
+}
+
 /// Run-up tip (METHOD.md section 9): the highest fluid particle within `band` of the
 /// wall polyline (on either side of it, whichever way the polyline runs) that is still
 /// connected to the main body, through chains of particles
@@ -520,6 +617,69 @@ mod tests {
         q.push(ParticleKind::Fluid, Vec2::new(0.25, depth + 0.5 * l0));
         let raised = column_depth(&q, 0.25, 2.0 * l0, l0) - depth;
         assert!((raised - 0.5 * l0).abs() < 1e-12, "{raised}");
+    }
+
+    #[test]
+    fn surface_level_reads_a_lattice_at_its_top_wherever_the_gauge_stands() {
+        use super::*;
+        for l0 in [0.02, 0.005] {
+            let depth = 0.1;
+            let p = water_column(l0, 0.5, depth, |_| 0.0);
+            for k in 0..20 {
+                let x = 0.2 + 0.037 * l0 * k as f64;
+                for half_width in [0.0, l0, 0.02] {
+                    let level = surface_level(&p, x, half_width, l0).unwrap();
+                    assert!(
+                        (level - depth).abs() < 0.01 * l0,
+                        "l0 = {l0}: {level} at x = {x}, b = {half_width}"
+                    );
+                }
+            }
+            // No water: no level.
+            assert_eq!(surface_level(&p, 0.7, l0, l0), None);
+        }
+    }
+
+    #[test]
+    fn surface_level_moves_a_fraction_of_l0_with_a_particle_and_ignores_a_drop() {
+        use super::*;
+        let (l0, depth) = (0.01, 0.1);
+        let p = water_column(l0, 0.5, depth, |_| 0.0);
+        let over = |q: &Particles| surface_level(q, 0.25, l0, l0).unwrap() - depth;
+        // The top particle over the gauge jumps a row up: the top-particle gauge reads a
+        // whole l0, this one a fraction.
+        let mut q = p.clone();
+        let top = (0..q.len())
+            .filter(|&i| (q.position[i].x - 0.255).abs() < 1e-9)
+            .max_by(|&a, &b| q.position[a].y.total_cmp(&q.position[b].y))
+            .unwrap();
+        q.position[top].y += l0;
+        let jump = over(&q);
+        assert!(jump.abs() < 0.3 * l0, "{jump}");
+        // A drop three spacings above the water, alone or with a neighbour, is not water.
+        for drop in [vec![0.25], vec![0.25, 0.25 + l0]] {
+            let mut q = p.clone();
+            for x in drop {
+                q.push(ParticleKind::Fluid, Vec2::new(x, depth + 3.0 * l0));
+            }
+            assert!(over(&q).abs() < 0.01 * l0, "{}", over(&q));
+        }
+        // A column packed 2% closer in y, the same particles: its top falls by 2% of the
+        // depth (it is the water's top that the gauge reads), and the denser water moves
+        // the crossing by less than 0.05 l0 beyond that.
+        let mut q = p.clone();
+        for r in &mut q.position {
+            r.y *= 0.98;
+        }
+        let packed = over(&q) + 0.02 * (depth - 0.5 * l0);
+        assert!(packed.abs() < 0.05 * l0, "{packed}");
+        // A hump of one row over three columns reads one l0 higher above its middle.
+        let mut q = p.clone();
+        for x in [0.245, 0.255, 0.265] {
+            q.push(ParticleKind::Fluid, Vec2::new(x, depth + 0.5 * l0));
+        }
+        let hump = surface_level(&q, 0.255, 0.0, l0).unwrap() - depth;
+        assert!(hump > 0.5 * l0 && hump < 1.1 * l0, "{hump}");
     }
 
     #[test]

@@ -40,7 +40,7 @@ use crate::cases::{
 use crate::checkpoints::{run_resumable, Slot};
 use crate::probes::{
     column_depth, runup_layer, runup_smooth_layer, runup_tip_and_film, surface_elevation_in,
-    wall_force, LayerRule, WallReading,
+    surface_level, wall_force, LayerRule, WallReading,
 };
 use crate::report::{
     CaseReport, Check, Curve, CurveStyle, Figure, Limit, Panel, SummaryRow, Table,
@@ -114,6 +114,10 @@ const VOLUME_COLUMN: usize = 1 + GAUGES.len() + 3;
 /// The column of a run's samples with the wall run-up by the smooth layer
 /// ([`runup_smooth_layer`]), after the gauges by volume.
 const SMOOTH_COLUMN: usize = VOLUME_COLUMN + GAUGES.len();
+/// The column of a run's samples where the gauges of the free surface start
+/// ([`surface_level`], over the strip of [`GAUGE_HALF_WIDTH`]), after the smooth layer;
+/// runs stored before they were read have none.
+const SURFACE_COLUMN: usize = SMOOTH_COLUMN + 1;
 /// The first seconds of a run, before the wave reaches G4 (3 m or more from the paddle,
 /// at least 2 s at sqrt(g d) = 1.46 m/s): what the gauges read then is the flume's own
 /// settling from rest.
@@ -623,8 +627,8 @@ pub fn run_one(spec: &Spec, measured: &Measured, slot: &Slot<'_>) -> Result<RunR
 /// What a run measures as it steps (a checkpoint holds it, [`crate::checkpoints`]).
 #[derive(Debug, Default, Serialize, Deserialize)]
 struct Gathered {
-    /// Rows of time, gauge elevations, run-up tip, film and layer, gauges by volume and
-    /// the smooth layer run-up.
+    /// Rows of time, gauge elevations, run-up tip, film and layer, gauges by volume, the
+    /// smooth layer run-up and the gauges of the free surface.
     #[serde(deserialize_with = "crate::cases::nan::rows")]
     samples: Vec<Vec<f64>>,
     /// The water's horizontal force on the vertical wall at each sample.
@@ -728,6 +732,9 @@ pub fn run_one_with(
         );
         let smooth = runup_smooth_layer(p, &line, l0, LayerRule::DEFAULT);
         row.push(smooth.map_or(f64::NAN, |y| y - still));
+        row.extend(gauge_x.iter().map(|&x| {
+            surface_level(p, x, GAUGE_HALF_WIDTH * l0, l0).map_or(f64::NAN, |y| y - still)
+        }));
         let g4 = row[1];
         g.samples.push(row);
         let (force, _) = wall_force(
@@ -892,21 +899,37 @@ pub fn gauge_series(r: &RunResult, gauge: usize) -> Vec<(f64, f64)> {
 
 /// [`gauge_series`] of the gauge's reading by volume (NaN in runs stored without it).
 pub fn volume_series(r: &RunResult, gauge: usize) -> Vec<(f64, f64)> {
-    smoothed(
-        r.samples
-            .iter()
-            .map(|row| {
-                let v = row.get(VOLUME_COLUMN + gauge).copied();
-                (row[0] + r.clock_offset, v.unwrap_or(f64::NAN))
-            })
-            .collect(),
-    )
+    smoothed(optional_series(r, VOLUME_COLUMN + gauge))
+}
+
+/// [`gauge_series`] of the gauge's reading of the free surface (NaN in runs stored
+/// without it).
+pub fn surface_series(r: &RunResult, gauge: usize) -> Vec<(f64, f64)> {
+    smoothed(optional_series(r, SURFACE_COLUMN + gauge))
+}
+
+/// A column of a run's samples on the laboratory clock, NaN in rows without it.
+fn optional_series(r: &RunResult, column: usize) -> Vec<(f64, f64)> {
+    r.samples
+        .iter()
+        .map(|row| {
+            let v = row.get(column).copied();
+            (row[0] + r.clock_offset, v.unwrap_or(f64::NAN))
+        })
+        .collect()
+}
+
+/// Whether a run's samples carry the gauges of the free surface.
+pub fn has_surface_gauges(r: &RunResult) -> bool {
+    r.samples
+        .first()
+        .is_some_and(|row| row.len() >= SURFACE_COLUMN + GAUGES.len())
 }
 
 /// The r.m.s. reading over l0 of every gauge over the first [`BEFORE_WAVE_S`] of the run,
-/// top particle and by volume (NaN where a run has none): the flume's settling from rest
-/// as each reads it.
-pub fn rms_before_wave_over_l0(r: &RunResult) -> (f64, f64) {
+/// top particle, by volume and of the free surface (NaN where a run has none): the
+/// flume's settling from rest as each reads it.
+pub fn rms_before_wave_over_l0(r: &RunResult) -> (f64, f64, f64) {
     let rms = |column: usize| {
         let (mut sq, mut n) = (0.0, 0usize);
         for row in r.samples.iter().filter(|row| row[0] < BEFORE_WAVE_S) {
@@ -926,7 +949,7 @@ pub fn rms_before_wave_over_l0(r: &RunResult) -> (f64, f64) {
             (sq / n as f64).sqrt() / r.l0
         }
     };
-    (rms(1), rms(VOLUME_COLUMN))
+    (rms(1), rms(VOLUME_COLUMN), rms(SURFACE_COLUMN))
 }
 
 /// A series averaged over [`GAUGE_SMOOTHING`] samples centred on each (fewer at the
@@ -1029,6 +1052,16 @@ pub fn gauge_metrics(r: &RunResult, m: &Measured) -> Vec<GaugeMetrics> {
 /// [`gauge_metrics`] of the gauges' readings by volume (reported, not judged).
 pub fn volume_gauge_metrics(r: &RunResult, m: &Measured) -> Vec<GaugeMetrics> {
     metrics_of(r, m, volume_series)
+}
+
+/// [`gauge_metrics`] of the gauges' readings of the free surface (reported, not judged;
+/// empty for runs stored without them).
+pub fn surface_gauge_metrics(r: &RunResult, m: &Measured) -> Vec<GaugeMetrics> {
+    if has_surface_gauges(r) {
+        metrics_of(r, m, surface_series)
+    } else {
+        Vec::new()
+    }
 }
 
 fn metrics_of(
@@ -1491,6 +1524,9 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
             for row in &mut r.samples {
                 let end = VOLUME_COLUMN.min(row.len());
                 row[1..end].iter_mut().for_each(|v| *v += shift);
+                if let Some(surface) = row.get_mut(SURFACE_COLUMN..) {
+                    surface.iter_mut().for_each(|v| *v += shift);
+                }
             }
             r.still_level = datum;
         }
@@ -1566,9 +1602,15 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
                     "arrival_error_s": g.arrival_error_s,
                     "willmott_incident": g.willmott_incident,
                 })).collect::<Vec<_>>(),
+                "gauges_of_surface": surface_gauge_metrics(r, m).iter().map(|g| json!({
+                    "gauge": g.gauge, "peak_error": g.peak_error,
+                    "arrival_error_s": g.arrival_error_s,
+                    "willmott_incident": g.willmott_incident,
+                })).collect::<Vec<_>>(),
                 "gauges_rms_before_wave_over_l0": {
                     "top_particle": before_wave.0,
                     "by_volume": before_wave.1,
+                    "of_surface": before_wave.2,
                     "first_s": BEFORE_WAVE_S,
                 },
             }),
@@ -1633,10 +1675,14 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
         t.columns
             .extend(GAUGES.iter().map(|g| format!("{g} by volume")));
         t.columns.push("R smooth [m]".into());
+        t.columns
+            .extend(GAUGES.iter().map(|g| format!("{g} surface")));
         let smoothed: Vec<Vec<(f64, f64)>> =
             (0..GAUGES.len()).map(|g| gauge_series(r, g)).collect();
         let by_volume: Vec<Vec<(f64, f64)>> =
             (0..GAUGES.len()).map(|g| volume_series(r, g)).collect();
+        let of_surface: Vec<Vec<(f64, f64)>> =
+            (0..GAUGES.len()).map(|g| surface_series(r, g)).collect();
         t.rows = r
             .samples
             .iter()
@@ -1648,6 +1694,7 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
                 v.push(r.wall_force.get(k).copied().unwrap_or(f64::NAN));
                 v.extend(by_volume.iter().map(|s| s[k].1));
                 v.push(row.get(SMOOTH_COLUMN).copied().unwrap_or(f64::NAN));
+                v.extend(of_surface.iter().map(|s| s[k].1));
                 v
             })
             .collect();
@@ -1811,6 +1858,18 @@ fn figures(results: &[RunResult], list: &[Spec]) -> Vec<Figure> {
                     style: CurveStyle::Line,
                 })
                 .collect();
+            // The same runs' gauges of the free surface, where they were read.
+            curves.extend(
+                runs.iter()
+                    .filter(|(r, _)| has_surface_gauges(r))
+                    .map(|(_, s)| Curve {
+                        label: format!("MPS free surface, {}", s.describe()),
+                        table: format!("model_{}", s.label()),
+                        x: "t [s]".into(),
+                        y: format!("{} surface", GAUGES[g]),
+                        style: CurveStyle::Dashed,
+                    }),
+            );
             curves.push(Curve {
                 label: "measured".into(),
                 table: format!("measured_{}", wave.key()),

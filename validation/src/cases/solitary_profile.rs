@@ -25,7 +25,7 @@ use crate::analytic::{SolitaryFirstOrder, SolitaryThirdOrder};
 use crate::cases::{
     estimated_particle_steps, run_concurrently, scene_hash, CaseError, Context, Scheduled,
 };
-use crate::probes::surface_elevation;
+use crate::probes::{surface_elevation, surface_level};
 use crate::report::{CaseReport, Check, Curve, CurveStyle, Figure, Limit, Table};
 use crate::runner::run_prepared_with_threads;
 use crate::tier::Tier;
@@ -67,7 +67,15 @@ struct Sample {
     time: f64,
     crest_x: f64,
     height: f64,
+    /// The crest height read by gauges of the free surface ([`surface_level`]) at the
+    /// same places (NaN in runs stored without it).
+    #[serde(default = "nan")]
+    height_of_surface: f64,
     profile: Vec<(f64, f64)>,
+}
+
+fn nan() -> f64 {
+    f64::NAN
 }
 
 /// Crest position and height from gauge readings `(x, eta)` one spacing apart.
@@ -99,6 +107,9 @@ struct Wave {
     params: mps_core::params::Params,
     piston: mps_core::wavemaker::GoringPiston,
     mean_height: f64,
+    /// [`Wave::mean_height`] by the gauges of the free surface.
+    #[serde(default = "nan")]
+    mean_height_of_surface: f64,
     slope: f64,
     shape3: f64,
     shape1: f64,
@@ -262,6 +273,11 @@ fn run_wave_with(
                 .filter_map(|&x| surface_elevation(p, x, l0, DEPTH).map(|e| (x, e)))
                 .collect();
             let (crest_x, h) = crest(&profile);
+            let of_surface: Vec<(f64, f64)> = gauges
+                .iter()
+                .filter_map(|&x| surface_level(p, x, 0.0, l0).map(|y| (x, y - DEPTH)))
+                .collect();
+            let (_, height_of_surface) = crest(&of_surface);
             if pressure_field.rows.is_empty() && s.time + 0.5 * dt >= mid_time {
                 for i in p.indices_of(ParticleKind::Fluid) {
                     let x = p.position[i];
@@ -276,6 +292,7 @@ fn run_wave_with(
                 time: s.time,
                 crest_x,
                 height: h,
+                height_of_surface,
                 profile,
             });
         },
@@ -290,6 +307,7 @@ fn run_wave_with(
 
     let n = samples.len() as f64;
     let mean_height = samples.iter().map(|s| s.height).sum::<f64>() / n;
+    let mean_height_of_surface = samples.iter().map(|s| s.height_of_surface).sum::<f64>() / n;
     let (tm, xm) = (
         samples.iter().map(|s| s.time).sum::<f64>() / n,
         samples.iter().map(|s| s.crest_x).sum::<f64>() / n,
@@ -326,6 +344,7 @@ fn run_wave_with(
         params,
         piston,
         mean_height,
+        mean_height_of_surface,
         slope,
         shape3,
         shape1,
@@ -377,6 +396,7 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
         params,
         piston,
         mean_height,
+        mean_height_of_surface,
         slope,
         shape3,
         shape1,
@@ -392,6 +412,7 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
             let w = w?;
             Ok(Some(json!({
                 "crest_height_rel_error": (w.mean_height - height) / height,
+                "crest_height_rel_error_of_surface": (w.mean_height_of_surface - height) / height,
                 "crest_speed_rel_error": (w.slope - third.celerity) / third.celerity,
                 "shape_l2_rel_error": w.shape3,
                 "crest_height_change_m": w.mean_height - mean_height,
@@ -458,6 +479,8 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
         "target_h_over_h": EPS,
         "generated_h_over_h": mean_height / DEPTH,
         "crest_height_rel_error": crest_height_rel_error,
+        "crest_height_rel_error_of_surface": (mean_height_of_surface - height) / height,
+        "crest_height_note": "judged on the top-particle gauges (METHOD.md section 9); _of_surface: the same crest read by gauges of the free surface (the fluid fraction's half crossing, scene-format measure = surface), reported",
         "crest_speed_m_per_s": slope,
         "crest_speed_rel_error": crest_speed_rel_error,
         "crest_speed_rel_error_first_order": crest_speed_rel_error_first,
