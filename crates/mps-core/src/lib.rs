@@ -10,16 +10,16 @@
 //! Modules, in dependency order:
 //! - [`kernel`]: the weight function (eq. 3) and the ideal-lattice constants n0, lambda.
 //! - [`particles`]: the particle state as plain struct-of-arrays data.
-//! - [`geometry`]: filling polygons with a lattice and building fixed-particle walls.
-//! - [`walls`]: moving-particle (mirror-ghost) walls and their ghost particles.
+//! - [`geometry`]: filling polygons with a lattice, distances to wall lines.
 //! - [`neighbours`]: the cell-linked list and deterministic neighbour lists.
 //! - [`params`]: model switches, numerical parameters and their named presets.
 //! - [`operators`]: number density, Laplacian, gradients, divergences (eq. 4-11).
 //! - [`free_surface`]: the free-surface test (eq. 15-16).
 //! - [`collision`]: the anti-clustering collision model.
 //! - [`shifting`]: Fickian particle shifting (an option beyond the paper).
-//! - [`wall_shear`]: the bed's shear stress on the water next to a wall (a wall function
-//!   for thin films; an option beyond the paper).
+//! - [`walls`]: the wall model: mirror-ghost and fixed-particle walls, keeping particles
+//!   off them, and the bed's shear stress on the water next to them (a wall function for
+//!   thin films; an option beyond the paper).
 //! - [`pressure`]: the pressure Poisson equation (eq. 8) and its preconditioned conjugate-gradient
 //!   solve (Jacobi, IC(0) or algebraic multigrid).
 //! - [`solver`]: the two-stage time step that strings the stages together.
@@ -36,7 +36,6 @@ pub mod particles;
 pub mod pressure;
 pub mod shifting;
 pub mod solver;
-pub mod wall_shear;
 pub mod walls;
 pub mod wavemaker;
 

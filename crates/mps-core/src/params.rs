@@ -104,7 +104,7 @@ pub enum WallShear {
     /// on `l0` and on the closure, not on the bed.
     #[default]
     WallImage,
-    /// The bed's stress from a wall function ([`crate::wall_shear`]): the larger of the
+    /// The bed's stress from a wall function ([`crate::walls::shear`]): the larger of the
     /// laminar film's `3 nu U / h` and the depth-averaged log law's `u*^2` (Keulegan 1938;
     /// roughness length of Christoffersen & Jonsson 1985), on the fluid particles within
     /// `l0` of a wall. The mirror ghosts' viscous term and the SPS closure then see the

@@ -13,7 +13,7 @@ use crate::params::{
 };
 use crate::particles::{ParticleKind, Particles};
 use crate::pressure::{self, GhostMap, PressureError, SolveStats};
-use crate::wall_shear;
+use crate::walls::shear;
 use crate::walls::{make_ghosts, GhostRule, Ghosts, MirrorWall};
 use crate::{Mat2, Vec2, DIM};
 
@@ -572,7 +572,7 @@ impl Solver {
 
     /// Stage 2: explicit predictor, `u* = u + du_w + dt (nu lap u + div(tau / rho) + g)`,
     /// `r* = r + dt u*`, with `du_w` the bed's shear of the start of the step's velocities
-    /// where a wall function is on ([`crate::wall_shear`]).
+    /// where a wall function is on ([`crate::walls::shear`]).
     fn predict(&mut self, p: &mut Particles, walls: &[MirrorWall], dt: f64) {
         let t = Instant::now();
         let n = p.len();
@@ -645,7 +645,7 @@ impl Solver {
             } else {
                 walls
             };
-            let friction = wall_shear::BedFriction {
+            let friction = shear::BedFriction {
                 walls,
                 roughness,
                 viscosity: nu,
@@ -657,7 +657,7 @@ impl Solver {
                 kind: &p.kind,
                 lists: &self.lists,
             };
-            wall_shear::apply(&friction, &self.fluid, hood, &mut p.velocity);
+            shear::apply(&friction, &self.fluid, hood, &mut p.velocity);
         }
         let turbulent = &self.scratch.sps_acceleration;
         for i in 0..n {
@@ -1175,8 +1175,9 @@ pub fn max_fluid_speed(p: &Particles) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::geometry::{fill_rectangle, fixed_particle_wall};
+    use crate::geometry::fill_rectangle;
     use crate::params::{SingularClusterPolicy, TimeStep};
+    use crate::walls::fixed_particle_wall;
 
     const L0: f64 = 0.01;
 

@@ -2,8 +2,7 @@
 //! wave-maker drivers and probes.
 
 use mps_core::geometry::{
-    bounds, fill_polygon_on, fill_rectangle_on, fixed_particle_wall, lattice_site, signed_distance,
-    Lattice,
+    bounds, fill_polygon_on, fill_rectangle_on, lattice_site, signed_distance, Lattice,
 };
 use mps_core::params::{
     DivergenceModel, GradientModel, GradientReference, Params, Preconditioner, ReferenceDensity,
@@ -11,7 +10,7 @@ use mps_core::params::{
     WallModel, WallShear,
 };
 use mps_core::solver::State;
-use mps_core::walls::MirrorWall;
+use mps_core::walls::{fixed_particle_wall, MirrorWall};
 use mps_core::wavemaker::{
     GoringPiston, PaddleMotion, PaddleState, SolitaryTheory, TanhPaddle, TrajectoryPaddle,
 };

@@ -79,7 +79,7 @@ fn symmetrize_reference(
 use super::assembly::{symmetrize_ghosted_in_place, symmetrize_into, ROW_BLOCK};
 use super::krylov::Csr;
 use super::*;
-use crate::geometry::{fill_rectangle, fixed_particle_wall};
+use crate::geometry::fill_rectangle;
 use crate::kernel::weight_sq;
 use crate::kernel::LatticeConstants;
 use crate::neighbours::NeighbourLists;
@@ -87,6 +87,7 @@ use crate::operators::Neighbourhood;
 use crate::params::{CgImplementation, Preconditioner, PressureSolver, SingularClusterPolicy};
 use crate::particles::ParticleKind;
 use crate::particles::Particles;
+use crate::walls::fixed_particle_wall;
 use crate::Vec2;
 use faer::sparse::SparseRowMat;
 
