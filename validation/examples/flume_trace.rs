@@ -35,6 +35,7 @@ fn main() {
         l0: 0.04,
         step: Step::Fixed,
         perturb: None,
+        flat: composite_beach::Flat::Shortened,
     };
     let measured = Measured::load(&composite_beach::reference_dir(), Wave::B)
         .unwrap_or_else(|e| panic!("{e}"));

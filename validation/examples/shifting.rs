@@ -158,6 +158,7 @@ fn main() {
                 l0,
                 step: Step::Fixed,
                 perturb: None,
+                flat: composite_beach::Flat::Shortened,
             };
             let r = composite_beach::run_one_with(
                 &spec,

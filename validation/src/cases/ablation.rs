@@ -352,7 +352,7 @@ fn run_item(tier: Tier, item: &Item, threads: usize) -> Result<Row, String> {
             )
         }
         Scenario::CompositeB => {
-            use composite_beach::{Measured, Paddle, Spec, Step, Wave};
+            use composite_beach::{Flat, Measured, Paddle, Spec, Step, Wave};
             let measured = Measured::load(&composite_beach::reference_dir(), Wave::B)
                 .map_err(|e| format!("NOT RUN: the measured data are missing ({e})"))?;
             let spec = Spec {
@@ -361,6 +361,7 @@ fn run_item(tier: Tier, item: &Item, threads: usize) -> Result<Row, String> {
                 l0: item.l0,
                 step: Step::Fixed,
                 perturb: None,
+                flat: Flat::Shortened,
             };
             composite_beach::run_one_with(&spec, &measured, &Slot::threads(threads), |s| {
                 change.apply(s)
@@ -418,7 +419,7 @@ fn item_scene(tier: Tier, item: &Item) -> Result<mps_scene::Scene, String> {
             runup::scene_of(&tank, &RunSpec::mirror(EPS, item.l0))?.0
         }
         Scenario::CompositeB => {
-            use composite_beach::{Measured, Paddle, Spec, Step, Wave};
+            use composite_beach::{Flat, Measured, Paddle, Spec, Step, Wave};
             let measured = Measured::load(&composite_beach::reference_dir(), Wave::B)
                 .map_err(|e| e.to_string())?;
             let spec = Spec {
@@ -427,6 +428,7 @@ fn item_scene(tier: Tier, item: &Item) -> Result<mps_scene::Scene, String> {
                 l0: item.l0,
                 step: Step::Fixed,
                 perturb: None,
+                flat: Flat::Shortened,
             };
             composite_beach::scene_of(&spec, &measured)?
         }

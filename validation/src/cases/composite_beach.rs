@@ -257,11 +257,35 @@ pub struct Spec {
     /// The seed of a round-off member (`particles.perturb`: every initial fluid particle
     /// moved by 1e-9 l0), or none: the scene as it stands.
     pub perturb: Option<u64>,
+    /// The flat part of the flume: shortened (the scenes') or the laboratory's.
+    pub flat: Flat,
+}
+
+/// The flat part of the model's flume.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Flat {
+    /// 4.00 m, the laboratory's 15.04 m less [`SHORTENING`] (the scenes' flume).
+    #[default]
+    Shortened,
+    /// The laboratory's 15.04 m: every point of the flume beyond the paddle moved
+    /// [`SHORTENING`] further, so that model x is laboratory x (what the shortening
+    /// changes, measured once).
+    Full,
+}
+
+impl Flat {
+    /// Laboratory x less model x, m.
+    pub fn shortening(self) -> f64 {
+        match self {
+            Flat::Shortened => SHORTENING,
+            Flat::Full => 0.0,
+        }
+    }
 }
 
 impl Spec {
     /// Label, e.g. `B_tanh_l0_0.01`, `B_tanh_l0_0.005_courant`,
-    /// `C_tanh_l0_0.02_courant_perturb1`.
+    /// `C_tanh_l0_0.02_courant_perturb1`, `B_tanh_l0_0.01_fullflat`.
     pub fn label(&self) -> String {
         let step = match self.step {
             Step::Fixed => "",
@@ -270,8 +294,12 @@ impl Spec {
         let member = self
             .perturb
             .map_or(String::new(), |k| format!("_perturb{k}"));
+        let flat = match self.flat {
+            Flat::Shortened => "",
+            Flat::Full => "_fullflat",
+        };
         format!(
-            "{}_{}_l0_{}{step}{member}",
+            "{}_{}_l0_{}{step}{flat}{member}",
             self.wave.key(),
             self.paddle.key(),
             self.l0
@@ -288,8 +316,12 @@ impl Spec {
         let member = self
             .perturb
             .map_or(String::new(), |k| format!(", perturbed (seed {k})"));
+        let flat = match self.flat {
+            Flat::Shortened => "",
+            Flat::Full => ", full flat",
+        };
         format!(
-            "{} paddle, l0 = {} m{step}{member}",
+            "{} paddle, l0 = {} m{step}{flat}{member}",
             self.paddle.key(),
             self.l0
         )
@@ -302,6 +334,15 @@ impl Spec {
             && self.paddle == Paddle::Tanh
             && self.step == Step::Fixed
             && self.perturb.is_none()
+            && self.flat == Flat::Shortened
+    }
+
+    /// Model x of the wall, m.
+    pub fn wall_x(&self) -> f64 {
+        match self.flat {
+            Flat::Shortened => WALL_X,
+            Flat::Full => WALL_X + SHORTENING,
+        }
     }
 
     /// The same run with the scene as it stands: the member's ensemble.
@@ -331,6 +372,11 @@ pub fn specs(tier: Tier) -> Vec<Spec> {
         l0,
         step: Step::Fixed,
         perturb: None,
+        flat: Flat::Shortened,
+    };
+    let full_flat = |spec: Spec| Spec {
+        flat: Flat::Full,
+        ..spec
     };
     let courant = |wave, paddle, l0| Spec {
         step: Step::Courant,
@@ -375,6 +421,12 @@ pub fn specs(tier: Tier) -> Vec<Spec> {
             list.extend(members(courant(B, Tanh, 0.02)));
             list.extend(members(courant(C, Tanh, 0.02)));
             list.extend(members(courant(C, Tanh, 0.01)));
+            // What the shortened flat changes (G5 above all, 11 m nearer the paddle than
+            // in the laboratory): case B with the laboratory's flat, beside the same run
+            // shortened, at 0.02 m and at the judged 0.01 m.
+            list.push(s(B, Tanh, 0.02));
+            list.push(full_flat(s(B, Tanh, 0.02)));
+            list.push(full_flat(s(B, Tanh, 0.01)));
             list
         }
     }
@@ -497,7 +549,7 @@ impl Measured {
     }
 }
 
-/// One frame of the particles (fluid only, right of [`FRAME_FROM_X`]).
+/// One frame of the particles (fluid only, right of [`FRAME_FROM_LAB_X`]).
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct Frame {
     /// What the frame shows.
@@ -513,7 +565,7 @@ pub struct Frame {
 }
 
 /// Frames show the flume right of this model x (laboratory 17.0 m, before G6).
-pub const FRAME_FROM_X: f64 = 17.0 - SHORTENING;
+pub const FRAME_FROM_LAB_X: f64 = 17.0;
 
 /// One run's results.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -576,8 +628,20 @@ pub fn scene_of(spec: &Spec, measured: &Measured) -> Result<Scene, String> {
     scene.time.end = 40.0;
     scene.domain = Some(DomainSpec {
         min: [-0.6, -0.5 * l0],
-        max: [WALL_X + 0.5 * l0, 2.0],
+        max: [spec.wall_x() + 0.5 * l0, 2.0],
     });
+    // The laboratory's flat: everything beyond the paddle's foot moves downstream.
+    let lengthen = SHORTENING - spec.flat.shortening();
+    if lengthen > 0.0 {
+        for p in scene.walls[0].points.iter_mut().filter(|p| p[0] > 0.0) {
+            p[0] += lengthen;
+        }
+        for probe in &mut scene.probes {
+            if let mps_scene::format::ProbeSpec::WaveGauge { x, .. } = probe {
+                *x += lengthen;
+            }
+        }
+    }
     let motion = scene.walls[0]
         .motion
         .as_mut()
@@ -665,14 +729,17 @@ pub fn run_one_with(
     let due = |period: f64, s: &mps_core::solver::State, dt: f64| {
         due_every(spec.step, 0.1 * l0, period, s.steps, s.time, dt)
     };
-    let mut gauge_x = vec![spec.wave.g4_lab_x() - SHORTENING];
-    gauge_x.extend(GAUGE_LAB_X.iter().map(|x| x - SHORTENING));
+    let shortening = spec.flat.shortening();
+    let mut gauge_x = vec![spec.wave.g4_lab_x() - shortening];
+    gauge_x.extend(GAUGE_LAB_X.iter().map(|x| x - shortening));
+    let wall_x = spec.wall_x();
+    let frame_from_x = FRAME_FROM_LAB_X - shortening;
     let volume_b = VOLUME_GAUGE_HALF_WIDTH * l0;
     let start_depth: Vec<f64> = gauge_x
         .iter()
         .map(|&x| column_depth(&state.particles, x, volume_b, l0))
         .collect();
-    let line = [Vec2::new(WALL_X, WALL_TOP), Vec2::new(WALL_X, WALL_FOOT)];
+    let line = [Vec2::new(wall_x, WALL_TOP), Vec2::new(wall_x, WALL_FOOT)];
     // The wall from its foot up, the water on the line's left.
     let force_line = [line[1], line[0]];
     let force_radius = sim.params.density_radius_over_l0 * l0;
@@ -695,7 +762,7 @@ pub fn run_one_with(
         if keep_frames && due(FRAME_EVERY, s, report.dt) && g.offset.is_some() {
             let (mut x, mut y, mut k) = (Vec::new(), Vec::new(), Vec::new());
             for i in p.indices_of(ParticleKind::Fluid) {
-                if p.position[i].x >= FRAME_FROM_X {
+                if p.position[i].x >= frame_from_x {
                     x.push(p.position[i].x as f32);
                     y.push(p.position[i].y as f32);
                     k.push(p.turbulent_energy[i] as f32);
@@ -1702,7 +1769,10 @@ pub fn run(ctx: &Context) -> Result<CaseReport, CaseError> {
         for (k, f) in r.frames.iter().enumerate() {
             let mut t = Table::new(format!("frame_{key}_{k}"), &["x [m]", "y [m]", "k [m2/s2]"]);
             t.rows = (0..f.x.len())
-                .map(|i| vec![f.x[i] as f64 + SHORTENING, f.y[i] as f64, f.k[i] as f64])
+                .map(|i| {
+                    let x = f.x[i] as f64 + spec.flat.shortening();
+                    vec![x, f.y[i] as f64, f.k[i] as f64]
+                })
                 .collect();
             tables.push(t);
         }
@@ -2073,6 +2143,7 @@ mod tests {
             l0,
             step,
             perturb: None,
+            flat: Flat::Shortened,
         };
         let list = [
             spec(Wave::B, 0.005, Step::Courant),
@@ -2099,6 +2170,7 @@ mod tests {
             l0,
             step: Step::Courant,
             perturb,
+            flat: Flat::Shortened,
         };
         let list = [
             spec(0.02, Some(2)),
@@ -2132,6 +2204,7 @@ mod tests {
             l0: 0.01,
             step: Step::Fixed,
             perturb: None,
+            flat: Flat::Shortened,
         };
         let courant = Spec {
             step: Step::Courant,
@@ -2143,6 +2216,47 @@ mod tests {
         assert_eq!(scene_of(&fixed, &m).unwrap().time.dt, Some(1e-3));
         assert_ne!(fixed.label(), courant.label());
         assert!(fixed.judged() && !courant.judged());
+    }
+
+    #[test]
+    fn the_full_flat_puts_the_flume_at_its_laboratory_x_and_keys_its_run_apart() {
+        let m = Measured {
+            wave: Wave::B,
+            gauges: Vec::new(),
+            paddle: Vec::new(),
+        };
+        let shortened = Spec {
+            wave: Wave::B,
+            paddle: Paddle::Tanh,
+            l0: 0.01,
+            step: Step::Fixed,
+            perturb: None,
+            flat: Flat::Shortened,
+        };
+        let full = Spec {
+            flat: Flat::Full,
+            ..shortened
+        };
+        let (a, b) = (
+            scene_of(&shortened, &m).unwrap(),
+            scene_of(&full, &m).unwrap(),
+        );
+        let (pa, pb) = (&a.walls[0].points, &b.walls[0].points);
+        // The paddle stays where it is; every other point moves by the shortening, so the
+        // 1:53 slope starts at the laboratory's 15.04 m and the wall stands at its x.
+        assert_eq!(pa[..2], pb[..2]);
+        for (p, q) in pa.iter().zip(pb).skip(2) {
+            assert!((q[0] - p[0] - SHORTENING).abs() < 1e-12 && q[1] == p[1]);
+        }
+        assert!((pb[2][0] - 15.04).abs() < 1e-12);
+        assert!((full.wall_x() - (WALL_X + SHORTENING)).abs() < 1e-12);
+        assert_eq!(shortened.wall_x(), WALL_X);
+        let max_x = |s: &Scene| s.domain.as_ref().unwrap().max[0];
+        assert!((max_x(&b) - max_x(&a) - SHORTENING).abs() < 1e-12);
+        assert_ne!(shortened.label(), full.label());
+        assert!(full.label().ends_with("_fullflat") && !full.judged());
+        // The scene's text differs, so the run store keys the two apart too.
+        assert_ne!(a.to_toml(), b.to_toml());
     }
 
     #[test]
@@ -2201,6 +2315,7 @@ mod tests {
                 l0: 0.02,
                 step: Step::Fixed,
                 perturb: None,
+                flat: Flat::Shortened,
             };
             let scene = scene_of(&spec, &m).unwrap();
             let PaddleSpec::Tanh { a1, a2, a3, a4 } =
