@@ -218,10 +218,11 @@ pub(crate) fn lattice_point(i: i64, j: i64, l0: f64) -> Vec2 {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
 
-    fn tank(width: f64, height: f64) -> Vec<Vec2> {
+    /// A tank's wall line: down the left side, along the bed, up the right side.
+    pub(crate) fn tank(width: f64, height: f64) -> Vec<Vec2> {
         vec![
             Vec2::new(0.0, height),
             Vec2::new(0.0, 0.0),

@@ -2191,21 +2191,30 @@ mod tests {
         assert!(!spec(JUDGED_L0, Some(1)).judged());
     }
 
-    #[test]
-    fn the_courant_step_replaces_the_fixed_one_and_keys_its_runs_apart() {
-        let m = Measured {
+    /// Case B without its records (what `scene_of` needs for the tanh paddle).
+    fn no_records() -> Measured {
+        Measured {
             wave: Wave::B,
             gauges: Vec::new(),
             paddle: Vec::new(),
-        };
-        let fixed = Spec {
+        }
+    }
+
+    /// The judged run of case B.
+    fn judged_b() -> Spec {
+        Spec {
             wave: Wave::B,
             paddle: Paddle::Tanh,
             l0: 0.01,
             step: Step::Fixed,
             perturb: None,
             flat: Flat::Shortened,
-        };
+        }
+    }
+
+    #[test]
+    fn the_courant_step_replaces_the_fixed_one_and_keys_its_runs_apart() {
+        let (m, fixed) = (no_records(), judged_b());
         let courant = Spec {
             step: Step::Courant,
             ..fixed
@@ -2220,19 +2229,7 @@ mod tests {
 
     #[test]
     fn the_full_flat_puts_the_flume_at_its_laboratory_x_and_keys_its_run_apart() {
-        let m = Measured {
-            wave: Wave::B,
-            gauges: Vec::new(),
-            paddle: Vec::new(),
-        };
-        let shortened = Spec {
-            wave: Wave::B,
-            paddle: Paddle::Tanh,
-            l0: 0.01,
-            step: Step::Fixed,
-            perturb: None,
-            flat: Flat::Shortened,
-        };
+        let (m, shortened) = (no_records(), judged_b());
         let full = Spec {
             flat: Flat::Full,
             ..shortened

@@ -52,15 +52,7 @@ pub fn fixed_particle_wall(polyline: &[Vec2], l0: f64, layers: usize) -> FixedWa
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    fn tank(width: f64, height: f64) -> Vec<Vec2> {
-        vec![
-            Vec2::new(0.0, height),
-            Vec2::new(0.0, 0.0),
-            Vec2::new(width, 0.0),
-            Vec2::new(width, height),
-        ]
-    }
+    use crate::geometry::tests::tank;
 
     #[test]
     fn tank_wall_has_four_layers_and_filled_corners() {
