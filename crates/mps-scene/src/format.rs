@@ -626,6 +626,24 @@ pub enum ProbeSpec {
 }
 
 impl ProbeSpec {
+    /// Moves the probe downstream by `dx` metres: its gauge position, point or line (and
+    /// the moment's point), as when a scene's geometry moves under it.
+    pub fn shift_x(&mut self, dx: f64) {
+        let shift = |p: &mut [f64; 2]| p[0] += dx;
+        match self {
+            ProbeSpec::WaveGauge { x, .. } => *x += dx,
+            ProbeSpec::Pressure { point, .. }
+            | ProbeSpec::TurbulentEnergy { point, .. }
+            | ProbeSpec::EddyViscosity { point, .. }
+            | ProbeSpec::Velocity { point, .. } => shift(point),
+            ProbeSpec::WallForce { line, about, .. } => {
+                line.iter_mut().for_each(shift);
+                about.iter_mut().for_each(shift);
+            }
+            ProbeSpec::Runup { line, .. } => line.iter_mut().for_each(shift),
+        }
+    }
+
     /// The probe's column name.
     pub fn name(&self) -> &str {
         match self {

@@ -206,15 +206,15 @@ pub fn surface_level(p: &Particles, x: f64, half_width: f64, l0: f64) -> Option<
 /// down from above the highest particle's reach in steps of l0/4 to the first height at
 /// or above 1/2, then bisection to 1e-6 l0.
 fn half_crossing(near: &[Vec2], x: f64, l0: f64) -> Option<f64> {
+    if near.is_empty() {
+        return None;
+    }
     let support = 2.0 * FRACTION_SMOOTHING_OVER_L0 * l0;
     let (lowest, highest) = near
         .iter()
         .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), r| {
             (lo.min(r.y), hi.max(r.y))
         });
-    if near.is_empty() {
-        return None;
-    }
     let at = |y: f64| fluid_fraction(near, Vec2::new(x, y), l0);
     let step = 0.25 * l0;
     let mut above = highest + support;

@@ -637,9 +637,7 @@ pub fn scene_of(spec: &Spec, measured: &Measured) -> Result<Scene, String> {
             p[0] += lengthen;
         }
         for probe in &mut scene.probes {
-            if let mps_scene::format::ProbeSpec::WaveGauge { x, .. } = probe {
-                *x += lengthen;
-            }
+            probe.shift_x(lengthen);
         }
     }
     let motion = scene.walls[0]
@@ -2091,6 +2089,7 @@ fn percentile(values: impl Iterator<Item = f64>, q: f64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use mps_scene::format::ProbeSpec;
 
     #[test]
     fn the_paper_tier_judges_both_cases_and_the_standard_tier_neither() {
@@ -2252,6 +2251,19 @@ mod tests {
         assert!((max_x(&b) - max_x(&a) - SHORTENING).abs() < 1e-12);
         assert_ne!(shortened.label(), full.label());
         assert!(full.label().ends_with("_fullflat") && !full.judged());
+        // The scene's own probes move with the flume: the gauges to their laboratory x,
+        // the run-up line onto the wall.
+        for (p, q) in a.probes.iter().zip(&b.probes) {
+            match (p, q) {
+                (ProbeSpec::WaveGauge { x: xa, .. }, ProbeSpec::WaveGauge { x: xb, .. }) => {
+                    assert!((xb - xa - SHORTENING).abs() < 1e-12)
+                }
+                (ProbeSpec::Runup { .. }, ProbeSpec::Runup { line: lb, .. }) => {
+                    assert!(lb.iter().all(|p| (p[0] - full.wall_x()).abs() < 1e-12))
+                }
+                other => panic!("unexpected probes {other:?}"),
+            }
+        }
         // The scene's text differs, so the run store keys the two apart too.
         assert_ne!(a.to_toml(), b.to_toml());
     }
